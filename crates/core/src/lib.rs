@@ -1,0 +1,3 @@
+#![no_std]
+#![deny(unsafe_code, missing_docs)]
+#![doc = include_str!("../README.md")]

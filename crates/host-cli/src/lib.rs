@@ -1,0 +1,1 @@
+//! The tscal host tool library.
