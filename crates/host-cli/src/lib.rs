@@ -1,1 +1,6 @@
-//! The tscal host tool library.
+//! The tscal host tool: estimation (Levenberg–Marquardt on faer), the sensor calibration and
+//! verification, the N-theodolite system, acquisition runs and reports.
+
+pub mod lm;
+pub mod ntheo;
+pub mod sensor;

@@ -1,0 +1,1 @@
+//! The non-orthogonal shaft laser theodolite (N-theodolite) measuring system ([W]).

@@ -1,0 +1,1 @@
+//! Calibration and verification of the total-station attitude sensor ([G] §3–4).
