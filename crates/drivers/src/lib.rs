@@ -1,1 +1,8 @@
-//! tscal-drivers
+//! Instrument drivers for the calibration bench: the Leica GeoCOM total station, the rotary
+//! table, the inclinometer and the sensor's link, each a trait or client over a [`transport`]
+//! that is generic over the serial port, with every protocol codec a pure function over bytes.
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod geocom;
+pub mod transport;
