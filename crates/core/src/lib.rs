@@ -3,3 +3,8 @@
 #![doc = include_str!("../README.md")]
 
 pub mod camera;
+pub mod inclinometer;
+pub mod so3;
+pub mod station;
+pub mod table;
+pub mod wahba;
