@@ -1,0 +1,203 @@
+//! Reading and writing dataset and truth files.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use serde_json::Value;
+
+use crate::error::{DatasetError, FieldProblem, Location, Section};
+use crate::sensor::{SENSOR_DATASET_FORMAT, SENSOR_DATASET_VERSION, SensorDataset};
+use crate::truth::{SENSOR_TRUTH_FORMAT, SENSOR_TRUTH_VERSION, SensorTruth};
+use crate::validate;
+
+/// Reads and validates a sensor dataset file. Image references are checked to exist relative
+/// to the file's directory.
+pub fn load_sensor_dataset(path: &Path) -> Result<SensorDataset, DatasetError> {
+    let text = read(path)?;
+    let dataset = parse_sensor_dataset(&text, path)?;
+    validate::image_files(&dataset, path)?;
+    Ok(dataset)
+}
+
+/// Parses and validates a sensor dataset from text; `path` only names it in errors. Image
+/// files are not looked at.
+pub fn parse_sensor_dataset(text: &str, path: &Path) -> Result<SensorDataset, DatasetError> {
+    let value = parse_json(text, path)?;
+    check_header(&value, path, SENSOR_DATASET_FORMAT, SENSOR_DATASET_VERSION)?;
+    let dataset: SensorDataset = deserialize(&value, path)?;
+    validate::sensor_dataset(&dataset, path)?;
+    Ok(dataset)
+}
+
+/// Validates a dataset and writes it as pretty JSON (byte-identical for identical data).
+pub fn write_sensor_dataset(path: &Path, dataset: &SensorDataset) -> Result<(), DatasetError> {
+    validate::sensor_dataset(dataset, path)?;
+    write(path, &to_pretty_json(dataset))
+}
+
+/// Reads a truth file.
+pub fn load_sensor_truth(path: &Path) -> Result<SensorTruth, DatasetError> {
+    parse_sensor_truth(&read(path)?, path)
+}
+
+/// Parses a truth file from text; `path` only names it in errors.
+pub fn parse_sensor_truth(text: &str, path: &Path) -> Result<SensorTruth, DatasetError> {
+    let value = parse_json(text, path)?;
+    check_header(&value, path, SENSOR_TRUTH_FORMAT, SENSOR_TRUTH_VERSION)?;
+    deserialize(&value, path)
+}
+
+/// Writes a truth file as pretty JSON.
+pub fn write_sensor_truth(path: &Path, truth: &SensorTruth) -> Result<(), DatasetError> {
+    write(path, &to_pretty_json(truth))
+}
+
+/// Pretty JSON with a final newline. Floats are written in the shortest form that reads back
+/// to the same `f64` (and are read back exactly: `serde_json`'s `float_roundtrip`).
+pub fn to_pretty_json<T: Serialize>(value: &T) -> String {
+    // The records here are plain structs of numbers, strings and vectors: serialising them to
+    // a String cannot fail (serde_json only fails on non-string map keys or a failing
+    // Serialize impl, neither of which exists here).
+    let mut text = serde_json::to_string_pretty(value).expect("plain records always serialise");
+    text.push('\n');
+    text
+}
+
+fn read(path: &Path) -> Result<String, DatasetError> {
+    std::fs::read_to_string(path).map_err(|source| DatasetError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+fn write(path: &Path, text: &str) -> Result<(), DatasetError> {
+    std::fs::write(path, text).map_err(|source| DatasetError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+fn parse_json(text: &str, path: &Path) -> Result<Value, DatasetError> {
+    serde_json::from_str(text).map_err(|e| DatasetError::Syntax {
+        path: path.to_owned(),
+        line: e.line(),
+        column: e.column(),
+        message: e.to_string(),
+    })
+}
+
+/// Checks `format` and `version` first, so that a file of another kind or version gets that
+/// error rather than a confusing one about its fields.
+fn check_header(
+    value: &Value,
+    path: &Path,
+    expected: &'static str,
+    supported: u32,
+) -> Result<(), DatasetError> {
+    let top = |field: &str, problem| DatasetError::Field {
+        path: path.to_owned(),
+        location: Location::section(Section::Top),
+        field: field.to_owned(),
+        problem,
+    };
+    let format = value
+        .get("format")
+        .ok_or_else(|| top("format", FieldProblem::Malformed("missing".into())))?;
+    let format = format
+        .as_str()
+        .ok_or_else(|| top("format", FieldProblem::Malformed("not a string".into())))?;
+    if format != expected {
+        return Err(DatasetError::WrongFormat {
+            path: path.to_owned(),
+            found: format.to_owned(),
+            expected,
+        });
+    }
+    let version = value
+        .get("version")
+        .ok_or_else(|| top("version", FieldProblem::Malformed("missing".into())))?;
+    let version = version.as_u64().ok_or_else(|| {
+        top(
+            "version",
+            FieldProblem::Malformed("not a non-negative integer".into()),
+        )
+    })?;
+    if version != u64::from(supported) {
+        return Err(DatasetError::UnsupportedVersion {
+            path: path.to_owned(),
+            found: version,
+            supported,
+        });
+    }
+    Ok(())
+}
+
+/// Deserialises a typed record, turning serde's error into one that names the section, the
+/// position and the field.
+fn deserialize<T: DeserializeOwned>(value: &Value, path: &Path) -> Result<T, DatasetError> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let segments: Vec<String> = e
+            .path()
+            .iter()
+            .filter_map(|segment| match segment {
+                serde_path_to_error::Segment::Seq { index } => Some(index.to_string()),
+                serde_path_to_error::Segment::Map { key } => Some(key.clone()),
+                serde_path_to_error::Segment::Enum { .. }
+                | serde_path_to_error::Segment::Unknown => None,
+            })
+            .collect();
+        let pointer: String = segments.iter().map(|s| format!("/{s}")).collect();
+        let problem = if value.pointer(&pointer).is_some_and(Value::is_null) {
+            FieldProblem::NotFinite
+        } else {
+            FieldProblem::Malformed(e.inner().to_string())
+        };
+        let (location, field) = locate(value, &segments);
+        DatasetError::Field {
+            path: PathBuf::from(path),
+            location,
+            field,
+            problem,
+        }
+    })
+}
+
+/// Splits a path of keys and indices into the section/position and the field inside it.
+fn locate(value: &Value, segments: &[String]) -> (Location, String) {
+    let rest = |from: usize| {
+        let field = segments.get(from..).unwrap_or_default().join(".");
+        if field.is_empty() {
+            "(record)".to_owned()
+        } else {
+            field
+        }
+    };
+    let section = |key: &str| match key {
+        "sensor" => Some(Section::Sensor),
+        "accuracies" => Some(Section::Accuracies),
+        "default_pose" => Some(Section::DefaultPose),
+        "imaging" => Some(Section::Imaging),
+        "inclinometer" => Some(Section::Inclinometer),
+        "verification" => Some(Section::Verification),
+        _ => None,
+    };
+    match segments {
+        [runs, run, index, ..] if runs.as_str() == "runs" && section(run).is_some() => {
+            let section = section(run).unwrap_or(Section::Top);
+            let Ok(index) = index.parse::<usize>() else {
+                return (Location::section(section), rest(2));
+            };
+            let id = value
+                .pointer(&format!("/runs/{run}/{index}/id"))
+                .and_then(Value::as_u64)
+                .and_then(|id| u32::try_from(id).ok());
+            (Location::position(section, index, id), rest(3))
+        }
+        [key, ..] if section(key).is_some() => (
+            Location::section(section(key).unwrap_or(Section::Top)),
+            rest(1),
+        ),
+        _ => (Location::section(Section::Top), rest(0)),
+    }
+}
