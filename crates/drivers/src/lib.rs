@@ -5,4 +5,7 @@
 
 pub mod error;
 pub mod geocom;
+pub mod inclinometer;
+pub mod modbus;
+pub mod table;
 pub mod transport;

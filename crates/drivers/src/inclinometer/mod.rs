@@ -1,0 +1,75 @@
+//! Dual-axis inclinometers: the [`Inclinometer`] trait, a register-map driver over
+//! [`crate::modbus`] ([`modbus::ModbusInclinometer`]) and the BWSENSING 0x77 binary protocol
+//! ([`bwsensing::BwInclinometer`]).
+//!
+//! η and μ are the tilt angles of [G] Eq. 4, `i_g = [sin η, sin μ, √(1 − sin²η − sin²μ)]`:
+//! η is the reading of the inclinometer's x axis, μ of its y axis.
+
+pub mod bwsensing;
+pub mod modbus;
+
+use crate::error::DriverError;
+use crate::transport::TransportError;
+
+/// One dual-axis reading.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Tilt {
+    /// η, tilt about the instrument's y axis as read on its x axis.
+    pub eta_rad: f64,
+    /// μ, tilt as read on the instrument's y axis.
+    pub mu_rad: f64,
+    /// Whether the reading can be used.
+    pub status: TiltStatus,
+}
+
+/// The quality of a [`Tilt`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum TiltStatus {
+    /// Within range, no device flag.
+    Valid,
+    /// |η| or |μ| beyond the configured measuring range (±15° in [G]): the value is the
+    /// sensor's saturated output, not the tilt.
+    OverRange,
+    /// The device's status register is non-zero (meaning device-specific, e.g. temperature
+    /// out of range, self-test failed).
+    DeviceFlag(u16),
+}
+
+impl TiltStatus {
+    /// Classifies a reading against `range_rad` and a device status word (0 = fine).
+    pub fn classify(eta_rad: f64, mu_rad: f64, range_rad: f64, device_status: u16) -> Self {
+        if device_status != 0 {
+            Self::DeviceFlag(device_status)
+        } else if eta_rad.abs() > range_rad || mu_rad.abs() > range_rad {
+            Self::OverRange
+        } else {
+            Self::Valid
+        }
+    }
+}
+
+/// Why an inclinometer read failed.
+#[derive(Debug, thiserror::Error)]
+pub enum InclinometerFailure {
+    /// The port failed, closed, or the device did not answer in time.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// A Modbus reply was wrong (CRC, slave, function, exception, length).
+    #[error("Modbus: {0}")]
+    Modbus(#[from] crate::modbus::FrameError),
+    /// A BWSENSING reply was wrong (header, checksum, command, BCD digits).
+    #[error("BWSENSING: {0}")]
+    Bwsensing(#[from] bwsensing::FrameError),
+    /// A register decoded to a non-finite number (a float32 NaN from a failing sensor).
+    #[error("register value is not a finite number")]
+    NotFinite,
+}
+
+/// A failed inclinometer exchange, with instrument, request and raw reply.
+pub type InclinometerError = DriverError<InclinometerFailure>;
+
+/// A dual-axis inclinometer.
+pub trait Inclinometer {
+    /// Takes one reading of η and μ.
+    fn read_tilt(&mut self) -> Result<Tilt, InclinometerError>;
+}

@@ -1,0 +1,87 @@
+//! Three-axis rotary tables: the [`RotaryTable`] trait the acquisition sequencer drives, and the
+//! [`zaber`] ASCII dialect as its first concrete controller.
+//!
+//! Angles follow [G] Eq. 10, `r_from_base(α, β, γ) = Rx(γ) · Ry(β) · Rz(α)`: α turns about the
+//! vertical (horizontal rotation), β about the table's y axis (vertical rotation), γ about its
+//! x axis (roll). Always radians at this API; each controller converts to its own units.
+
+pub mod zaber;
+
+use std::time::Duration;
+
+use crate::error::DriverError;
+use crate::transport::TransportError;
+
+/// A table pose: the three axis angles of [G] Eq. 10.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct TableAngles {
+    /// α, rotation about the vertical axis (yaw).
+    pub alpha_rad: f64,
+    /// β, rotation about the table's y axis (pitch).
+    pub beta_rad: f64,
+    /// γ, rotation about the table's x axis (roll).
+    pub gamma_rad: f64,
+}
+
+impl TableAngles {
+    /// The angles as `[α, β, γ]`.
+    pub fn to_array(self) -> [f64; 3] {
+        [self.alpha_rad, self.beta_rad, self.gamma_rad]
+    }
+
+    /// Angles from `[α, β, γ]`.
+    pub fn from_array([alpha_rad, beta_rad, gamma_rad]: [f64; 3]) -> Self {
+        Self {
+            alpha_rad,
+            beta_rad,
+            gamma_rad,
+        }
+    }
+}
+
+/// Why a table command failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TableFailure {
+    /// The port failed, closed, or the controller did not answer in time.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The reply line is not in the controller's protocol (noise, truncation, bad checksum).
+    #[error("malformed reply: {0}")]
+    Malformed(#[from] zaber::ParseError),
+    /// The controller refused the command (`RJ` with its reason, e.g. `BADDATA` for a target
+    /// beyond the travel limits, `BADCOMMAND` for a command this firmware lacks).
+    #[error("command rejected: {0}")]
+    Rejected(String),
+    /// The axis reports a fault flag (Zaber `F…`: stalled, driver disabled, encoder error);
+    /// the axis has stopped and needs attention.
+    #[error("axis fault flag {0}")]
+    Fault(String),
+    /// The requested angle is not finite or does not fit the controller's position range.
+    #[error("target {angle_rad} rad is outside what the axis can represent")]
+    TargetOutOfRange {
+        /// The requested angle.
+        angle_rad: f64,
+    },
+    /// The axes were still moving when the settle timeout ran out.
+    #[error("axes still moving after {0:?}")]
+    NotSettled(Duration),
+}
+
+/// A failed table exchange, with instrument, request and raw reply.
+pub type TableError = DriverError<TableFailure>;
+
+/// A three-axis rotary table.
+pub trait RotaryTable {
+    /// Starts moving all three axes to `target` and returns without waiting for the motion.
+    fn move_to(&mut self, target: TableAngles) -> Result<(), TableError>;
+
+    /// The current axis angles, as the controller reports them (moving or not).
+    fn position(&mut self) -> Result<TableAngles, TableError>;
+
+    /// Blocks until every axis is idle (plus the controller's configured settle dwell) and
+    /// returns the settled position; [`TableFailure::NotSettled`] after `timeout`.
+    fn wait_settled(&mut self, timeout: Duration) -> Result<TableAngles, TableError>;
+
+    /// Stops all axes (decelerating), e.g. on Ctrl-C or an error elsewhere.
+    fn stop(&mut self) -> Result<(), TableError>;
+}

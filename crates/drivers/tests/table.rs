@@ -1,0 +1,263 @@
+//! Zaber ASCII scripted sessions and golden lines. The checksum examples (`/1:CF`,
+//! `/0 0 5:2B`) and reply layout are from the Zaber ASCII protocol manual and zproto.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{ScriptedPort, expect, reply};
+use tscal_drivers::table::zaber::{self, ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
+use tscal_drivers::table::{RotaryTable, TableAngles, TableFailure};
+use tscal_drivers::transport::Transport;
+
+/// 1000 native units per radian keeps the golden numbers readable.
+const UNITS_PER_RAD: f64 = 1000.0;
+
+fn config(checksum: bool) -> ZaberConfig {
+    let axis = |device, axis| ZaberAxis {
+        device,
+        axis,
+        units_per_rad: UNITS_PER_RAD,
+    };
+    ZaberConfig {
+        instrument: "table (scripted)".into(),
+        axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
+        checksum,
+        timeout: Duration::from_millis(100),
+        poll_interval: Duration::ZERO,
+        settle_dwell: Duration::ZERO,
+        commands: ZaberCommands::default(),
+    }
+}
+
+#[test]
+fn checksum_examples_from_the_manual() {
+    assert_eq!(zaber::checksum("1"), 0xCF);
+    assert_eq!(zaber::checksum("0 0 5"), 0x2B);
+    assert_eq!(zaber::encode_command(0, 0, "5", true), "/0 0 5:2B\n");
+    assert_eq!(
+        zaber::encode_command(1, 1, "move abs 10000", false),
+        "/1 1 move abs 10000\n"
+    );
+}
+
+#[test]
+fn reply_parsing() {
+    let r = zaber::parse_reply("@01 1 OK IDLE -- 0").unwrap();
+    assert_eq!(
+        (
+            r.device,
+            r.axis,
+            r.accepted,
+            r.busy,
+            r.flag.as_str(),
+            r.data.as_str()
+        ),
+        (1, 1, true, false, "--", "0")
+    );
+    let r = zaber::parse_reply("@02 0 RJ IDLE WR BADDATA").unwrap();
+    assert!(!r.accepted && !r.is_fault());
+    assert!(zaber::parse_reply("@01 1 OK BUSY FS 0").unwrap().is_fault());
+    // With a message id, and with a checksum.
+    assert_eq!(
+        zaber::parse_reply("@01 1 07 OK BUSY -- 12").unwrap().data,
+        "12"
+    );
+    let body = "01 1 OK IDLE -- 12";
+    let line = format!("@{body}:{:02X}", zaber::checksum(body));
+    assert_eq!(zaber::parse_reply(&line).unwrap().data, "12");
+    assert!(matches!(
+        zaber::parse_reply("@01 1 OK IDLE -- 12:00"),
+        Err(zaber::ParseError::ChecksumMismatch { .. })
+    ));
+    assert!(matches!(
+        zaber::parse_reply("@01 1 OK"),
+        Err(zaber::ParseError::TooFewFields(3))
+    ));
+    assert!(matches!(
+        zaber::parse_reply("#01 1 info"),
+        Err(zaber::ParseError::NotAReply)
+    ));
+}
+
+#[test]
+fn move_settle_and_read_back() {
+    let mut port = ScriptedPort::new([
+        expect("/1 1 move abs 1500\n"),
+        reply("@01 1 OK BUSY -- 0\r\n"),
+        expect("/1 2 move abs -250\n"),
+        reply("@01 2 OK BUSY -- 0\r\n"),
+        expect("/2 1 move abs 0\n"),
+        reply("@02 1 OK IDLE -- 0\r\n"),
+        // First poll: axis 1/1 still moving.
+        expect("/1 1\n"),
+        reply("@01 1 OK BUSY -- 0\r\n"),
+        expect("/1 2\n"),
+        reply("@01 2 OK IDLE -- 0\r\n"),
+        expect("/2 1\n"),
+        reply("@02 1 OK IDLE -- 0\r\n"),
+        // Second poll: all idle (an info line and an alert in between are skipped).
+        expect("/1 1\n"),
+        reply("#01 1 moving home\r\n!01 1 IDLE --\r\n@01 1 OK IDLE -- 0\r\n"),
+        expect("/1 2\n"),
+        reply("@01 2 OK IDLE -- 0\r\n"),
+        expect("/2 1\n"),
+        reply("@02 1 OK IDLE -- 0\r\n"),
+        expect("/1 1 get pos\n"),
+        reply("@01 1 OK IDLE -- 1500\r\n"),
+        expect("/1 2 get pos\n"),
+        reply("@01 2 OK IDLE -- -250\r\n"),
+        expect("/2 1 get pos\n"),
+        reply("@02 1 OK IDLE -- 0\r\n"),
+        expect("/1 1 stop\n"),
+        reply("@01 1 OK IDLE -- 0\r\n"),
+        expect("/1 2 stop\n"),
+        reply("@01 2 OK IDLE -- 0\r\n"),
+        expect("/2 1 stop\n"),
+        reply("@02 1 OK IDLE -- 0\r\n"),
+    ]);
+    let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
+    table
+        .move_to(TableAngles {
+            alpha_rad: 1.5,
+            beta_rad: -0.25,
+            gamma_rad: 0.0,
+        })
+        .unwrap();
+    let settled = table.wait_settled(Duration::from_secs(1)).unwrap();
+    assert_eq!(
+        settled,
+        TableAngles {
+            alpha_rad: 1.5,
+            beta_rad: -0.25,
+            gamma_rad: 0.0
+        }
+    );
+    table.stop().unwrap();
+    drop(table);
+    port.finish();
+}
+
+#[test]
+fn checksummed_commands() {
+    let mut steps = Vec::new();
+    for (body, reply_body) in [
+        ("1 1 get pos", "01 1 OK IDLE -- 42"),
+        ("1 2 get pos", "01 2 OK IDLE -- -7"),
+        ("2 1 get pos", "02 1 OK IDLE -- 0"),
+    ] {
+        steps.push(expect(&format!("/{body}:{:02X}\n", zaber::checksum(body))));
+        steps.push(reply(&format!(
+            "@{reply_body}:{:02X}\r\n",
+            zaber::checksum(reply_body)
+        )));
+    }
+    steps.push(expect(&format!(
+        "/1 1 get pos:{:02X}\n",
+        zaber::checksum("1 1 get pos")
+    )));
+    steps.push(reply("@01 1 OK IDLE -- 42\r\n"));
+    let mut port = ScriptedPort::new(steps);
+    let mut table = ZaberTable::new(Transport::new(&mut port), config(true));
+    let position = table.position().unwrap();
+    assert_eq!(
+        position,
+        TableAngles {
+            alpha_rad: 0.042,
+            beta_rad: -0.007,
+            gamma_rad: 0.0
+        }
+    );
+    // With checksums on, a reply without one is refused.
+    let e = table.position().unwrap_err();
+    assert!(matches!(e.kind, TableFailure::Malformed(_)), "{e}");
+    drop(table);
+    port.finish();
+}
+
+#[test]
+fn rejections_faults_and_bad_targets_are_errors() {
+    let mut port = ScriptedPort::new([
+        expect("/1 1 move abs 99000\n"),
+        reply("@01 1 RJ IDLE -- BADDATA\r\n"),
+        expect("/1 1 move abs 0\n"),
+        reply("@01 1 OK IDLE FS 0\r\n"),
+    ]);
+    let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
+    let e = table
+        .move_to(TableAngles {
+            alpha_rad: 99.0,
+            ..Default::default()
+        })
+        .unwrap_err();
+    assert!(
+        matches!(&e.kind, TableFailure::Rejected(reason) if reason == "BADDATA"),
+        "{e}"
+    );
+    assert_eq!(e.request, "/1 1 move abs 99000");
+    assert_eq!(e.reply, "@01 1 RJ IDLE -- BADDATA");
+    let e = table.move_to(TableAngles::default()).unwrap_err();
+    assert!(
+        matches!(&e.kind, TableFailure::Fault(flag) if flag == "FS"),
+        "{e}"
+    );
+    let e = table
+        .move_to(TableAngles {
+            alpha_rad: f64::NAN,
+            ..Default::default()
+        })
+        .unwrap_err();
+    assert!(
+        matches!(e.kind, TableFailure::TargetOutOfRange { .. }),
+        "{e}"
+    );
+    drop(table);
+    port.finish();
+}
+
+#[test]
+fn a_table_that_never_settles_times_out() {
+    let mut steps = Vec::new();
+    for _ in 0..3 {
+        for (cmd, rep) in [
+            ("/1 1\n", "@01 1 OK BUSY -- 0\r\n"),
+            ("/1 2\n", "@01 2 OK IDLE -- 0\r\n"),
+            ("/2 1\n", "@02 1 OK IDLE -- 0\r\n"),
+        ] {
+            steps.push(expect(cmd));
+            steps.push(reply(rep));
+        }
+    }
+    let mut port = ScriptedPort::new(steps);
+    let mut cfg = config(false);
+    cfg.poll_interval = Duration::from_millis(20);
+    let mut table = ZaberTable::new(Transport::new(&mut port), cfg);
+    let e = table.wait_settled(Duration::from_millis(30)).unwrap_err();
+    assert!(matches!(e.kind, TableFailure::NotSettled(_)), "{e}");
+}
+
+mod fuzz {
+    use proptest::prelude::*;
+    use tscal_drivers::table::zaber;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        #[test]
+        fn parsers_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..60)) {
+            let text = String::from_utf8_lossy(&bytes);
+            for line in [text.to_string(), format!("@{text}"), format!("@01 1 {text}"), format!("/{text}")] {
+                let _ = zaber::parse_reply(&line);
+                let _ = zaber::parse_command(&line);
+            }
+        }
+
+        #[test]
+        fn reply_round_trips(device in 0u8..100, axis in 0u8..10, accepted: bool, busy: bool,
+                             flag in "[A-Z-]{2}", data in "[A-Z0-9-]{1,8}( [0-9]{1,4}){0,2}", checksum: bool) {
+            let reply = zaber::Reply { device, axis, accepted, busy, flag, data };
+            let line = zaber::encode_reply(&reply, checksum);
+            prop_assert_eq!(zaber::parse_reply(line.trim_end()).unwrap(), reply);
+        }
+    }
+}
