@@ -117,9 +117,9 @@ fn golden_session_covers_every_rpc() {
     assert_eq!(
         full,
         FullAngle {
-            angles: Angles {
-                hz_rad: 0.785300001,
-                v_rad: 1.570700002
+            angles: StationAngles {
+                hz: 0.785300001,
+                v: 1.570700002
             },
             angle_accuracy_rad: 0.0000024,
             angle_time_ms: 4711,
@@ -137,9 +137,9 @@ fn golden_session_covers_every_rpc() {
         .unwrap();
     assert_eq!(
         a5.value,
-        Angles {
-            hz_rad: 3.140100003,
-            v_rad: 1.6
+        StationAngles {
+            hz: 3.140100003,
+            v: 1.6
         }
     );
     assert_eq!(a5.warning, None);
@@ -158,10 +158,7 @@ fn golden_session_covers_every_rpc() {
     assert_eq!(
         simple,
         SimpleMeasurement {
-            angles: Angles {
-                hz_rad: 0.1,
-                v_rad: 1.55
-            },
+            angles: StationAngles { hz: 0.1, v: 1.55 },
             slope_distance_m: Some(12.3456)
         }
     );
@@ -175,10 +172,7 @@ fn golden_session_covers_every_rpc() {
     assert_eq!(
         full,
         FullMeasurement {
-            angles: Angles {
-                hz_rad: 0.2,
-                v_rad: 1.56
-            },
+            angles: StationAngles { hz: 0.2, v: 1.56 },
             angle_accuracy_rad: 0.0000024,
             cross_incl_rad: 0.00001,
             length_incl_rad: -0.00002,
@@ -244,13 +238,7 @@ fn warnings_carry_values() {
             })
             .unwrap();
         assert_eq!(simple.warning.map(ReturnCode::code), Some(code));
-        assert_eq!(
-            simple.value.angles,
-            Angles {
-                hz_rad: 0.5,
-                v_rad: 1.5
-            }
-        );
+        assert_eq!(simple.value.angles, StationAngles { hz: 0.5, v: 1.5 });
         assert_eq!(
             simple.value.slope_distance_m.is_some(),
             distance_valid,
@@ -261,13 +249,7 @@ fn warnings_carry_values() {
                 inc_mode: IncMode::Auto,
             })
             .unwrap();
-        assert_eq!(
-            angles.value,
-            Angles {
-                hz_rad: 0.25,
-                v_rad: 1.25
-            }
-        );
+        assert_eq!(angles.value, StationAngles { hz: 0.25, v: 1.25 });
         drop(ts);
         port.finish();
     }
@@ -443,13 +425,7 @@ fn stale_replies_and_noise_are_skipped() {
         })
         .unwrap()
         .value;
-    assert_eq!(
-        angles,
-        Angles {
-            hz_rad: 0.2,
-            v_rad: 1.5
-        }
-    );
+    assert_eq!(angles, StationAngles { hz: 0.2, v: 1.5 });
     let stats = ts.stats();
     assert_eq!(
         (stats.timeouts, stats.stale_replies, stats.noise_lines),

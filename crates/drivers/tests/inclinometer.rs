@@ -103,8 +103,8 @@ fn modbus_int16_map_reads_both_axes_and_status() {
     ]);
     let mut incl = ModbusInclinometer::new(Transport::new(&mut port), int16_map()).unwrap();
     let tilt = incl.read_tilt().unwrap();
-    assert!((tilt.eta_rad - 1.234f64.to_radians()).abs() < 1e-15);
-    assert!((tilt.mu_rad + 0.5f64.to_radians()).abs() < 1e-15);
+    assert!((tilt.tilt.eta - 1.234f64.to_radians()).abs() < 1e-15);
+    assert!((tilt.tilt.mu + 0.5f64.to_radians()).abs() < 1e-15);
     assert_eq!(tilt.status, TiltStatus::Valid);
     assert_eq!(incl.read_tilt().unwrap().status, TiltStatus::OverRange);
     assert_eq!(incl.read_tilt().unwrap().status, TiltStatus::DeviceFlag(5));
@@ -146,8 +146,8 @@ fn modbus_float_map_with_swapped_words() {
     ]);
     let mut incl = ModbusInclinometer::new(Transport::new(&mut port), config).unwrap();
     let tilt = incl.read_tilt().unwrap();
-    assert!((tilt.eta_rad - 2.5f64.to_radians()).abs() < 1e-15);
-    assert!((tilt.mu_rad + 1f64.to_radians()).abs() < 1e-15);
+    assert!((tilt.tilt.eta - 2.5f64.to_radians()).abs() < 1e-15);
+    assert!((tilt.tilt.mu + 1f64.to_radians()).abs() < 1e-15);
     drop(incl);
     port.finish();
 }
@@ -270,8 +270,8 @@ fn bwsensing_reads_x_and_y_and_skips_leading_garbage() {
     let mut incl = BwInclinometer::new(Transport::new(&mut port), bw_config());
     for _ in 0..2 {
         let tilt = incl.read_tilt().unwrap();
-        assert!((tilt.eta_rad - 2.013f64.to_radians()).abs() < 1e-15);
-        assert!((tilt.mu_rad + 0.512f64.to_radians()).abs() < 1e-15);
+        assert!((tilt.tilt.eta - 2.013f64.to_radians()).abs() < 1e-15);
+        assert!((tilt.tilt.mu + 0.512f64.to_radians()).abs() < 1e-15);
         assert_eq!(tilt.status, TiltStatus::Valid);
     }
     drop(incl);

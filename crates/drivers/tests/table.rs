@@ -119,18 +119,18 @@ fn move_settle_and_read_back() {
     let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
     table
         .move_to(TableAngles {
-            alpha_rad: 1.5,
-            beta_rad: -0.25,
-            gamma_rad: 0.0,
+            alpha: 1.5,
+            beta: -0.25,
+            gamma: 0.0,
         })
         .unwrap();
     let settled = table.wait_settled(Duration::from_secs(1)).unwrap();
     assert_eq!(
         settled,
         TableAngles {
-            alpha_rad: 1.5,
-            beta_rad: -0.25,
-            gamma_rad: 0.0
+            alpha: 1.5,
+            beta: -0.25,
+            gamma: 0.0
         }
     );
     table.stop().unwrap();
@@ -163,9 +163,9 @@ fn checksummed_commands() {
     assert_eq!(
         position,
         TableAngles {
-            alpha_rad: 0.042,
-            beta_rad: -0.007,
-            gamma_rad: 0.0
+            alpha: 0.042,
+            beta: -0.007,
+            gamma: 0.0
         }
     );
     // With checksums on, a reply without one is refused.
@@ -186,8 +186,9 @@ fn rejections_faults_and_bad_targets_are_errors() {
     let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
     let e = table
         .move_to(TableAngles {
-            alpha_rad: 99.0,
-            ..Default::default()
+            alpha: 99.0,
+            beta: 0.0,
+            gamma: 0.0,
         })
         .unwrap_err();
     assert!(
@@ -196,15 +197,22 @@ fn rejections_faults_and_bad_targets_are_errors() {
     );
     assert_eq!(e.request, "/1 1 move abs 99000");
     assert_eq!(e.reply, "@01 1 RJ IDLE -- BADDATA");
-    let e = table.move_to(TableAngles::default()).unwrap_err();
+    let e = table
+        .move_to(TableAngles {
+            alpha: 0.0,
+            beta: 0.0,
+            gamma: 0.0,
+        })
+        .unwrap_err();
     assert!(
         matches!(&e.kind, TableFailure::Fault(flag) if flag == "FS"),
         "{e}"
     );
     let e = table
         .move_to(TableAngles {
-            alpha_rad: f64::NAN,
-            ..Default::default()
+            alpha: f64::NAN,
+            beta: 0.0,
+            gamma: 0.0,
         })
         .unwrap_err();
     assert!(

@@ -114,7 +114,7 @@ pub const MAX_TR_ID: u16 = 32767;
 /// let mut ts = GeoComClient::new(Transport::new(port), GeoComConfig::new("TS15"));
 /// ts.wake()?;
 /// let angles = ts.call(&GetAngle5 { inc_mode: IncMode::Auto })?.value;
-/// println!("Hz = {} rad", angles.hz_rad);
+/// println!("Hz = {} rad", angles.hz);
 /// # Ok(()) }
 /// ```
 #[derive(Debug)]

@@ -1,9 +1,10 @@
 //! The GeoCOM RPCs the calibration bench uses, each a type with its number, its parameters and
 //! the decoding of its reply values (TPS1200+ GeoCOM Reference Manual v1.50; parameter lists
-//! cross-checked with GeoComPy and DMPACK). Angles are radians, distances metres, times ms.
+//! cross-checked with GeoComPy and DMPACK). StationAngles are radians, distances metres, times ms.
 
 use super::codec::{FieldError, Fields, Value};
 use super::return_code::ReturnCode;
+pub use tscal_core::station::StationAngles;
 
 /// One GeoCOM remote procedure: how to encode its request and decode its reply.
 pub trait Rpc {
@@ -150,20 +151,11 @@ pub struct SwVersion {
     pub subversion: i64,
 }
 
-/// Horizontal and vertical angles.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Angles {
-    /// Horizontal circle reading, 0…2π, clockwise seen from above.
-    pub hz_rad: f64,
-    /// Zenith angle, 0…2π (≈ π/2 for a level sight in face I).
-    pub v_rad: f64,
-}
-
 /// The full angle record of `TMC_GetAngle1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FullAngle {
     /// The angles.
-    pub angles: Angles,
+    pub angles: StationAngles,
     /// The instrument's estimate of the angle accuracy.
     pub angle_accuracy_rad: f64,
     /// The instrument time of the angle measurement.
@@ -180,11 +172,11 @@ pub struct FullAngle {
     pub face: Face,
 }
 
-/// Angles plus slope distance (`TMC_GetSimpleMea`).
+/// StationAngles plus slope distance (`TMC_GetSimpleMea`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimpleMeasurement {
     /// The angles.
-    pub angles: Angles,
+    pub angles: StationAngles,
     /// Slope distance; `None` when the instrument said only the angles are valid
     /// (warnings 1285, 1288, 1289).
     pub slope_distance_m: Option<f64>,
@@ -194,7 +186,7 @@ pub struct SimpleMeasurement {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FullMeasurement {
     /// The angles.
-    pub angles: Angles,
+    pub angles: StationAngles,
     /// The instrument's estimate of the angle accuracy.
     pub angle_accuracy_rad: f64,
     /// Transversal tilt.
@@ -221,10 +213,10 @@ fn angles_only(warning: Option<ReturnCode>) -> bool {
     )
 }
 
-fn angles(values: &Fields, first: usize) -> Result<Angles, FieldError> {
-    Ok(Angles {
-        hz_rad: values.double(first)?,
-        v_rad: values.double(first + 1)?,
+fn angles(values: &Fields, first: usize) -> Result<StationAngles, FieldError> {
+    Ok(StationAngles {
+        hz: values.double(first)?,
+        v: values.double(first + 1)?,
     })
 }
 
@@ -410,11 +402,11 @@ pub struct GetAngle5 {
 impl Rpc for GetAngle5 {
     const NUMBER: u16 = 2107;
     const NAME: &'static str = "TMC_GetAngle5";
-    type Output = Angles;
+    type Output = StationAngles;
     fn params(&self) -> Vec<Value> {
         vec![Value::Long(self.inc_mode.code())]
     }
-    fn decode(values: &Fields, _: Option<ReturnCode>) -> Result<Angles, FieldError> {
+    fn decode(values: &Fields, _: Option<ReturnCode>) -> Result<StationAngles, FieldError> {
         angles(values, 0)
     }
 }

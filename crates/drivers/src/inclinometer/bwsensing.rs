@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use super::{Inclinometer, InclinometerError, InclinometerFailure, Tilt, TiltStatus};
+use super::{Inclinometer, InclinometerError, InclinometerFailure, Tilt, TiltReading};
 use crate::error::DriverError;
 use crate::transport::{Port, Transport, TransportError, hex};
 
@@ -175,7 +175,7 @@ pub struct BwConfig {
     pub address: u16,
     /// Reply timeout.
     pub timeout: Duration,
-    /// The measuring range; readings beyond are flagged [`TiltStatus::OverRange`].
+    /// The measuring range; readings beyond are flagged [`super::TiltStatus::OverRange`].
     pub range_rad: f64,
 }
 
@@ -213,7 +213,7 @@ impl<P: Port> BwInclinometer<P> {
 }
 
 impl<P: Port> Inclinometer for BwInclinometer<P> {
-    fn read_tilt(&mut self) -> Result<Tilt, InclinometerError> {
+    fn read_tilt(&mut self) -> Result<TiltReading, InclinometerError> {
         let request = Frame {
             address: self.config.address,
             command: READ_ANGLES,
@@ -250,11 +250,10 @@ impl<P: Port> Inclinometer for BwInclinometer<P> {
         }
         let [x_deg, y_deg, _z_deg] =
             decode_angles(&frame.data).map_err(|e| fail(&raw, e.into()))?;
-        let (eta_rad, mu_rad) = (x_deg.to_radians(), y_deg.to_radians());
-        Ok(Tilt {
-            eta_rad,
-            mu_rad,
-            status: TiltStatus::classify(eta_rad, mu_rad, self.config.range_rad, 0),
-        })
+        let tilt = Tilt {
+            eta: x_deg.to_radians(),
+            mu: y_deg.to_radians(),
+        };
+        Ok(TiltReading::classify(tilt, self.config.range_rad, 0))
     }
 }

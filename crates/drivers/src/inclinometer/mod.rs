@@ -11,18 +11,32 @@ pub mod modbus;
 use crate::error::DriverError;
 use crate::transport::TransportError;
 
-/// One dual-axis reading.
+pub use tscal_core::inclinometer::Tilt;
+
+/// One dual-axis reading with its quality.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Tilt {
-    /// η, tilt about the instrument's y axis as read on its x axis.
-    pub eta_rad: f64,
-    /// μ, tilt as read on the instrument's y axis.
-    pub mu_rad: f64,
+pub struct TiltReading {
+    /// η and μ, radians.
+    pub tilt: Tilt,
     /// Whether the reading can be used.
     pub status: TiltStatus,
 }
 
-/// The quality of a [`Tilt`].
+impl TiltReading {
+    /// A reading classified against `range_rad` and a device status word (0 = fine).
+    pub fn classify(tilt: Tilt, range_rad: f64, device_status: u16) -> Self {
+        let status = if device_status != 0 {
+            TiltStatus::DeviceFlag(device_status)
+        } else if tilt.eta.abs() > range_rad || tilt.mu.abs() > range_rad {
+            TiltStatus::OverRange
+        } else {
+            TiltStatus::Valid
+        };
+        Self { tilt, status }
+    }
+}
+
+/// The quality of a [`TiltReading`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum TiltStatus {
     /// Within range, no device flag.
@@ -33,19 +47,6 @@ pub enum TiltStatus {
     /// The device's status register is non-zero (meaning device-specific, e.g. temperature
     /// out of range, self-test failed).
     DeviceFlag(u16),
-}
-
-impl TiltStatus {
-    /// Classifies a reading against `range_rad` and a device status word (0 = fine).
-    pub fn classify(eta_rad: f64, mu_rad: f64, range_rad: f64, device_status: u16) -> Self {
-        if device_status != 0 {
-            Self::DeviceFlag(device_status)
-        } else if eta_rad.abs() > range_rad || mu_rad.abs() > range_rad {
-            Self::OverRange
-        } else {
-            Self::Valid
-        }
-    }
 }
 
 /// Why an inclinometer read failed.
@@ -71,5 +72,5 @@ pub type InclinometerError = DriverError<InclinometerFailure>;
 /// A dual-axis inclinometer.
 pub trait Inclinometer {
     /// Takes one reading of η and μ.
-    fn read_tilt(&mut self) -> Result<Tilt, InclinometerError>;
+    fn read_tilt(&mut self) -> Result<TiltReading, InclinometerError>;
 }

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Inclinometer, InclinometerError, InclinometerFailure, Tilt, TiltStatus};
+use super::{Inclinometer, InclinometerError, InclinometerFailure, Tilt, TiltReading};
 use crate::error::DriverError;
 use crate::modbus::{MAX_READ_REGISTERS, Master, MasterError, ReadFunction, ReadRequest};
 use crate::transport::{Port, Transport};
@@ -100,7 +100,7 @@ pub struct RegisterMap {
     pub mu: AngleRegister,
     /// A status register that reads 0 when the device is fine, if the device has one.
     pub status: Option<u16>,
-    /// The measuring range; readings beyond are flagged [`TiltStatus::OverRange`].
+    /// The measuring range; readings beyond are flagged [`super::TiltStatus::OverRange`].
     pub range_rad: f64,
 }
 
@@ -171,7 +171,7 @@ impl<P: Port> ModbusInclinometer<P> {
 }
 
 impl<P: Port> Inclinometer for ModbusInclinometer<P> {
-    fn read_tilt(&mut self) -> Result<Tilt, InclinometerError> {
+    fn read_tilt(&mut self) -> Result<TiltReading, InclinometerError> {
         let fail = |request: String, reply: String, kind| DriverError {
             instrument: self.config.instrument.clone(),
             request,
@@ -205,10 +205,10 @@ impl<P: Port> Inclinometer for ModbusInclinometer<P> {
             ));
         }
         let device_status = map.status.map_or(0, |a| at(a, 1)[0]);
-        Ok(Tilt {
-            eta_rad,
-            mu_rad,
-            status: TiltStatus::classify(eta_rad, mu_rad, map.range_rad, device_status),
-        })
+        let tilt = Tilt {
+            eta: eta_rad,
+            mu: mu_rad,
+        };
+        Ok(TiltReading::classify(tilt, map.range_rad, device_status))
     }
 }

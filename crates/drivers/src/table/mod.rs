@@ -9,35 +9,10 @@ pub mod zaber;
 
 use std::time::Duration;
 
+pub use tscal_core::table::TableAngles;
+
 use crate::error::DriverError;
 use crate::transport::TransportError;
-
-/// A table pose: the three axis angles of [G] Eq. 10.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct TableAngles {
-    /// α, rotation about the vertical axis (yaw).
-    pub alpha_rad: f64,
-    /// β, rotation about the table's y axis (pitch).
-    pub beta_rad: f64,
-    /// γ, rotation about the table's x axis (roll).
-    pub gamma_rad: f64,
-}
-
-impl TableAngles {
-    /// The angles as `[α, β, γ]`.
-    pub fn to_array(self) -> [f64; 3] {
-        [self.alpha_rad, self.beta_rad, self.gamma_rad]
-    }
-
-    /// Angles from `[α, β, γ]`.
-    pub fn from_array([alpha_rad, beta_rad, gamma_rad]: [f64; 3]) -> Self {
-        Self {
-            alpha_rad,
-            beta_rad,
-            gamma_rad,
-        }
-    }
-}
 
 /// Why a table command failed.
 #[derive(Debug, thiserror::Error)]

@@ -358,7 +358,12 @@ impl<P: Port> ZaberTable<P> {
 
 impl<P: Port> RotaryTable for ZaberTable<P> {
     fn move_to(&mut self, target: TableAngles) -> Result<(), TableError> {
-        for (axis, angle_rad) in self.config.axes.into_iter().zip(target.to_array()) {
+        for (axis, angle_rad) in
+            self.config
+                .axes
+                .into_iter()
+                .zip([target.alpha, target.beta, target.gamma])
+        {
             let units = angle_rad * axis.units_per_rad;
             // Beyond ±2^53 the rounding is no longer exact; no stage travels that far.
             if !units.is_finite() || units.abs() > 9.0e15 {
@@ -378,9 +383,9 @@ impl<P: Port> RotaryTable for ZaberTable<P> {
     fn position(&mut self) -> Result<TableAngles, TableError> {
         let [a, b, c] = self.config.axes;
         Ok(TableAngles {
-            alpha_rad: self.read_position(a)?,
-            beta_rad: self.read_position(b)?,
-            gamma_rad: self.read_position(c)?,
+            alpha: self.read_position(a)?,
+            beta: self.read_position(b)?,
+            gamma: self.read_position(c)?,
         })
     }
 
