@@ -79,7 +79,7 @@ pub struct Measurement {
 pub struct Bench {
     scene: Scene,
     levels: NoiseLevels,
-    inclinometer_range: f64,
+    inclinometer_range_deg: f64,
     render: Option<RenderConfig>,
     readings: Noise,
     frames: Noise,
@@ -91,7 +91,7 @@ impl Bench {
         Self {
             scene,
             levels: NoiseLevels::of(config),
-            inclinometer_range: config.inclinometer.range_deg.to_radians(),
+            inclinometer_range_deg: config.inclinometer.range_deg,
             render: config.spot.render.clone(),
             readings: Noise::new(seed, Stream::Readings),
             frames: Noise::new(seed, Stream::Frames),
@@ -215,22 +215,22 @@ impl Bench {
     fn read_inclinometer(&mut self, observation: &Observation) -> InclinometerReading {
         let sigma = self.levels.inclinometer;
         let noise = [self.readings.gaussian(sigma), self.readings.gaussian(sigma)];
-        let range = self.inclinometer_range;
+        // The range is stated in degrees; saturating in degrees reports exactly ±range.
+        let range_deg = self.inclinometer_range_deg;
         let Some(tilt) = observation.tilt else {
             // Upside down: both axes far beyond any range.
             return InclinometerReading {
-                eta_deg: range.to_degrees(),
-                mu_deg: range.to_degrees(),
+                eta_deg: range_deg,
+                mu_deg: range_deg,
                 out_of_range: true,
             };
         };
-        let eta = tilt.eta + noise[0];
-        let mu = tilt.mu + noise[1];
-        let out_of_range = eta.abs() > range || mu.abs() > range;
+        let eta_deg = (tilt.eta + noise[0]).to_degrees();
+        let mu_deg = (tilt.mu + noise[1]).to_degrees();
         InclinometerReading {
-            eta_deg: eta.clamp(-range, range).to_degrees(),
-            mu_deg: mu.clamp(-range, range).to_degrees(),
-            out_of_range,
+            eta_deg: eta_deg.clamp(-range_deg, range_deg),
+            mu_deg: mu_deg.clamp(-range_deg, range_deg),
+            out_of_range: eta_deg.abs() > range_deg || mu_deg.abs() > range_deg,
         }
     }
 }
