@@ -2,8 +2,10 @@
 #![deny(unsafe_code, missing_docs)]
 #![doc = include_str!("../README.md")]
 
+pub mod calibration;
 pub mod camera;
 pub mod inclinometer;
+pub mod link;
 pub mod so3;
 pub mod station;
 pub mod table;
