@@ -39,7 +39,10 @@ pub type CalibrationBlob = ByteBuf<BLOB_LEN>;
 ///
 /// About 1 KiB because of [`RawWindow`]'s inline pixels: without `alloc` there is no `Box`, and
 /// a sensor builds one message at a time.
-#[allow(clippy::large_enum_variant, reason = "no allocator to box the raw window")]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "no allocator to box the raw window"
+)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum SensorMessage {
     /// Wire tag 0: a measured spot and tilt, one per exposure.
