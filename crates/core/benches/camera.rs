@@ -1,0 +1,62 @@
+//! `unproject` per point over every pixel corner of a 1280 × 1024 image, and `project`.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+use tscal_core::camera::{Intrinsics, Pixel};
+
+/// Every 16th pixel corner of the 1280 × 1024 image (6 561 points: the full grid's statistics
+/// at a bench-friendly size).
+fn corners() -> Vec<Pixel> {
+    let mut out = Vec::new();
+    for v in (0..=1024).step_by(16) {
+        for u in (0..=1280).step_by(16) {
+            out.push(Pixel {
+                u: f64::from(u) - 0.5,
+                v: f64::from(v) - 0.5,
+            });
+        }
+    }
+    out
+}
+
+fn bench(c: &mut Criterion) {
+    let pixels = corners();
+    let mut group = c.benchmark_group("camera");
+    group.throughput(Throughput::Elements(pixels.len() as u64));
+    for (name, k1, k2) in [("paper", 0.045, -0.007), ("strong", 0.3, -0.1)] {
+        let cam = Intrinsics {
+            ax: 2269.28,
+            ay: 2269.53,
+            u0: 628.28,
+            v0: 509.80,
+            k1,
+            k2,
+        };
+        group.bench_function(format!("unproject_{name}"), |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for p in &pixels {
+                    acc += cam.unproject(black_box(*p)).map_or(0.0, |beam| beam.x);
+                }
+                acc
+            })
+        });
+        let beams: Vec<_> = pixels
+            .iter()
+            .filter_map(|p| cam.unproject(*p).ok())
+            .collect();
+        group.bench_function(format!("project_{name}"), |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for beam in &beams {
+                    acc += cam.project(black_box(beam)).map_or(0.0, |p| p.u);
+                }
+                acc
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
