@@ -2,7 +2,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
-use tscal_core::camera::{Intrinsics, Pixel};
+use tscal_core::camera::{Intrinsics, Pixel, Unprojector};
 
 /// Every 16th pixel corner of the 1280 × 1024 image (6 561 points: the full grid's statistics
 /// at a bench-friendly size).
@@ -32,11 +32,15 @@ fn bench(c: &mut Criterion) {
             k1,
             k2,
         };
+        // The sensor builds the unprojector once, when it loads its calibration.
+        let unprojector = Unprojector::new(&cam).expect("valid intrinsics");
         group.bench_function(format!("unproject_{name}"), |b| {
             b.iter(|| {
                 let mut acc = 0.0;
                 for p in &pixels {
-                    acc += cam.unproject(black_box(*p)).map_or(0.0, |beam| beam.x);
+                    acc += unprojector
+                        .unproject(black_box(*p))
+                        .map_or(0.0, |beam| beam.x);
                 }
                 acc
             })

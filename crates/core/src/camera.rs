@@ -174,77 +174,116 @@ impl Intrinsics {
     /// Unprojects a distorted pixel to the unit beam direction in the camera frame (z > 0),
     /// the exact inverse of [`Self::project`] ([G] Eqs. 3 → 1).
     ///
-    /// The distortion is inverted by a safeguarded Newton iteration on the 1-D radial equation
-    /// `r' = r (1 + k1 r² + k2 r⁴)` from r = r', bracketed in `[0, r_max]` with
-    /// r_max = [`Self::invertible_radius`]; it converges quadratically to rounding. Where
-    /// `r'` is at or beyond the image of r_max the model is not invertible and the call fails
-    /// with [`UnprojectError::OutsideInvertibleRadius`].
+    /// A convenience for [`Unprojector::new`] then [`Unprojector::unproject`]; to unproject
+    /// many pixels with the same intrinsics, build the [`Unprojector`] once.
     pub fn unproject(&self, pixel: Pixel) -> Result<Vector3<f64>, UnprojectError> {
-        if !self.is_valid() {
+        Unprojector::new(self)?.unproject(pixel)
+    }
+}
+
+/// The inverse camera model, with the invertible radius worked out once.
+///
+/// The distortion is inverted by a safeguarded Newton iteration on the 1-D radial equation
+/// `r' = r (1 + k1 r² + k2 r⁴)` (DESIGN §3), started from one fixed-point step
+/// `r₀ = r' / (1 + k1 r'² + k2 r'⁴)` and bracketed in `[0, r_max]`, with r_max the smallest
+/// positive root of `1 + 3 k1 r² + 5 k2 r⁴` ([`Intrinsics::invertible_radius`]). It converges
+/// quadratically: two or three steps reach rounding inside the paper's image. Where `r'` is at
+/// or beyond the image of r_max the model folds back on itself, and
+/// [`UnprojectError::OutsideInvertibleRadius`] is returned instead of a wrong beam.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Unprojector {
+    intrinsics: Intrinsics,
+    /// 1/ax and 1/ay.
+    inv_scale: (f64, f64),
+    /// The invertible ideal radius r_max.
+    r_max: f64,
+    /// r_max's distorted radius: the largest r' that can be inverted.
+    rd_max: f64,
+}
+
+impl Unprojector {
+    /// Prepares the inversion of `intrinsics`; fails if a parameter is not finite or a scale
+    /// factor is not positive.
+    pub fn new(intrinsics: &Intrinsics) -> Result<Self, UnprojectError> {
+        if !intrinsics.is_valid() {
             return Err(UnprojectError::InvalidIntrinsics);
         }
-        if !(pixel.u.is_finite() && pixel.v.is_finite()) {
-            return Err(UnprojectError::NotFinite);
-        }
-        let xd = (pixel.u - self.u0) / self.ax;
-        let yd = (pixel.v - self.v0) / self.ay;
-        let rd = libm::hypot(xd, yd);
-        let r = self.undistort_radius(rd)?;
-        // rd == 0 only at the principal point, where the ideal point is the distorted one.
-        let ratio = if rd > 0.0 { r / rd } else { 1.0 };
-        let ray = Vector3::new(xd * ratio, yd * ratio, 1.0);
-        // The ray has z = 1, so its norm is at least 1: the division is safe.
-        Ok(ray / ray.norm())
-    }
-
-    /// Solves `rd = r (1 + k1 r² + k2 r⁴)` for r in the invertible range.
-    fn undistort_radius(&self, rd: f64) -> Result<f64, UnprojectError> {
-        let radial = |r: f64| {
-            let s = r * r;
-            r * (1.0 + self.k1 * s + self.k2 * s * s)
-        };
-        let slope = |r: f64| {
-            let s = r * r;
-            1.0 + 3.0 * self.k1 * s + 5.0 * self.k2 * s * s
-        };
-        let r_max = self.invertible_radius();
+        let r_max = intrinsics.invertible_radius();
         let rd_max = if r_max.is_finite() {
-            radial(r_max)
+            let s = r_max * r_max;
+            r_max * (1.0 + intrinsics.k1 * s + intrinsics.k2 * s * s)
         } else {
             f64::INFINITY
         };
-        if rd >= rd_max {
+        Ok(Self {
+            intrinsics: *intrinsics,
+            inv_scale: (1.0 / intrinsics.ax, 1.0 / intrinsics.ay),
+            r_max,
+            rd_max,
+        })
+    }
+
+    /// The unit beam in the camera frame (z > 0) whose projection is `pixel`.
+    pub fn unproject(&self, pixel: Pixel) -> Result<Vector3<f64>, UnprojectError> {
+        if !(pixel.u.is_finite() && pixel.v.is_finite()) {
+            return Err(UnprojectError::NotFinite);
+        }
+        let xd = (pixel.u - self.intrinsics.u0) * self.inv_scale.0;
+        let yd = (pixel.v - self.intrinsics.v0) * self.inv_scale.1;
+        // sqrt of the sum rather than hypot: no overflow is possible here and hypot is slow.
+        let rd = libm::sqrt(xd * xd + yd * yd);
+        let r = self.undistort_radius(rd)?;
+        // rd == 0 only at the principal point, where the ideal point is the distorted one.
+        let ratio = if rd > 0.0 { r / rd } else { 1.0 };
+        let (x, y) = (xd * ratio, yd * ratio);
+        // The ray [x, y, 1] has norm ≥ 1: the division is safe.
+        let inv_norm = 1.0 / libm::sqrt(x * x + y * y + 1.0);
+        Ok(Vector3::new(x * inv_norm, y * inv_norm, inv_norm))
+    }
+
+    /// Solves `rd = r (1 + k1 r² + k2 r⁴)` for r in `[0, r_max)`.
+    fn undistort_radius(&self, rd: f64) -> Result<f64, UnprojectError> {
+        let (k1, k2) = (self.intrinsics.k1, self.intrinsics.k2);
+        if rd >= self.rd_max {
             return Err(UnprojectError::OutsideInvertibleRadius {
                 distorted_radius: rd,
-                max_distorted_radius: rd_max,
+                max_distorted_radius: self.rd_max,
             });
         }
-        // Bracket [lo, hi] around the root of radial(r) − rd, which is increasing on [0, r_max].
-        let (mut lo, mut hi) = (0.0, r_max);
-        let mut r = if rd < r_max { rd } else { 0.5 * r_max };
+        // Bracket [lo, hi] around the root of radial(r) − rd, increasing on [0, r_max].
+        let (mut lo, mut hi) = (0.0, self.r_max);
+        let s = rd * rd;
+        let mut r = rd / (1.0 + k1 * s + k2 * s * s);
+        if !(r > lo && r < hi) {
+            r = if rd < hi { rd } else { 0.5 * hi };
+        }
         for _ in 0..MAX_RADIAL_ITERATIONS {
-            let residual = radial(r) - rd;
+            let s = r * r;
+            let residual = r * (1.0 + k1 * s + k2 * s * s) - rd;
             if residual > 0.0 {
                 hi = r;
             } else {
                 lo = r;
             }
-            let newton = r - residual / slope(r);
+            let newton = r - residual / (1.0 + 3.0 * k1 * s + 5.0 * k2 * s * s);
             // Fall back to bisection when Newton leaves the bracket (near r_max the slope → 0).
-            let next = if newton > lo && newton < hi {
+            let is_newton = newton >= lo && newton <= hi;
+            let next = if is_newton {
                 newton
             } else if hi.is_finite() {
                 0.5 * (lo + hi)
             } else {
                 2.0 * lo.max(rd)
             };
-            if libm::fabs(next - r) <= f64::EPSILON * r.max(f64::MIN_POSITIVE) {
+            let step = libm::fabs(next - r);
+            // After a Newton step of relative size ≤ 1e-9 the error is ~(1e-9)² relative
+            // (quadratic convergence): far below rounding, so nothing is left to gain.
+            if step <= 2.0 * f64::EPSILON * next || (is_newton && step <= 1e-9 * next) {
                 return Ok(next);
             }
             r = next;
         }
-        // Newton has converged to the last ulps even when the final steps oscillate by one
-        // ulp; the bracket then has collapsed onto the root.
+        // Only reachable by bisection right at r_max; the bracket has collapsed onto the root.
         Ok(r)
     }
 }
