@@ -218,7 +218,8 @@ pub fn solve_two_with_path(
     let b3_p_r3 = b3 + r3;
     let alpha = c * (a1 * b1.dot(&r1) + a2 * b2.dot(&r2)) + b3_x_r3.dot(&s);
     let beta = b3_p_r3.dot(&s);
-    let gamma = libm::hypot(alpha, beta);
+    // sqrt of the sum rather than hypot: α, β are bounded by the weights, and hypot is slow.
+    let gamma = libm::sqrt(alpha * alpha + beta * beta);
     let q = if alpha >= 0.0 {
         let k = gamma + alpha;
         let v = k * b3_x_r3 + beta * b3_p_r3;
