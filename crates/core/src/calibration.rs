@@ -40,6 +40,7 @@ use crc::{CRC_32_ISO_HDLC, Crc};
 use nalgebra::Matrix3;
 
 use crate::camera::Intrinsics;
+use crate::inclinometer::Inclinometer;
 
 /// The blob's first four bytes.
 pub const MAGIC: [u8; 4] = *b"TSCB";
@@ -276,6 +277,13 @@ impl SensorCalibration {
     /// The inclinometer's half-range on both axes, rad.
     pub fn inclinometer_range(&self) -> f64 {
         self.inclinometer_range
+    }
+
+    /// The inclinometer model with this sensor's range, for [G] Eq. 4.
+    pub fn inclinometer(&self) -> Inclinometer {
+        Inclinometer {
+            range_rad: self.inclinometer_range,
+        }
     }
 
     /// The Wahba weights from the observation variances, `pᵢ ∝ 1/σᵢ²` (DESIGN.md §3, Markley

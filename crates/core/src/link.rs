@@ -40,15 +40,16 @@
 //! | 0x0104 | `CentroidWindowAtBorder` | window cut by the image border |
 //! | 0x0105 | `CentroidInvalidImage` | buffer inconsistent with width/height/stride |
 //! | 0x0201 | `InclinometerOutOfRange` | tilt outside the instrument's range |
-//! | 0x0202 | `InclinometerNotAUnitVector` | sin²η + sin²μ > 1 |
+//! | 0x0202 | `InclinometerInconsistent` | sin²η + sin²μ > 1 |
 //! | 0x0203 | `InclinometerNotFinite` | non-finite tilt |
 //! | 0x0204 | `InclinometerReadFailed` | no answer / SPI CRC from the inclinometer |
+//! | 0x0205 | `InclinometerUpsideDown` | up vector below the inclinometer's xy plane |
 //! | 0x0301 | `UnprojectOutsideRadius` | spot outside the invertible radius |
 //! | 0x0302 | `UnprojectInvalidIntrinsics` | intrinsics unusable |
 //! | 0x0303 | `UnprojectNotFinite` | non-finite pixel or beam |
 //! | 0x0401 | `WahbaParallel` | beam and up vectors parallel |
-//! | 0x0402 | `WahbaDegenerate` | zero vector, non-positive weight |
-//! | 0x0403 | `WahbaNotFinite` | non-finite input or result |
+//! | 0x0402 | `WahbaDegenerate` | zero/non-finite vector, bad weight, < 2 observations |
+//! | 0x0403 | `WahbaSvdFailed` | the 3 × 3 SVD did not converge |
 //! | 0x0501 | `StationNoReading` | no station reading received yet |
 //! | 0x0502 | `StationInvalid` | non-finite angles, V outside [0, π] |
 //! | 0x0601 | `CalibrationMissing` | no valid calibration stored |
@@ -83,6 +84,7 @@
 mod bytes;
 mod decoder;
 pub mod messages;
+mod remote;
 mod status;
 
 pub use bytes::ByteBuf;

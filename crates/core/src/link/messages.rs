@@ -8,8 +8,12 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use super::bytes::ByteBuf;
+use super::remote::{PixelShape, StationAnglesShape, TiltShape};
 use super::status::{StatusCode, StatusFlags};
 use crate::calibration::BLOB_LEN;
+use crate::camera::Pixel;
+use crate::inclinometer::Tilt;
+use crate::station::StationAngles;
 
 /// One frame's content: a sequence number and a message.
 ///
@@ -93,10 +97,9 @@ pub enum Command {
 /// The spot's position and the centroid's quality record, for one exposure.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SpotSummary {
-    /// Centroid column, distorted (as measured) image coordinates, px.
-    pub u: f64,
-    /// Centroid row, px.
-    pub v: f64,
+    /// The centroid in distorted (as measured) image coordinates, px.
+    #[serde(with = "PixelShape")]
+    pub centroid: Pixel,
     /// Sum of the background-subtracted intensities in the window, counts.
     pub energy: f64,
     /// Brightest pixel value, counts.
@@ -117,10 +120,9 @@ pub struct Observation {
     pub t_us: u64,
     /// The spot.
     pub spot: SpotSummary,
-    /// Inclinometer tilt η (about the inclinometer's x reading axis, [G] Eq. 4), rad.
-    pub eta: f64,
-    /// Inclinometer tilt μ ([G] Eq. 4), rad.
-    pub mu: f64,
+    /// The inclinometer's reading ([G] Eq. 4), rad.
+    #[serde(with = "TiltShape")]
+    pub tilt: Tilt,
     /// The sensor's state.
     pub flags: StatusFlags,
 }
@@ -233,10 +235,9 @@ pub struct Status {
 pub struct StationReading {
     /// The host's clock when the station answered, µs (the host's epoch; the sensor only logs it).
     pub t_us: u64,
-    /// Horizontal angle Hz (DESIGN.md §2), rad.
-    pub hz: f64,
-    /// Zenith angle V, rad.
-    pub v: f64,
+    /// Hz and V (DESIGN.md §2), rad.
+    #[serde(with = "StationAnglesShape")]
+    pub angles: StationAngles,
 }
 
 /// The largest raw window side, px.

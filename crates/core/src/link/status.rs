@@ -7,6 +7,9 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::LinkError;
 use crate::calibration::{BlobError, CalibrationError};
+use crate::camera::UnprojectError;
+use crate::inclinometer::InclinometerError;
+use crate::wahba::WahbaError;
 
 /// What went wrong (or `Ok`), one code per failure class of the core and the firmware.
 ///
@@ -15,8 +18,10 @@ use crate::calibration::{BlobError, CalibrationError};
 /// 0x04 Wahba, 0x05 station reading, 0x06 calibration blob, 0x07 link). A frame carrying a code
 /// this build does not know is rejected as [`LinkError::Malformed`].
 ///
-/// The pipeline maps the core's errors into these codes; the expected mapping is given on each
-/// variant (error types named as in `CORE_API.md`).
+/// Each variant names the core error it stands for; `From` impls give the mapping for the
+/// inclinometer, camera, Wahba, calibration and link errors. The centroid's codes are matched by
+/// hand by the pipeline until its error type is on main (expected variants: no spot, more than
+/// one spot, saturated, window at the border, invalid image).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u16)]
 #[non_exhaustive]
@@ -37,12 +42,14 @@ pub enum StatusCode {
     CentroidInvalidImage = 0x0105,
     /// A tilt reading outside the inclinometer's range (`InclinometerError::OutOfRange`).
     InclinometerOutOfRange = 0x0201,
-    /// `sin²η + sin²μ > 1` (`InclinometerError::NotAUnitVector`).
-    InclinometerNotAUnitVector = 0x0202,
+    /// `sin²η + sin²μ > 1`: no attitude gives these readings (`InclinometerError::Inconsistent`).
+    InclinometerInconsistent = 0x0202,
     /// A non-finite tilt reading (`InclinometerError::NotFinite`).
     InclinometerNotFinite = 0x0203,
     /// The inclinometer did not answer or failed its own CRC (firmware's SPI driver).
     InclinometerReadFailed = 0x0204,
+    /// The up vector is below the inclinometer's xy plane (`InclinometerError::UpsideDown`).
+    InclinometerUpsideDown = 0x0205,
     /// The spot lies outside the region where the distortion can be inverted
     /// (`UnprojectError::OutsideInvertibleRadius`).
     UnprojectOutsideRadius = 0x0301,
@@ -53,14 +60,15 @@ pub enum StatusCode {
     /// The beam and up vectors are parallel in the camera or station frame, so the attitude is
     /// undetermined (`WahbaError::ParallelObservations`).
     WahbaParallel = 0x0401,
-    /// A zero vector, a non-positive weight or another degenerate input to the Wahba solver
-    /// (every other `WahbaError` variant except non-finite).
+    /// A zero or non-finite vector, a weight that is not positive and finite, or fewer than two
+    /// observations (`WahbaError::DegenerateVector`, `InvalidWeight`, `TooFewObservations`).
     WahbaDegenerate = 0x0402,
-    /// A non-finite input or result in the Wahba solver.
-    WahbaNotFinite = 0x0403,
+    /// The 3 × 3 SVD did not converge (`WahbaError::SvdFailed`).
+    WahbaSvdFailed = 0x0403,
     /// No station reading has been received since start-up: no beam vector `t_v`.
     StationNoReading = 0x0501,
-    /// A station reading with non-finite angles or V outside [0, π] (`StationError`).
+    /// A station reading with non-finite angles or V outside [0, π] (checked by the firmware
+    /// before [`beam_in_station`](crate::station::beam_in_station)).
     StationInvalid = 0x0502,
     /// No valid calibration is stored: the sensor streams observations, not attitudes.
     CalibrationMissing = 0x0601,
@@ -95,7 +103,7 @@ pub enum StatusCode {
 
 impl StatusCode {
     /// Every code, in wire order.
-    pub const ALL: [StatusCode; 31] = [
+    pub const ALL: [StatusCode; 32] = [
         Self::Ok,
         Self::CentroidNoSpot,
         Self::CentroidMultipleSpots,
@@ -103,15 +111,16 @@ impl StatusCode {
         Self::CentroidWindowAtBorder,
         Self::CentroidInvalidImage,
         Self::InclinometerOutOfRange,
-        Self::InclinometerNotAUnitVector,
+        Self::InclinometerInconsistent,
         Self::InclinometerNotFinite,
         Self::InclinometerReadFailed,
+        Self::InclinometerUpsideDown,
         Self::UnprojectOutsideRadius,
         Self::UnprojectInvalidIntrinsics,
         Self::UnprojectNotFinite,
         Self::WahbaParallel,
         Self::WahbaDegenerate,
-        Self::WahbaNotFinite,
+        Self::WahbaSvdFailed,
         Self::StationNoReading,
         Self::StationInvalid,
         Self::CalibrationMissing,
@@ -161,6 +170,39 @@ impl<'de> Deserialize<'de> for StatusCode {
                 &"a status code known to this build",
             )
         })
+    }
+}
+
+impl From<InclinometerError> for StatusCode {
+    fn from(error: InclinometerError) -> Self {
+        match error {
+            InclinometerError::OutOfRange { .. } => Self::InclinometerOutOfRange,
+            InclinometerError::NotFinite { .. } => Self::InclinometerNotFinite,
+            InclinometerError::Inconsistent => Self::InclinometerInconsistent,
+            InclinometerError::UpsideDown => Self::InclinometerUpsideDown,
+        }
+    }
+}
+
+impl From<UnprojectError> for StatusCode {
+    fn from(error: UnprojectError) -> Self {
+        match error {
+            UnprojectError::OutsideInvertibleRadius { .. } => Self::UnprojectOutsideRadius,
+            UnprojectError::NotFinite => Self::UnprojectNotFinite,
+            UnprojectError::InvalidIntrinsics => Self::UnprojectInvalidIntrinsics,
+        }
+    }
+}
+
+impl From<WahbaError> for StatusCode {
+    fn from(error: WahbaError) -> Self {
+        match error {
+            WahbaError::ParallelObservations => Self::WahbaParallel,
+            WahbaError::TooFewObservations { .. }
+            | WahbaError::DegenerateVector { .. }
+            | WahbaError::InvalidWeight { .. } => Self::WahbaDegenerate,
+            WahbaError::SvdFailed => Self::WahbaSvdFailed,
+        }
     }
 }
 

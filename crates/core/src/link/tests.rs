@@ -8,6 +8,9 @@ use serde::de::DeserializeOwned;
 
 use super::*;
 use crate::calibration::BLOB_LEN;
+use crate::camera::Pixel;
+use crate::inclinometer::Tilt;
+use crate::station::StationAngles;
 
 /// CRC-32/ISO-HDLC, declared here again so the tests do not trust the module's constant.
 const TEST_CRC: Crc<u32> = Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
@@ -80,16 +83,14 @@ fn observation() -> impl Strategy<Value = Observation> {
                 Observation {
                     t_us,
                     spot: SpotSummary {
-                        u,
-                        v,
+                        centroid: Pixel { u, v },
                         energy,
                         peak,
                         saturated_px,
                         window_width,
                         window_height,
                     },
-                    eta,
-                    mu,
+                    tilt: Tilt { eta, mu },
                     flags,
                 }
             },
@@ -181,8 +182,12 @@ fn command() -> impl Strategy<Value = Command> {
 
 fn host_message() -> impl Strategy<Value = HostMessage> {
     prop_oneof![
-        (any::<u64>(), float(), float())
-            .prop_map(|(t_us, hz, v)| HostMessage::StationReading(StationReading { t_us, hz, v })),
+        (any::<u64>(), float(), float()).prop_map(|(t_us, hz, v)| HostMessage::StationReading(
+            StationReading {
+                t_us,
+                angles: StationAngles { hz, v },
+            }
+        )),
         blob().prop_map(HostMessage::CalibrationUpload),
         command().prop_map(HostMessage::Command),
     ]
@@ -238,6 +243,45 @@ where
 }
 
 proptest! {
+    // The decoder is a parser of untrusted bytes: fuzz it longer than the default 256 cases.
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn sensor_decoder_resynchronises_after_garbage(
+        garbage in prop::collection::vec(any::<u8>(), 0..3000),
+        frame in sensor_frame(),
+    ) {
+        check_resync(&garbage, &frame)?;
+    }
+
+    #[test]
+    fn host_decoder_resynchronises_after_garbage(
+        garbage in prop::collection::vec(any::<u8>(), 0..3000),
+        frame in host_frame(),
+    ) {
+        check_resync(&garbage, &frame)?;
+    }
+
+    #[test]
+    fn resynchronises_after_sparse_garbage(
+        // Few zeros: long runs that overflow the buffer or look like COBS.
+        garbage in prop::collection::vec(prop::sample::select(std::vec![0u8, 1, 2, 0xFE, 0xFF, 0x42]), 0..2500),
+        frame in sensor_frame(),
+    ) {
+        check_resync(&garbage, &frame)?;
+    }
+
+    #[test]
+    fn valid_crc_over_random_bodies_never_panics(body in prop::collection::vec(any::<u8>(), 0..1100)) {
+        // Random bodies with a correct CRC reach postcard: a frame or `Malformed`, never a panic.
+        let (results, _) = decode_all::<SensorMessage>(&frame_from_body(&body));
+        prop_assert_eq!(results.len(), 1);
+        let (results, _) = decode_all::<HostMessage>(&frame_from_body(&body));
+        prop_assert_eq!(results.len(), 1);
+    }
+}
+
+proptest! {
     #[test]
     fn sensor_frames_round_trip(frame in sensor_frame()) {
         let (results, stats) = decode_all::<SensorMessage>(&encoded(&frame));
@@ -275,46 +319,12 @@ proptest! {
     }
 
     #[test]
-    fn sensor_decoder_resynchronises_after_garbage(
-        garbage in prop::collection::vec(any::<u8>(), 0..3000),
-        frame in sensor_frame(),
-    ) {
-        check_resync(&garbage, &frame)?;
-    }
-
-    #[test]
-    fn host_decoder_resynchronises_after_garbage(
-        garbage in prop::collection::vec(any::<u8>(), 0..3000),
-        frame in host_frame(),
-    ) {
-        check_resync(&garbage, &frame)?;
-    }
-
-    #[test]
-    fn resynchronises_after_sparse_garbage(
-        // Few zeros: long runs that overflow the buffer or look like COBS.
-        garbage in prop::collection::vec(prop::sample::select(std::vec![0u8, 1, 2, 0xFE, 0xFF, 0x42]), 0..2500),
-        frame in sensor_frame(),
-    ) {
-        check_resync(&garbage, &frame)?;
-    }
-
-    #[test]
     fn resynchronises_after_a_truncated_frame(frame in sensor_frame(), next in sensor_frame(), cut in any::<prop::sample::Index>()) {
         let first = encoded(&frame);
         // Cut at least the last stuffed byte: a frame missing only its trailing delimiter is
         // still whole, as the next frame's leading delimiter ends it.
         let garbage = &first[..cut.index(first.len() - 1)];
         check_resync(garbage, &next)?;
-    }
-
-    #[test]
-    fn valid_crc_over_random_bodies_never_panics(body in prop::collection::vec(any::<u8>(), 0..1100)) {
-        // Random bodies with a correct CRC reach postcard: a frame or `Malformed`, never a panic.
-        let (results, _) = decode_all::<SensorMessage>(&frame_from_body(&body));
-        prop_assert_eq!(results.len(), 1);
-        let (results, _) = decode_all::<HostMessage>(&frame_from_body(&body));
-        prop_assert_eq!(results.len(), 1);
     }
 
     #[test]
@@ -527,6 +537,56 @@ fn status_codes_are_unique_and_round_trip() {
 }
 
 #[test]
+fn core_errors_map_to_their_codes() {
+    use crate::camera::UnprojectError;
+    use crate::inclinometer::{InclinometerError, TiltAxis};
+    use crate::wahba::WahbaError;
+    let out_of_range = InclinometerError::OutOfRange {
+        axis: TiltAxis::X,
+        value_rad: 0.3,
+        range_rad: 0.26,
+    };
+    let cases = [
+        (StatusCode::from(out_of_range), 0x0201),
+        (InclinometerError::Inconsistent.into(), 0x0202),
+        (
+            InclinometerError::NotFinite { axis: TiltAxis::Y }.into(),
+            0x0203,
+        ),
+        (InclinometerError::UpsideDown.into(), 0x0205),
+        (
+            UnprojectError::OutsideInvertibleRadius {
+                distorted_radius: 1.0,
+                max_distorted_radius: 0.5,
+            }
+            .into(),
+            0x0301,
+        ),
+        (UnprojectError::InvalidIntrinsics.into(), 0x0302),
+        (UnprojectError::NotFinite.into(), 0x0303),
+        (WahbaError::ParallelObservations.into(), 0x0401),
+        (WahbaError::TooFewObservations { count: 1 }.into(), 0x0402),
+        (WahbaError::DegenerateVector { index: 0 }.into(), 0x0402),
+        (WahbaError::InvalidWeight { index: 1 }.into(), 0x0402),
+        (WahbaError::SvdFailed.into(), 0x0403),
+        (
+            LinkError::Crc {
+                stored: 0,
+                computed: 1,
+            }
+            .into(),
+            0x0702,
+        ),
+        (LinkError::TooShort { len: 2 }.into(), 0x0702),
+        (LinkError::Cobs.into(), 0x0703),
+        (LinkError::Oversize.into(), 0x0704),
+    ];
+    for (status, code) in cases {
+        assert_eq!(status.code(), code, "{status}");
+    }
+}
+
+#[test]
 fn blob_errors_map_to_their_codes() {
     use crate::calibration::{BlobError, CalibrationError};
     let cases = [
@@ -572,16 +632,20 @@ fn golden_sensor_frames() -> [(SensorFrame, &'static str); 5] {
     let observation = Observation {
         t_us: 1_000_000,
         spot: SpotSummary {
-            u: 640.5,
-            v: 512.25,
+            centroid: Pixel {
+                u: 640.5,
+                v: 512.25,
+            },
             energy: 12345.0,
             peak: 200,
             saturated_px: 0,
             window_width: 16,
             window_height: 16,
         },
-        eta: 0.001,
-        mu: -0.002,
+        tilt: Tilt {
+            eta: 0.001,
+            mu: -0.002,
+        },
         flags: StatusFlags::CALIBRATED.union(StatusFlags::STREAMING),
     };
     let attitude = Attitude {
@@ -653,8 +717,7 @@ fn golden_sensor_frames() -> [(SensorFrame, &'static str); 5] {
 fn golden_host_frames() -> [(HostFrame, &'static str); 3] {
     let reading = StationReading {
         t_us: 123_456_789,
-        hz: 1.25,
-        v: 1.5,
+        angles: StationAngles { hz: 1.25, v: 1.5 },
     };
     let blob = ByteBuf::new(&[0xAA; 3]).unwrap();
     [
