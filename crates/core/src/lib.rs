@@ -4,6 +4,7 @@
 
 pub mod calibration;
 pub mod camera;
+pub mod centroid;
 pub mod inclinometer;
 pub mod link;
 pub mod so3;
