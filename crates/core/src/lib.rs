@@ -7,6 +7,7 @@ pub mod camera;
 pub mod centroid;
 pub mod inclinometer;
 pub mod link;
+pub mod pipeline;
 pub mod so3;
 pub mod station;
 pub mod table;

@@ -8,6 +8,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use super::LinkError;
 use crate::calibration::{BlobError, CalibrationError};
 use crate::camera::UnprojectError;
+use crate::centroid::CentroidError;
 use crate::inclinometer::InclinometerError;
 use crate::wahba::WahbaError;
 
@@ -170,6 +171,24 @@ impl<'de> Deserialize<'de> for StatusCode {
                 &"a status code known to this build",
             )
         })
+    }
+}
+
+impl From<CentroidError> for StatusCode {
+    fn from(error: CentroidError) -> Self {
+        match error {
+            CentroidError::NoSpot { .. } => Self::CentroidNoSpot,
+            CentroidError::TwoSpots { .. } => Self::CentroidMultipleSpots,
+            CentroidError::Saturated { .. } => Self::CentroidSaturated,
+            CentroidError::WindowClipped { .. } | CentroidError::SpotLargerThanWindow { .. } => {
+                Self::CentroidWindowAtBorder
+            }
+            CentroidError::ZeroSize { .. }
+            | CentroidError::StrideTooSmall { .. }
+            | CentroidError::SliceTooShort { .. }
+            | CentroidError::InvalidConfig { .. }
+            | CentroidError::ImageSmallerThanWindow { .. } => Self::CentroidInvalidImage,
+        }
     }
 }
 
