@@ -22,6 +22,23 @@
 //! Sizes: a body is at most [`MAX_BODY_LEN`] bytes (a full 32 × 32 raw window), an encoded frame
 //! with both delimiters at most [`MAX_ENCODED_LEN`] bytes.
 //!
+//! # Conversation
+//!
+//! - Each host frame is answered by a [`Status`] with `reply_to = Some(seq)` of that frame —
+//!   `Ok`, or the code saying why it was refused — except: [`Command::ReadCalibration`] is
+//!   answered by [`SensorMessage::Calibration`], [`Command::RequestRawWindow`] by a
+//!   [`RawWindow`] (each, when impossible, by a `Status` with `CalibrationMissing` /
+//!   `RawWindowUnavailable`), and a valid [`StationReading`] is not answered (an invalid one
+//!   gets `StationInvalid`). A [`HostMessage::CalibrationUpload`] is stored only when
+//!   [`SensorCalibration::decode`](crate::calibration::SensorCalibration::decode) accepts it;
+//!   its answer is `Ok` or the blob's `Calibration*` code.
+//! - A host frame the sensor's decoder rejects gets a `Status` with `LinkCrc`, `LinkCobs`,
+//!   `LinkOversize` or `UnknownMessage`, `reply_to` being the frame's `seq` when it could be
+//!   read ([`LinkError::Malformed`]), else `None`.
+//! - While streaming, each exposure gives an [`Observation`], then an [`Attitude`] with the same
+//!   `t_us` when a calibration and a station reading are there; a refused exposure gives a
+//!   `Status` with the pipeline's code and `t_us`, `reply_to = None`.
+//!
 //! # Decoding
 //!
 //! [`Decoder`] takes bytes one at a time ([`Decoder::push`]) or as slices ([`Decoder::feed`])
