@@ -55,7 +55,8 @@
 //! | 0x0102 | `CentroidMultipleSpots` | two or more spots |
 //! | 0x0103 | `CentroidSaturated` | too many saturated pixels |
 //! | 0x0104 | `CentroidWindowAtBorder` | window cut by the image border |
-//! | 0x0105 | `CentroidInvalidImage` | buffer inconsistent with width/height/stride |
+//! | 0x0105 | `CentroidInvalidImage` | buffer or centroid configuration inconsistent |
+//! | 0x0106 | `CentroidSpotLargerThanWindow` | spot reaches the background ring (defocus) |
 //! | 0x0201 | `InclinometerOutOfRange` | tilt outside the instrument's range |
 //! | 0x0202 | `InclinometerInconsistent` | sin²η + sin²μ > 1 |
 //! | 0x0203 | `InclinometerNotFinite` | non-finite tilt |

@@ -19,28 +19,30 @@ use crate::wahba::WahbaError;
 /// 0x04 Wahba, 0x05 station reading, 0x06 calibration blob, 0x07 link). A frame carrying a code
 /// this build does not know is rejected as [`LinkError::Malformed`].
 ///
-/// Each variant names the core error it stands for; `From` impls give the mapping for the
-/// inclinometer, camera, Wahba, calibration and link errors. The centroid's codes are matched by
-/// hand by the pipeline until its error type is on main (expected variants: no spot, more than
-/// one spot, saturated, window at the border, invalid image).
+/// Each variant names the core error it stands for; the `From` impls below are the mapping
+/// (centroid, inclinometer, camera, Wahba, calibration and link errors), and the pipeline's
+/// `PipelineError::status_code` goes through them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u16)]
 #[non_exhaustive]
 pub enum StatusCode {
     /// No error; the answer to a ping or an accepted command.
     Ok = 0x0000,
-    /// No spot above the threshold in the window (`CentroidError` no-spot variant): beam blocked
-    /// or off the sensor.
+    /// No spot above the threshold (`CentroidError::NoSpot`): beam blocked or off the sensor.
     CentroidNoSpot = 0x0101,
-    /// More than one spot (`CentroidError` two-spots variant): a reflection or stray light.
+    /// More than one spot (`CentroidError::TwoSpots`): a reflection or stray light.
     CentroidMultipleSpots = 0x0102,
-    /// Too many saturated pixels (`CentroidError` saturated variant): exposure too long.
+    /// Too many saturated pixels (`CentroidError::Saturated`): exposure too long.
     CentroidSaturated = 0x0103,
-    /// The spot's window is cut by the image border (`CentroidError` border variant).
+    /// The spot's window is cut by the image border (`CentroidError::WindowClipped`).
     CentroidWindowAtBorder = 0x0104,
-    /// The image buffer is inconsistent with its width, height or stride (`CentroidError`'s
-    /// invalid-image variant): a firmware bug, not a measurement.
+    /// The image buffer or the centroid's configuration is inconsistent (`CentroidError::ZeroSize`,
+    /// `StrideTooSmall`, `SliceTooShort`, `InvalidConfig`, `ImageSmallerThanWindow`): a firmware
+    /// bug, not a measurement.
     CentroidInvalidImage = 0x0105,
+    /// The spot reaches the window's background ring (`CentroidError::SpotLargerThanWindow`):
+    /// defocused, or the window is too small for it.
+    CentroidSpotLargerThanWindow = 0x0106,
     /// A tilt reading outside the inclinometer's range (`InclinometerError::OutOfRange`).
     InclinometerOutOfRange = 0x0201,
     /// `sin²η + sin²μ > 1`: no attitude gives these readings (`InclinometerError::Inconsistent`).
@@ -104,13 +106,14 @@ pub enum StatusCode {
 
 impl StatusCode {
     /// Every code, in wire order.
-    pub const ALL: [StatusCode; 32] = [
+    pub const ALL: [StatusCode; 33] = [
         Self::Ok,
         Self::CentroidNoSpot,
         Self::CentroidMultipleSpots,
         Self::CentroidSaturated,
         Self::CentroidWindowAtBorder,
         Self::CentroidInvalidImage,
+        Self::CentroidSpotLargerThanWindow,
         Self::InclinometerOutOfRange,
         Self::InclinometerInconsistent,
         Self::InclinometerNotFinite,
@@ -180,9 +183,8 @@ impl From<CentroidError> for StatusCode {
             CentroidError::NoSpot { .. } => Self::CentroidNoSpot,
             CentroidError::TwoSpots { .. } => Self::CentroidMultipleSpots,
             CentroidError::Saturated { .. } => Self::CentroidSaturated,
-            CentroidError::WindowClipped { .. } | CentroidError::SpotLargerThanWindow { .. } => {
-                Self::CentroidWindowAtBorder
-            }
+            CentroidError::WindowClipped { .. } => Self::CentroidWindowAtBorder,
+            CentroidError::SpotLargerThanWindow { .. } => Self::CentroidSpotLargerThanWindow,
             CentroidError::ZeroSize { .. }
             | CentroidError::StrideTooSmall { .. }
             | CentroidError::SliceTooShort { .. }

@@ -537,6 +537,91 @@ fn status_codes_are_unique_and_round_trip() {
 }
 
 #[test]
+fn centroid_errors_map_to_their_codes() {
+    use crate::centroid::CentroidError;
+    let centre = Pixel { u: 10.0, v: 20.0 };
+    let cases = [
+        (
+            CentroidError::NoSpot {
+                col: 0,
+                row: 0,
+                peak_adu: 3,
+                background_adu: 2.0,
+                noise_adu: 1.0,
+                core_pixels: 0,
+            },
+            0x0101,
+        ),
+        (
+            CentroidError::TwoSpots {
+                first: centre,
+                second_col: 1,
+                second_row: 2,
+            },
+            0x0102,
+        ),
+        (
+            CentroidError::Saturated {
+                centre,
+                saturated_pixels: 9,
+                allowed: 2,
+            },
+            0x0103,
+        ),
+        (
+            CentroidError::WindowClipped {
+                centre_col: 1,
+                centre_row: 1,
+                half_window_px: 8,
+                width: 64,
+                height: 64,
+            },
+            0x0104,
+        ),
+        (
+            CentroidError::ZeroSize {
+                width: 0,
+                height: 4,
+            },
+            0x0105,
+        ),
+        (
+            CentroidError::StrideTooSmall {
+                stride: 3,
+                width: 4,
+            },
+            0x0105,
+        ),
+        (CentroidError::SliceTooShort { len: 3, needed: 4 }, 0x0105),
+        (
+            CentroidError::InvalidConfig {
+                field: "threshold",
+                reason: "negative",
+            },
+            0x0105,
+        ),
+        (
+            CentroidError::ImageSmallerThanWindow {
+                width: 4,
+                height: 4,
+                window_side_px: 17,
+            },
+            0x0105,
+        ),
+        (
+            CentroidError::SpotLargerThanWindow {
+                centre,
+                ring_fraction: 0.5,
+            },
+            0x0106,
+        ),
+    ];
+    for (error, code) in cases {
+        assert_eq!(StatusCode::from(error).code(), code, "{error:?}");
+    }
+}
+
+#[test]
 fn core_errors_map_to_their_codes() {
     use crate::camera::UnprojectError;
     use crate::inclinometer::{InclinometerError, TiltAxis};
