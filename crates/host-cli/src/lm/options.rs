@@ -1,0 +1,91 @@
+//! Solver options (MINPACK-like defaults) and the reasons it stops.
+
+use super::{EvalError, Robust};
+
+/// Options of [`solve`](super::solve). The defaults follow MINPACK `lmder` (the Moré radius
+/// rules, `100·(n+1)` evaluations) with two changes: tolerances tightened to 1e-10, because
+/// metrology fits must not stop short of the solution (MINPACK's √ε ≈ 1.5e-8 and Ceres' 1e-6
+/// do; `shared/reference/algorithms.md` §1.3), and an initial step bound of 1 instead of 100
+/// (inside MINPACK's recommended 0.1–100): with 100 the first step of NIST's BoxBOD from start 1
+/// jumps onto the `b2 → ∞` plateau, and MGH09 from start 1 needs 500 instead of 95 iterations.
+///
+/// With `ftol` the parameters are within about `√(ftol·(m − n))` of their own standard deviation
+/// of the minimum (2e-4 σ for the sensor calibration at the default); set 1e-15 to go to the
+/// limit of double precision.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Relative cost reduction tolerance: stop when both the actual and the predicted relative
+    /// reduction of the cost in a step are at most `ftol` (MINPACK info 1).
+    pub ftol: f64,
+    /// Relative step tolerance: stop when the trust radius `Δ ≤ xtol·‖D m‖`, with `m` the
+    /// [`tangent magnitudes`](super::Problem::tangent_magnitudes) (MINPACK info 2).
+    pub xtol: f64,
+    /// Gradient tolerance: stop when the largest cosine between the (weighted) residual vector
+    /// and a Jacobian column is at most `gtol` (MINPACK info 4).
+    pub gtol: f64,
+    /// Initial trust radius as a multiple of `‖D m‖` (MINPACK `factor`).
+    pub step_bound: f64,
+    /// Cap on outer iterations (Jacobian evaluations after the first).
+    pub max_iterations: usize,
+    /// Cap on residual evaluations; `None` means MINPACK's `100·(n+1)`.
+    pub max_evaluations: Option<usize>,
+    /// Consecutive failed trial evaluations ([`EvalError`] or non-finite values) tolerated before
+    /// giving up with [`Termination::EvaluationFailed`]; each failure shrinks Δ tenfold.
+    pub max_failed_evaluations: usize,
+    /// Robust loss over residual blocks; `None` is plain least squares.
+    pub robust: Option<Robust>,
+    /// Relative singular-value threshold of the column-normalised Jacobian below which the
+    /// normal matrix counts as singular at the solution (its parameters undeterminable).
+    pub singular_tolerance: f64,
+    /// Compute the covariance at the solution (one extra SVD).
+    pub covariance: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            ftol: 1e-10,
+            xtol: 1e-10,
+            gtol: 1e-10,
+            step_bound: 1.0,
+            max_iterations: 200,
+            max_evaluations: None,
+            max_failed_evaluations: 5,
+            robust: None,
+            singular_tolerance: 1e-10,
+            covariance: true,
+        }
+    }
+}
+
+/// Why the solver stopped. The first three are convergence; the others mean the returned
+/// parameters are the best found but not certified optimal.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Termination {
+    /// The gradient is orthogonal to the residual to within `gtol` (or is zero: the residuals
+    /// vanished).
+    GradientSmall,
+    /// The trust radius shrank below `xtol` relative to the parameters' scale.
+    StepSmall,
+    /// The actual and predicted relative cost reductions are below `ftol`.
+    CostReductionSmall,
+    /// `max_iterations` reached.
+    IterationLimit,
+    /// `max_evaluations` reached.
+    EvaluationLimit,
+    /// The model predicts no decrease although the gradient is not small, or the trust radius
+    /// collapsed to machine precision: the problem is singular or badly scaled there.
+    NoProgress,
+    /// `max_failed_evaluations` consecutive trial points could not be evaluated; the last error.
+    EvaluationFailed(EvalError),
+}
+
+impl Termination {
+    /// Whether this is one of the convergence tests (gradient, step, cost reduction).
+    pub fn converged(&self) -> bool {
+        matches!(
+            self,
+            Termination::GradientSmall | Termination::StepSmall | Termination::CostReductionSmall
+        )
+    }
+}
