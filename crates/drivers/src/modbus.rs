@@ -263,7 +263,7 @@ impl<P: Port> Master<P> {
         // Stale bytes (a late reply, line noise) would shift the framing: drop them first.
         let _ = self
             .transport
-            .drain(Duration::from_millis(1), Duration::from_millis(10));
+            .discard_stale(Duration::from_millis(20), self.timeout);
         self.transport
             .write_all(&frame)
             .map_err(|e| (shown.clone(), String::new(), e.into()))?;

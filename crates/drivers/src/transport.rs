@@ -110,6 +110,8 @@ pub struct Transport<P> {
     port: P,
     rx: Vec<u8>,
     max_frame: usize,
+    /// The last read ended in a timeout: a late reply may still be on its way.
+    late_reply_possible: bool,
 }
 
 /// How a read ends.
@@ -128,6 +130,7 @@ impl<P: Port> Transport<P> {
             port,
             rx: Vec::new(),
             max_frame: DEFAULT_MAX_FRAME,
+            late_reply_possible: false,
         }
     }
 
@@ -204,6 +207,24 @@ impl<P: Port> Transport<P> {
         }
     }
 
+    /// Discards input left over from earlier exchanges; call it before writing a request.
+    /// Normally that is what is buffered or has already arrived (no waiting); after a read
+    /// timed out, a late reply may still be coming, so it waits until the line has been quiet
+    /// for `quiet_after_timeout` (at most `max_wait`). Returns the number of bytes discarded.
+    pub fn discard_stale(
+        &mut self,
+        quiet_after_timeout: Duration,
+        max_wait: Duration,
+    ) -> Result<usize, TransportError> {
+        let quiet = if self.late_reply_possible {
+            quiet_after_timeout
+        } else {
+            Duration::ZERO
+        };
+        self.late_reply_possible = false;
+        Ok(self.drain(quiet, max_wait)?.len())
+    }
+
     fn read_framed(
         &mut self,
         framing: Framing,
@@ -217,6 +238,7 @@ impl<P: Port> Transport<P> {
             }
             let elapsed = start.elapsed();
             if elapsed >= timeout {
+                self.late_reply_possible = true;
                 return Err(TransportError::TimedOut {
                     waited: elapsed,
                     partial: self.rx.clone(),

@@ -30,15 +30,30 @@ fn config(checksum: bool) -> ZaberConfig {
     }
 }
 
+/// The command the driver must send as its `id`-th message to `device axis`, and the device's
+/// answer `reply_tail` (reply flag, status, warning flag, data), without checksums.
+fn exchange(id: u8, device: u8, axis: u8, command: &str, reply_tail: &str) -> [common::Step; 2] {
+    let command = if command.is_empty() {
+        String::new()
+    } else {
+        format!(" {command}")
+    };
+    [
+        expect(&format!("/{device} {axis} {id:02}{command}\n")),
+        reply(&format!("@{device:02} {axis} {id:02} {reply_tail}\r\n")),
+    ]
+}
+
 #[test]
 fn checksum_examples_from_the_manual() {
     assert_eq!(zaber::checksum("1"), 0xCF);
     assert_eq!(zaber::checksum("0 0 5"), 0x2B);
-    assert_eq!(zaber::encode_command(0, 0, "5", true), "/0 0 5:2B\n");
+    assert_eq!(zaber::encode_command(0, 0, None, "5", true), "/0 0 5:2B\n");
     assert_eq!(
-        zaber::encode_command(1, 1, "move abs 10000", false),
+        zaber::encode_command(1, 1, None, "move abs 10000", false),
         "/1 1 move abs 10000\n"
     );
+    assert_eq!(zaber::encode_command(1, 1, Some(7), "", false), "/1 1 07\n");
 }
 
 #[test]
@@ -82,69 +97,61 @@ fn reply_parsing() {
 
 #[test]
 fn move_settle_and_read_back() {
-    let mut port = ScriptedPort::new([
-        expect("/1 1 move abs 1500\n"),
-        reply("@01 1 OK BUSY -- 0\r\n"),
-        expect("/1 2 move abs -250\n"),
-        reply("@01 2 OK BUSY -- 0\r\n"),
-        expect("/2 1 move abs 0\n"),
-        reply("@02 1 OK IDLE -- 0\r\n"),
+    let script = [
+        exchange(1, 1, 1, "move abs 1500", "OK BUSY -- 0"),
+        exchange(2, 1, 2, "move abs -250", "OK BUSY -- 0"),
+        exchange(3, 2, 1, "move abs 0", "OK IDLE -- 0"),
         // First poll: axis 1/1 still moving.
-        expect("/1 1\n"),
-        reply("@01 1 OK BUSY -- 0\r\n"),
-        expect("/1 2\n"),
-        reply("@01 2 OK IDLE -- 0\r\n"),
-        expect("/2 1\n"),
-        reply("@02 1 OK IDLE -- 0\r\n"),
-        // Second poll: all idle (an info line and an alert in between are skipped).
-        expect("/1 1\n"),
-        reply("#01 1 moving home\r\n!01 1 IDLE --\r\n@01 1 OK IDLE -- 0\r\n"),
-        expect("/1 2\n"),
-        reply("@01 2 OK IDLE -- 0\r\n"),
-        expect("/2 1\n"),
-        reply("@02 1 OK IDLE -- 0\r\n"),
-        expect("/1 1 get pos\n"),
-        reply("@01 1 OK IDLE -- 1500\r\n"),
-        expect("/1 2 get pos\n"),
-        reply("@01 2 OK IDLE -- -250\r\n"),
-        expect("/2 1 get pos\n"),
-        reply("@02 1 OK IDLE -- 0\r\n"),
-        expect("/1 1 stop\n"),
-        reply("@01 1 OK IDLE -- 0\r\n"),
-        expect("/1 2 stop\n"),
-        reply("@01 2 OK IDLE -- 0\r\n"),
-        expect("/2 1 stop\n"),
-        reply("@02 1 OK IDLE -- 0\r\n"),
-    ]);
+        exchange(4, 1, 1, "", "OK BUSY -- 0"),
+        exchange(5, 1, 2, "", "OK IDLE -- 0"),
+        exchange(6, 2, 1, "", "OK IDLE -- 0"),
+        // Second poll: all idle.
+        exchange(7, 1, 1, "", "OK IDLE -- 0"),
+        exchange(8, 1, 2, "", "OK IDLE -- 0"),
+        exchange(9, 2, 1, "", "OK IDLE -- 0"),
+        exchange(10, 1, 1, "get pos", "OK IDLE -- 1500"),
+        exchange(11, 1, 2, "get pos", "OK IDLE -- -250"),
+        exchange(12, 2, 1, "get pos", "OK IDLE -- 0"),
+        exchange(13, 1, 1, "stop", "OK IDLE -- 0"),
+        exchange(14, 1, 2, "stop", "OK IDLE -- 0"),
+        exchange(15, 2, 1, "stop", "OK IDLE -- 0"),
+    ];
+    let mut port = ScriptedPort::new(script.into_iter().flatten());
     let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
-    table
-        .move_to(TableAngles {
-            alpha: 1.5,
-            beta: -0.25,
-            gamma: 0.0,
-        })
-        .unwrap();
-    let settled = table.wait_settled(Duration::from_secs(1)).unwrap();
-    assert_eq!(
-        settled,
-        TableAngles {
-            alpha: 1.5,
-            beta: -0.25,
-            gamma: 0.0
-        }
-    );
+    let target = TableAngles {
+        alpha: 1.5,
+        beta: -0.25,
+        gamma: 0.0,
+    };
+    table.move_to(target).unwrap();
+    assert_eq!(table.wait_settled(Duration::from_secs(1)).unwrap(), target);
     table.stop().unwrap();
     drop(table);
     port.finish();
+}
+
+/// Info lines, alerts, noise and a late reply to an earlier message id are all skipped.
+#[test]
+fn late_replies_and_info_lines_are_skipped() {
+    let mut port = ScriptedPort::new([
+        expect("/1 1 01 get pos\n"),
+        reply("#01 1 01 some info\r\n!01 1 IDLE --\r\n\x07x@01 1 99 OK IDLE -- 5\r\n"),
+        reply("@01 1 01 OK IDLE -- 42\r\n"),
+    ]);
+    let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
+    // Only the α axis is scripted: its reading arrives, then β's request goes unanswered.
+    let e = table.position().unwrap_err();
+    assert!(matches!(e.kind, TableFailure::Transport(_)), "{e}");
+    assert_eq!(e.request, "/1 2 02 get pos");
 }
 
 #[test]
 fn checksummed_commands() {
     let mut steps = Vec::new();
     for (body, reply_body) in [
-        ("1 1 get pos", "01 1 OK IDLE -- 42"),
-        ("1 2 get pos", "01 2 OK IDLE -- -7"),
-        ("2 1 get pos", "02 1 OK IDLE -- 0"),
+        ("1 1 01 get pos", "01 1 01 OK IDLE -- 42"),
+        ("1 2 02 get pos", "01 2 02 OK IDLE -- -7"),
+        ("2 1 03 get pos", "02 1 03 OK IDLE -- 0"),
     ] {
         steps.push(expect(&format!("/{body}:{:02X}\n", zaber::checksum(body))));
         steps.push(reply(&format!(
@@ -153,10 +160,10 @@ fn checksummed_commands() {
         )));
     }
     steps.push(expect(&format!(
-        "/1 1 get pos:{:02X}\n",
-        zaber::checksum("1 1 get pos")
+        "/1 1 04 get pos:{:02X}\n",
+        zaber::checksum("1 1 04 get pos")
     )));
-    steps.push(reply("@01 1 OK IDLE -- 42\r\n"));
+    steps.push(reply("@01 1 04 OK IDLE -- 42\r\n"));
     let mut port = ScriptedPort::new(steps);
     let mut table = ZaberTable::new(Transport::new(&mut port), config(true));
     let position = table.position().unwrap();
@@ -177,12 +184,11 @@ fn checksummed_commands() {
 
 #[test]
 fn rejections_faults_and_bad_targets_are_errors() {
-    let mut port = ScriptedPort::new([
-        expect("/1 1 move abs 99000\n"),
-        reply("@01 1 RJ IDLE -- BADDATA\r\n"),
-        expect("/1 1 move abs 0\n"),
-        reply("@01 1 OK IDLE FS 0\r\n"),
-    ]);
+    let script = [
+        exchange(1, 1, 1, "move abs 99000", "RJ IDLE -- BADDATA"),
+        exchange(2, 1, 1, "move abs 0", "OK IDLE FS 0"),
+    ];
+    let mut port = ScriptedPort::new(script.into_iter().flatten());
     let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
     let e = table
         .move_to(TableAngles {
@@ -195,8 +201,8 @@ fn rejections_faults_and_bad_targets_are_errors() {
         matches!(&e.kind, TableFailure::Rejected(reason) if reason == "BADDATA"),
         "{e}"
     );
-    assert_eq!(e.request, "/1 1 move abs 99000");
-    assert_eq!(e.reply, "@01 1 RJ IDLE -- BADDATA");
+    assert_eq!(e.request, "/1 1 01 move abs 99000");
+    assert_eq!(e.reply, "@01 1 01 RJ IDLE -- BADDATA");
     let e = table
         .move_to(TableAngles {
             alpha: 0.0,
@@ -226,22 +232,19 @@ fn rejections_faults_and_bad_targets_are_errors() {
 #[test]
 fn a_table_that_never_settles_times_out() {
     let mut steps = Vec::new();
-    for _ in 0..3 {
-        for (cmd, rep) in [
-            ("/1 1\n", "@01 1 OK BUSY -- 0\r\n"),
-            ("/1 2\n", "@01 2 OK IDLE -- 0\r\n"),
-            ("/2 1\n", "@02 1 OK IDLE -- 0\r\n"),
-        ] {
-            steps.push(expect(cmd));
-            steps.push(reply(rep));
-        }
+    for poll in 0..2u8 {
+        steps.extend(exchange(3 * poll + 1, 1, 1, "", "OK BUSY -- 0"));
+        steps.extend(exchange(3 * poll + 2, 1, 2, "", "OK IDLE -- 0"));
+        steps.extend(exchange(3 * poll + 3, 2, 1, "", "OK IDLE -- 0"));
     }
     let mut port = ScriptedPort::new(steps);
     let mut cfg = config(false);
     cfg.poll_interval = Duration::from_millis(20);
     let mut table = ZaberTable::new(Transport::new(&mut port), cfg);
-    let e = table.wait_settled(Duration::from_millis(30)).unwrap_err();
+    let e = table.wait_settled(Duration::from_millis(10)).unwrap_err();
     assert!(matches!(e.kind, TableFailure::NotSettled(_)), "{e}");
+    drop(table);
+    port.finish();
 }
 
 mod fuzz {
@@ -261,9 +264,9 @@ mod fuzz {
         }
 
         #[test]
-        fn reply_round_trips(device in 0u8..100, axis in 0u8..10, accepted: bool, busy: bool,
+        fn reply_round_trips(device in 0u8..100, axis in 0u8..10, id in proptest::option::of(0u8..100), accepted: bool, busy: bool,
                              flag in "[A-Z-]{2}", data in "[A-Z0-9-]{1,8}( [0-9]{1,4}){0,2}", checksum: bool) {
-            let reply = zaber::Reply { device, axis, accepted, busy, flag, data };
+            let reply = zaber::Reply { device, axis, id, accepted, busy, flag, data };
             let line = zaber::encode_reply(&reply, checksum);
             prop_assert_eq!(zaber::parse_reply(line.trim_end()).unwrap(), reply);
         }

@@ -122,7 +122,6 @@ pub struct GeoComClient<P> {
     transport: Transport<P>,
     config: GeoComConfig,
     last_tr_id: u16,
-    drain_before_next: bool,
     stats: GeoComStats,
 }
 
@@ -133,7 +132,6 @@ impl<P: Port> GeoComClient<P> {
             transport,
             config,
             last_tr_id: 0,
-            drain_before_next: false,
             stats: GeoComStats::default(),
         }
     }
@@ -159,7 +157,13 @@ impl<P: Port> GeoComClient<P> {
         self.transport
             .write_all(b"\n")
             .map_err(|e| self.error("\\n", "", e.into()))?;
-        self.drain();
+        // Whatever the instrument still had to say before the wake-up is of no interest.
+        if let Ok(bytes) = self
+            .transport
+            .drain(self.config.drain_quiet, self.config.timeout)
+        {
+            self.stats.drained_bytes += bytes.len() as u64;
+        }
         self.call(&super::rpc::NullProc).map(|_| ())
     }
 
@@ -169,14 +173,19 @@ impl<P: Port> GeoComClient<P> {
     }
 
     /// Calls `rpc`, waiting at most `timeout` for its reply. Replies carrying another
-    /// transaction id are skipped; a timeout makes the next call drain the input first.
+    /// transaction id are skipped; after a timeout the next call first waits for the line to
+    /// go quiet and discards what arrives (see [`Transport::discard_stale`]).
     pub fn call_with_timeout<R: Rpc>(
         &mut self,
         rpc: &R,
         timeout: Duration,
     ) -> Result<Reply<R::Output>, GeoComError> {
-        if self.drain_before_next {
-            self.drain();
+        // A failing discard is not this call's error; the read below will report it.
+        if let Ok(count) = self
+            .transport
+            .discard_stale(self.config.drain_quiet, self.config.timeout)
+        {
+            self.stats.drained_bytes += count as u64;
         }
         let tr_id = self.next_tr_id();
         let request = codec::encode_request(R::NUMBER, tr_id, &rpc.params(), self.config.checksum)
@@ -223,7 +232,6 @@ impl<P: Port> GeoComClient<P> {
                 Err(e) => {
                     if let TransportError::TimedOut { partial, .. } = &e {
                         self.stats.timeouts += 1;
-                        self.drain_before_next = true;
                         if !partial.is_empty() {
                             last_line = printable(partial);
                         }
@@ -255,17 +263,6 @@ impl<P: Port> GeoComClient<P> {
             }
             return Ok((reply.to_owned(), frame));
         }
-    }
-
-    fn drain(&mut self) {
-        // A failing drain is not an error of this call; the next read will report it.
-        if let Ok(bytes) = self
-            .transport
-            .drain(self.config.drain_quiet, self.config.timeout)
-        {
-            self.stats.drained_bytes += bytes.len() as u64;
-        }
-        self.drain_before_next = false;
     }
 
     fn next_tr_id(&mut self) -> u16 {

@@ -227,9 +227,10 @@ impl<P: Port> Inclinometer for BwInclinometer<P> {
             reply: hex(reply),
             kind,
         };
+        // Stale bytes (a late reply, line noise) are dropped first.
         let _ = self
             .transport
-            .drain(Duration::from_millis(1), Duration::from_millis(10));
+            .discard_stale(Duration::from_millis(20), self.config.timeout);
         self.transport
             .write_all(&request)
             .map_err(|e| fail(&[], e.into()))?;

@@ -1,9 +1,12 @@
 //! Zaber ASCII protocol (Zaber ASCII Protocol Manual, <https://www.zaber.com/protocol-manual>):
 //!
 //! ```text
-//! command: /<device> <axis> <command> [<args>][:<CC>]\n        /1 1 move abs 10000
-//! reply:   @<dd> <a> <OK|RJ> <IDLE|BUSY> <flag> <data>[:<CC>]\r\n   @01 1 OK IDLE -- 0
+//! command: /<device> <axis> [<id>] <command> [<args>][:<CC>]\n     /1 1 07 move abs 10000
+//! reply:   @<dd> <a> [<id>] <OK|RJ> <IDLE|BUSY> <flag> <data>[:<CC>]\r\n   @01 1 07 OK IDLE -- 0
 //! ```
+//!
+//! The optional message id (0…99) is echoed in the reply; the driver sends one with every
+//! command so a late reply to a timed-out command is recognised and skipped.
 //!
 //! `CC` is two upper-case hex digits, `(−Σ bytes between the start character and ':') mod 256`
 //! (`/1:CF`). Lines starting `#` (info) and `!` (alerts) are not replies and are skipped. The
@@ -29,8 +32,17 @@ pub fn checksum(body: &str) -> u8 {
 
 /// Encodes a command line addressed to one axis, terminator included. `command` is the
 /// command with its arguments (`"move abs 10000"`); an empty command asks for the status.
-pub fn encode_command(device: u8, axis: u8, command: &str, with_checksum: bool) -> String {
+pub fn encode_command(
+    device: u8,
+    axis: u8,
+    id: Option<u8>,
+    command: &str,
+    with_checksum: bool,
+) -> String {
     let mut body = format!("{device} {axis}");
+    if let Some(id) = id {
+        body.push_str(&format!(" {id:02}"));
+    }
     if !command.is_empty() {
         body.push(' ');
         body.push_str(command);
@@ -49,6 +61,8 @@ pub struct Reply {
     pub device: u8,
     /// The answering axis (0 for the whole device).
     pub axis: u8,
+    /// The echoed message id, if the command had one.
+    pub id: Option<u8>,
     /// `OK` (true) or `RJ` (false).
     pub accepted: bool,
     /// `BUSY` (true) or `IDLE` (false).
@@ -118,11 +132,18 @@ pub fn parse_reply(line: &str) -> Result<Reply, ParseError> {
     let rest = line.strip_prefix('@').ok_or(ParseError::NotAReply)?;
     let body = verified_body(rest)?;
     let mut fields: Vec<&str> = body.split(' ').collect();
-    // An optional message id sits between axis and flag; this driver never sends ids, but
-    // tolerates them.
-    if fields.len() > 2 && fields[2].bytes().all(|b| b.is_ascii_digit()) && !fields[2].is_empty() {
-        fields.remove(2);
-    }
+    // The optional message id sits between axis and reply flag.
+    let id = match fields.get(2) {
+        Some(text) if !text.is_empty() && text.bytes().all(|b| b.is_ascii_digit()) => {
+            let id = text.parse::<u8>().map_err(|_| ParseError::BadField {
+                field: "id",
+                text: (*text).to_owned(),
+            })?;
+            fields.remove(2);
+            Some(id)
+        }
+        _ => None,
+    };
     if fields.len() < 6 {
         return Err(ParseError::TooFewFields(fields.len()));
     }
@@ -149,6 +170,7 @@ pub fn parse_reply(line: &str) -> Result<Reply, ParseError> {
     Ok(Reply {
         device: number("device", fields[0])?,
         axis: number("axis", fields[1])?,
+        id,
         accepted: choice("reply flag", fields[2], "OK", "RJ")?,
         busy: choice("status", fields[3], "BUSY", "IDLE")?,
         flag: fields[4].to_owned(),
@@ -158,8 +180,9 @@ pub fn parse_reply(line: &str) -> Result<Reply, ParseError> {
 
 /// Encodes a reply line, terminator included (for the virtual table).
 pub fn encode_reply(reply: &Reply, with_checksum: bool) -> String {
+    let id = reply.id.map(|id| format!(" {id:02}")).unwrap_or_default();
     let body = format!(
-        "{:02} {} {} {} {} {}",
+        "{:02} {}{id} {} {} {} {}",
         reply.device,
         reply.axis,
         if reply.accepted { "OK" } else { "RJ" },
@@ -181,6 +204,8 @@ pub struct Command {
     pub device: u8,
     /// Addressed axis (0 = all axes of the device).
     pub axis: u8,
+    /// The message id to echo, if any.
+    pub id: Option<u8>,
     /// The command words and arguments, space-separated (empty for a status query).
     pub words: Vec<String>,
 }
@@ -200,9 +225,21 @@ pub fn parse_command(line: &str) -> Result<Command, ParseError> {
     };
     let device = number("device")?;
     let axis = number("axis")?;
+    let mut words = words.peekable();
+    let id = match words.peek() {
+        Some(text) if text.bytes().all(|b| b.is_ascii_digit()) => {
+            let text = words.next().unwrap_or_default();
+            Some(text.parse::<u8>().map_err(|_| ParseError::BadField {
+                field: "id",
+                text: text.to_owned(),
+            })?)
+        }
+        _ => None,
+    };
     Ok(Command {
         device,
         axis,
+        id,
         words: words.map(str::to_owned).collect(),
     })
 }
@@ -264,7 +301,7 @@ pub struct ZaberConfig {
 pub struct ZaberTable<P> {
     transport: Transport<P>,
     config: ZaberConfig,
-    drain_before_next: bool,
+    last_id: u8,
 }
 
 impl<P: Port> ZaberTable<P> {
@@ -273,20 +310,25 @@ impl<P: Port> ZaberTable<P> {
         Self {
             transport,
             config,
-            drain_before_next: false,
+            last_id: 0,
         }
     }
 
     /// Sends `command` to `axis` and returns its reply; `RJ` and fault flags become errors.
     fn exchange(&mut self, axis: ZaberAxis, command: &str) -> Result<Reply, TableError> {
-        if self.drain_before_next {
-            // A failing drain is not this call's error; the read below will report it.
-            let _ = self
-                .transport
-                .drain(Duration::from_millis(20), self.config.timeout);
-            self.drain_before_next = false;
-        }
-        let line = encode_command(axis.device, axis.axis, command, self.config.checksum);
+        // A failing discard is not this call's error; the read below will report it.
+        let _ = self
+            .transport
+            .discard_stale(Duration::from_millis(20), self.config.timeout);
+        self.last_id = (self.last_id + 1) % 100;
+        let id = self.last_id;
+        let line = encode_command(
+            axis.device,
+            axis.axis,
+            Some(id),
+            command,
+            self.config.checksum,
+        );
         let request = line.trim_end().to_owned();
         let fail = |reply: &str, kind| DriverError {
             instrument: self.config.instrument.clone(),
@@ -304,10 +346,7 @@ impl<P: Port> ZaberTable<P> {
                 Ok(raw) => raw,
                 Err(e) => {
                     let partial = match &e {
-                        TransportError::TimedOut { partial, .. } => {
-                            self.drain_before_next = true;
-                            printable(partial)
-                        }
+                        TransportError::TimedOut { partial, .. } => printable(partial),
                         _ => String::new(),
                     };
                     return Err(fail(&partial, e.into()));
@@ -326,8 +365,8 @@ impl<P: Port> ZaberTable<P> {
                     .into(),
                 ));
             }
-            if (reply.device, reply.axis) != (axis.device, axis.axis) {
-                continue; // a late reply from another axis
+            if (reply.device, reply.axis, reply.id) != (axis.device, axis.axis, Some(id)) {
+                continue; // a late reply to an earlier command
             }
             if !reply.accepted {
                 return Err(fail(&raw, TableFailure::Rejected(reply.data)));

@@ -1,0 +1,479 @@
+//! Each driver against its virtual instrument over a real pseudo-terminal pair, with every
+//! fault switched on once: the driver either recovers or fails with the expected typed error,
+//! and works again once the fault is gone (except after the device vanished).
+
+use std::f64::consts::FRAC_PI_2;
+use std::fmt::Debug;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use tscal_core::table::TableAngles;
+use tscal_drivers::error::DriverError;
+use tscal_drivers::geocom::rpc::*;
+use tscal_drivers::geocom::{GeoComClient, GeoComConfig, GeoComFailure, ReturnCode};
+use tscal_drivers::inclinometer::bwsensing::{BwConfig, BwInclinometer};
+use tscal_drivers::inclinometer::modbus::{
+    AngleRegister, ModbusInclinometer, ModbusInclinometerConfig, RegisterFormat, RegisterMap,
+};
+use tscal_drivers::inclinometer::{Inclinometer, InclinometerFailure, TiltStatus};
+use tscal_drivers::modbus::ReadFunction;
+use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
+use tscal_drivers::table::{RotaryTable, TableFailure};
+use tscal_drivers::transport::{Transport, TransportError};
+use tscal_sim::instruments::inclinometer::VirtualInclinometer;
+use tscal_sim::instruments::table::{VirtualTable, VirtualTableConfig};
+use tscal_sim::instruments::ts15::{Ts15, Ts15Identity};
+use tscal_sim::instruments::{
+    BenchPhysics, Faults, SharedPhysics, SimplePhysics, VirtualInstrument,
+};
+
+const TIMEOUT: Duration = Duration::from_millis(300);
+
+fn physics() -> (Arc<Mutex<SimplePhysics>>, SharedPhysics) {
+    let simple = Arc::new(Mutex::new(SimplePhysics::paper_like()));
+    let shared: SharedPhysics = simple.clone();
+    (simple, shared)
+}
+
+/// How a driver's failures look, for the fault drill.
+struct Expectations<K> {
+    timed_out: fn(&K) -> bool,
+    corrupted: fn(&K) -> bool,
+    disconnected: fn(&K) -> bool,
+    /// Whether leading garbage is skipped (line and 0x77 protocols) or makes one call fail
+    /// with a frame error (Modbus RTU, which has no start byte).
+    garbage_is_skipped: bool,
+}
+
+fn timed_out(e: &TransportError) -> bool {
+    matches!(e, TransportError::TimedOut { .. })
+}
+
+fn disconnected(e: &TransportError) -> bool {
+    matches!(e, TransportError::Disconnected(_))
+}
+
+/// Runs `call` through every fault in turn; `call` is one complete driver operation.
+fn drill<T: Debug, K: Debug + std::fmt::Display>(
+    faults: &Faults,
+    expect: Expectations<K>,
+    mut call: impl FnMut() -> Result<T, DriverError<K>>,
+) {
+    call().expect("healthy instrument");
+
+    faults.drop_replies(1);
+    let e = call().expect_err("dropped reply");
+    assert!((expect.timed_out)(&e.kind), "dropped reply: {e}");
+    call().expect("recovered after a dropped reply");
+
+    faults.set_reply_delay(TIMEOUT * 3 / 2);
+    let e = call().expect_err("late reply");
+    assert!((expect.timed_out)(&e.kind), "late reply: {e}");
+    faults.set_reply_delay(Duration::ZERO);
+    call().expect("recovered after a late reply");
+    call().expect("the late reply did not confuse the next call");
+
+    faults.garbage_before(1);
+    if expect.garbage_is_skipped {
+        call().expect("garbage before a reply is skipped");
+    } else {
+        let e = call().expect_err("garbage shifts the frame");
+        assert!((expect.corrupted)(&e.kind), "garbage: {e}");
+    }
+    call().expect("recovered after garbage");
+
+    faults.corrupt_replies(1);
+    let e = call().expect_err("corrupted reply");
+    assert!((expect.corrupted)(&e.kind), "corrupted reply: {e}");
+    call().expect("recovered after a corrupted reply");
+
+    faults.vanish_after(0);
+    std::thread::sleep(Duration::from_millis(20));
+    let e = call().expect_err("vanished device");
+    assert!((expect.disconnected)(&e.kind), "vanished device: {e}");
+}
+
+fn ts15(
+    physics: SharedPhysics,
+    checksum: bool,
+) -> (VirtualInstrument, GeoComClient<serialport::TTYPort>) {
+    let mut device =
+        VirtualInstrument::spawn("TS15", Ts15::new(Ts15Identity::default()), physics).unwrap();
+    let mut config = GeoComConfig::new("virtual TS15");
+    config.checksum = checksum;
+    config.timeout = TIMEOUT;
+    config.drain_quiet = Duration::from_millis(50);
+    let client = GeoComClient::new(Transport::new(device.take_port().unwrap()), config);
+    (device, client)
+}
+
+fn lock_on(ts: &mut GeoComClient<serialport::TTYPort>) {
+    ts.call(&SetUserAtrState { on: true }).unwrap();
+    ts.call(&SetUserLockState { on: true }).unwrap();
+    ts.call(&FineAdjust {
+        search_hz_rad: 0.02,
+        search_v_rad: 0.02,
+    })
+    .unwrap();
+    ts.call(&LockIn).unwrap();
+}
+
+#[test]
+fn ts15_tracks_the_prism_as_the_table_moves() {
+    let (simple, shared) = physics();
+    let (_device, mut ts) = ts15(shared, false);
+    ts.wake().unwrap();
+    assert_eq!(ts.call(&GetInstrumentName).unwrap().value, "TS15");
+    assert_eq!(ts.call(&GetInstrumentNo).unwrap().value, 1_234_567);
+    assert_eq!(
+        ts.call(&GetSwVersion).unwrap().value,
+        SwVersion {
+            release: 1,
+            version: 50,
+            subversion: 0
+        }
+    );
+    // Lock needs ATR, lock-in needs lock and a fine adjustment.
+    let e = ts.call(&SetUserLockState { on: true }).unwrap_err();
+    assert!(
+        matches!(e.kind, GeoComFailure::Instrument(ReturnCode::AutNotEnabled)),
+        "{e}"
+    );
+    ts.call(&SetUserAtrState { on: true }).unwrap();
+    let e = ts.call(&LockIn).unwrap_err();
+    assert!(
+        matches!(e.kind, GeoComFailure::Instrument(ReturnCode::MotNotLock)),
+        "{e}"
+    );
+    lock_on(&mut ts);
+    assert_eq!(
+        ts.call(&ReadLockStatus).unwrap().value,
+        LockStatus::LockedIn
+    );
+    ts.call(&SetPrismType {
+        prism: PrismType::Mini360,
+    })
+    .unwrap();
+    ts.call(&DoMeasure {
+        program: MeasurePrg::RtrkDist,
+        inc_mode: IncMode::Auto,
+    })
+    .unwrap();
+
+    for alpha in [0.0, 0.3, -0.2] {
+        let target = TableAngles {
+            alpha,
+            beta: 0.05,
+            gamma: 0.0,
+        };
+        let expected = {
+            let mut bench = simple.lock().unwrap();
+            bench.move_table(&target);
+            bench.station_reading().unwrap()
+        };
+        let full = ts
+            .call(&GetFullMeas {
+                wait_ms: 1000,
+                inc_mode: IncMode::Auto,
+            })
+            .unwrap();
+        assert_eq!(full.warning, None);
+        // GeoCOM doubles travel as shortest round-trip decimals: exact.
+        assert_eq!(full.value.angles, expected.angles);
+        assert_eq!(full.value.slope_distance_m, Some(expected.slope_distance_m));
+        let simple_mea = ts
+            .call(&GetSimpleMea {
+                wait_ms: 1000,
+                inc_mode: IncMode::Auto,
+            })
+            .unwrap()
+            .value;
+        assert_eq!(simple_mea.angles, expected.angles);
+        let one = ts
+            .call(&GetAngle1 {
+                inc_mode: IncMode::Measure,
+            })
+            .unwrap()
+            .value;
+        assert_eq!(one.face, Face::One);
+        assert!(one.angles.v < std::f64::consts::PI && (one.angles.v - FRAC_PI_2).abs() < 0.1);
+    }
+}
+
+#[test]
+fn ts15_lost_lock_is_reported_and_recovered() {
+    let (_simple, shared) = physics();
+    let (device, mut ts) = ts15(shared, false);
+    lock_on(&mut ts);
+    device.faults().lose_lock();
+    let measured = ts
+        .call(&GetFullMeas {
+            wait_ms: 1000,
+            inc_mode: IncMode::Auto,
+        })
+        .unwrap();
+    assert_eq!(measured.warning, Some(ReturnCode::TmcAngleOk));
+    assert_eq!(measured.value.slope_distance_m, None);
+    assert_eq!(
+        ts.call(&ReadLockStatus).unwrap().value,
+        LockStatus::LockedOut
+    );
+    // Lock-in alone is not enough after losing the prism: fine adjust first.
+    let e = ts.call(&LockIn).unwrap_err();
+    assert!(
+        matches!(e.kind, GeoComFailure::Instrument(ReturnCode::AutNoTarget)),
+        "{e}"
+    );
+    ts.call(&FineAdjust {
+        search_hz_rad: 0.02,
+        search_v_rad: 0.02,
+    })
+    .unwrap();
+    ts.call(&LockIn).unwrap();
+    assert_eq!(
+        ts.call(&ReadLockStatus).unwrap().value,
+        LockStatus::LockedIn
+    );
+    assert!(
+        ts.call(&GetFullMeas {
+            wait_ms: 1000,
+            inc_mode: IncMode::Auto
+        })
+        .unwrap()
+        .value
+        .slope_distance_m
+        .is_some()
+    );
+}
+
+#[test]
+fn ts15_fault_drill_with_checksums() {
+    let (_simple, shared) = physics();
+    let (device, mut ts) = ts15(shared, true);
+    lock_on(&mut ts);
+    drill(
+        device.faults(),
+        Expectations {
+            timed_out: |k| matches!(k, GeoComFailure::Transport(e) if timed_out(e)),
+            corrupted: |k| matches!(k, GeoComFailure::Malformed(_)),
+            disconnected: |k| matches!(k, GeoComFailure::Transport(e) if disconnected(e)),
+            garbage_is_skipped: true,
+        },
+        || {
+            ts.call(&GetFullMeas {
+                wait_ms: 1000,
+                inc_mode: IncMode::Auto,
+            })
+        },
+    );
+    let stats = ts.stats();
+    assert!(stats.timeouts >= 2 && stats.noise_lines >= 1, "{stats:?}");
+}
+
+/// 10 000 units per radian: positions read back to 1e-4 rad.
+const UNITS_PER_RAD: f64 = 10_000.0;
+
+fn table_config(checksum: bool) -> ZaberConfig {
+    let axis = |device, axis| ZaberAxis {
+        device,
+        axis,
+        units_per_rad: UNITS_PER_RAD,
+    };
+    ZaberConfig {
+        instrument: "virtual table".into(),
+        axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
+        checksum,
+        timeout: TIMEOUT,
+        poll_interval: Duration::from_millis(5),
+        settle_dwell: Duration::ZERO,
+        commands: ZaberCommands::default(),
+    }
+}
+
+fn table(
+    physics: SharedPhysics,
+    checksum: bool,
+) -> (VirtualInstrument, ZaberTable<serialport::TTYPort>) {
+    let config = table_config(checksum);
+    let virtual_config = VirtualTableConfig {
+        axes: config.axes,
+        commands: config.commands.clone(),
+        speed_rad_per_s: 10.0,
+        limit_rad: 3.2,
+    };
+    let mut device =
+        VirtualInstrument::spawn("table", VirtualTable::new(virtual_config), physics).unwrap();
+    let driver = ZaberTable::new(Transport::new(device.take_port().unwrap()), config);
+    (device, driver)
+}
+
+#[test]
+fn table_moves_the_bench_and_other_instruments_see_it() {
+    let (simple, shared) = physics();
+    let (_table_device, mut table) = table(shared.clone(), false);
+    let (_incl_device, mut incl) = modbus_inclinometer(shared);
+    let target = TableAngles {
+        alpha: 0.5,
+        beta: -0.1,
+        gamma: 0.05,
+    };
+    table.move_to(target).unwrap();
+    let settled = table.wait_settled(Duration::from_secs(2)).unwrap();
+    for (got, want) in [
+        (settled.alpha, 0.5),
+        (settled.beta, -0.1),
+        (settled.gamma, 0.05),
+    ] {
+        assert!((got - want).abs() <= 0.5 / UNITS_PER_RAD, "{settled:?}");
+    }
+    assert_eq!(
+        simple.lock().unwrap().table,
+        TableAngles {
+            alpha: 0.5,
+            beta: -0.1,
+            gamma: 0.05
+        }
+    );
+    // up_in_r = [−sin β, sin γ cos β, cos γ cos β] ([G] Eq. 16) → η = −β, μ = asin(sin γ cos β).
+    let tilt = incl.read_tilt().unwrap().tilt;
+    assert!((tilt.eta - 0.1).abs() < 1e-5, "{tilt:?}");
+    assert!(
+        (tilt.mu - (0.05f64.sin() * 0.1f64.cos()).asin()).abs() < 1e-5,
+        "{tilt:?}"
+    );
+    // A target beyond the travel is rejected; stop answers.
+    let e = table
+        .move_to(TableAngles {
+            alpha: 4.0,
+            beta: 0.0,
+            gamma: 0.0,
+        })
+        .unwrap_err();
+    assert!(
+        matches!(&e.kind, TableFailure::Rejected(r) if r == "BADDATA"),
+        "{e}"
+    );
+    table.stop().unwrap();
+}
+
+#[test]
+fn table_fault_drill_with_checksums() {
+    let (_simple, shared) = physics();
+    let (device, mut table) = table(shared, true);
+    drill(
+        device.faults(),
+        Expectations {
+            timed_out: |k| matches!(k, TableFailure::Transport(e) if timed_out(e)),
+            corrupted: |k| matches!(k, TableFailure::Malformed(_)),
+            disconnected: |k| matches!(k, TableFailure::Transport(e) if disconnected(e)),
+            garbage_is_skipped: true,
+        },
+        || table.position(),
+    );
+}
+
+fn register_map() -> RegisterMap {
+    RegisterMap {
+        slave: 7,
+        function: ReadFunction::Holding,
+        eta: AngleRegister {
+            address: 0x20,
+            format: RegisterFormat::I32(tscal_drivers::inclinometer::modbus::WordOrder::HighFirst),
+            deg_per_unit: 1e-6,
+        },
+        mu: AngleRegister {
+            address: 0x22,
+            format: RegisterFormat::I32(tscal_drivers::inclinometer::modbus::WordOrder::HighFirst),
+            deg_per_unit: 1e-6,
+        },
+        status: Some(0x24),
+        range_rad: 15f64.to_radians(),
+    }
+}
+
+fn modbus_inclinometer(
+    physics: SharedPhysics,
+) -> (VirtualInstrument, ModbusInclinometer<serialport::TTYPort>) {
+    let mut device = VirtualInstrument::spawn(
+        "inclinometer",
+        VirtualInclinometer::Modbus(register_map()),
+        physics,
+    )
+    .unwrap();
+    let config = ModbusInclinometerConfig {
+        instrument: "virtual inclinometer".into(),
+        timeout: TIMEOUT,
+        map: register_map(),
+    };
+    let driver =
+        ModbusInclinometer::new(Transport::new(device.take_port().unwrap()), config).unwrap();
+    (device, driver)
+}
+
+fn inclinometer_expectations() -> Expectations<InclinometerFailure> {
+    Expectations {
+        timed_out: |k| matches!(k, InclinometerFailure::Transport(e) if timed_out(e)),
+        corrupted: |k| {
+            matches!(
+                k,
+                InclinometerFailure::Modbus(_) | InclinometerFailure::Bwsensing(_)
+            )
+        },
+        disconnected: |k| matches!(k, InclinometerFailure::Transport(e) if disconnected(e)),
+        garbage_is_skipped: false,
+    }
+}
+
+#[test]
+fn modbus_inclinometer_fault_drill() {
+    let (simple, shared) = physics();
+    let (device, mut incl) = modbus_inclinometer(shared);
+    simple.lock().unwrap().move_table(&TableAngles {
+        alpha: 0.0,
+        beta: 0.3,
+        gamma: 0.0,
+    });
+    // 0.3 rad ≈ 17.2° is beyond the ±15° range: flagged by the device's status register.
+    assert_eq!(incl.read_tilt().unwrap().status, TiltStatus::DeviceFlag(1));
+    simple.lock().unwrap().move_table(&TableAngles {
+        alpha: 0.0,
+        beta: 0.01,
+        gamma: 0.0,
+    });
+    drill(device.faults(), inclinometer_expectations(), || {
+        incl.read_tilt()
+    });
+}
+
+#[test]
+fn bwsensing_inclinometer_fault_drill() {
+    let (simple, shared) = physics();
+    let mut device = VirtualInstrument::spawn(
+        "BWM826",
+        VirtualInclinometer::Bwsensing { address: 3 },
+        shared,
+    )
+    .unwrap();
+    let config = BwConfig {
+        instrument: "virtual BWM826".into(),
+        address: 3,
+        timeout: TIMEOUT,
+        range_rad: 15f64.to_radians(),
+    };
+    let mut incl = BwInclinometer::new(Transport::new(device.take_port().unwrap()), config);
+    simple.lock().unwrap().move_table(&TableAngles {
+        alpha: 0.0,
+        beta: -0.02,
+        gamma: 0.01,
+    });
+    let reading = incl.read_tilt().unwrap();
+    // BCD carries 1e-4°.
+    assert!(
+        (reading.tilt.eta - 0.02).abs() < 1e-4f64.to_radians(),
+        "{reading:?}"
+    );
+    assert_eq!(reading.status, TiltStatus::Valid);
+    let mut expect = inclinometer_expectations();
+    expect.garbage_is_skipped = true;
+    drill(device.faults(), expect, || incl.read_tilt());
+}
