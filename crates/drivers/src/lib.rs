@@ -7,5 +7,6 @@ pub mod error;
 pub mod geocom;
 pub mod inclinometer;
 pub mod modbus;
+pub mod sensor_link;
 pub mod table;
 pub mod transport;

@@ -121,6 +121,8 @@ enum Framing {
     Delimiter(u8),
     /// Exactly this many bytes.
     Length(usize),
+    /// Whatever is there, at least one byte.
+    Any,
 }
 
 impl<P: Port> Transport<P> {
@@ -180,6 +182,12 @@ impl<P: Port> Transport<P> {
         self.read_framed(Framing::Length(count), timeout)
     }
 
+    /// Returns the bytes buffered or, if there are none, waits up to `timeout` for at least
+    /// one: for streams whose framing is done by the caller (the sensor link's decoder).
+    pub fn read_some(&mut self, timeout: Duration) -> Result<Vec<u8>, TransportError> {
+        self.read_framed(Framing::Any, timeout)
+    }
+
     /// Throws away everything buffered and everything that arrives until the line has been
     /// quiet for `quiet` (or `max_wait` has passed). Returns the discarded bytes. Use it to
     /// drain a late reply after a timeout, before the next request.
@@ -232,19 +240,24 @@ impl<P: Port> Transport<P> {
     ) -> Result<Vec<u8>, TransportError> {
         let start = Instant::now();
         let mut chunk = [0u8; 256];
+        // Even with no time left, look once at what the port already holds: a caller whose
+        // deadline has just passed still gets a reply that is there.
+        let mut looked = false;
         loop {
             if let Some(frame) = self.take_frame(framing)? {
                 return Ok(frame);
             }
             let elapsed = start.elapsed();
-            if elapsed >= timeout {
+            if elapsed >= timeout && looked {
                 self.late_reply_possible = true;
                 return Err(TransportError::TimedOut {
                     waited: elapsed,
                     partial: self.rx.clone(),
                 });
             }
-            self.port.set_read_timeout(timeout - elapsed)?;
+            self.port
+                .set_read_timeout(timeout.saturating_sub(elapsed))?;
+            looked = true;
             match self.port.read(&mut chunk) {
                 Ok(0) => return Err(TransportError::Disconnected("end of file".into())),
                 Ok(n) => self.rx.extend_from_slice(&chunk[..n]),
@@ -271,6 +284,8 @@ impl<P: Port> Transport<P> {
                 Ok(Some(self.rx.drain(..count).collect()))
             }
             Framing::Length(_) => Ok(None),
+            Framing::Any if self.rx.is_empty() => Ok(None),
+            Framing::Any => Ok(Some(std::mem::take(&mut self.rx))),
         }
     }
 

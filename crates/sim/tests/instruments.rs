@@ -477,3 +477,125 @@ fn bwsensing_inclinometer_fault_drill() {
     expect.garbage_is_skipped = true;
     drill(device.faults(), expect, || incl.read_tilt());
 }
+
+mod sensor {
+    use super::*;
+    use tscal_core::calibration::{ObservationSigmas, SensorCalibration};
+    use tscal_core::camera::Intrinsics;
+    use tscal_core::link::{CalibrationBlob, Command, SensorMessage, StatusCode};
+    use tscal_core::station::StationAngles;
+    use tscal_drivers::sensor_link::{SensorLink, SensorLinkConfig, SensorLinkFailure};
+    use tscal_sim::instruments::sensor::VirtualSensor;
+
+    fn link(physics: SharedPhysics) -> (VirtualInstrument, SensorLink<serialport::TTYPort>) {
+        let sensor = VirtualSensor::new(Duration::from_millis(10));
+        let mut device = VirtualInstrument::spawn("sensor", sensor, physics).unwrap();
+        let mut config = SensorLinkConfig::new("virtual sensor");
+        config.timeout = TIMEOUT;
+        let link = SensorLink::new(Transport::new(device.take_port().unwrap()), config);
+        (device, link)
+    }
+
+    fn blob() -> CalibrationBlob {
+        let calibration = SensorCalibration::new(
+            42,
+            Intrinsics::ideal(0.05, 5.3e-6, 1280, 1024),
+            nalgebra::Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0),
+            ObservationSigmas {
+                beam: 1e-5,
+                up: 4e-5,
+            },
+            15f64.to_radians(),
+        )
+        .unwrap();
+        CalibrationBlob::new(&calibration.encode()).unwrap()
+    }
+
+    #[test]
+    fn commands_uploads_and_streaming() {
+        let (simple, shared) = physics();
+        let (_device, mut link) = link(shared);
+        link.command(Command::Ping).unwrap();
+        let e = link.read_calibration().unwrap_err();
+        assert!(
+            matches!(
+                e.kind,
+                SensorLinkFailure::Refused(StatusCode::CalibrationMissing)
+            ),
+            "{e}"
+        );
+        link.upload_calibration(blob()).unwrap();
+        let mut corrupted = blob().as_slice().to_vec();
+        corrupted[100] ^= 0x40;
+        let e = link
+            .upload_calibration(CalibrationBlob::new(&corrupted).unwrap())
+            .unwrap_err();
+        assert!(
+            matches!(
+                e.kind,
+                SensorLinkFailure::Refused(StatusCode::CalibrationBadCrc)
+            ),
+            "{e}"
+        );
+        // The stored blob is still the good one.
+        assert_eq!(link.read_calibration().unwrap(), blob());
+        let window = link.request_raw_window().unwrap();
+        assert_eq!((window.width(), window.height()), (16, 16));
+        assert!(
+            window.pixels().iter().any(|&p| p > 200),
+            "the spot is in the window"
+        );
+
+        simple.lock().unwrap().move_table(&TableAngles {
+            alpha: 0.01,
+            beta: 0.02,
+            gamma: -0.01,
+        });
+        let (spot, tilt) = {
+            let mut bench = simple.lock().unwrap();
+            (bench.spot().unwrap(), bench.tilt())
+        };
+        link.command(Command::StartStreaming).unwrap();
+        link.send_station_angles(StationAngles { hz: 1.0, v: 1.5 }, 123)
+            .unwrap();
+        let mut observations = 0;
+        while observations < 5 {
+            if let SensorMessage::Observation(obs) = link.next_frame(TIMEOUT).unwrap().msg {
+                assert_eq!(obs.spot.centroid, spot);
+                assert_eq!(obs.tilt, tilt);
+                observations += 1;
+            }
+        }
+        link.command(Command::StopStreaming).unwrap();
+        let stats = link.stats();
+        assert_eq!(
+            (stats.seq_gaps, stats.decoder.crc_errors),
+            (0, 0),
+            "{stats:?}"
+        );
+    }
+
+    #[test]
+    fn sensor_link_fault_drill() {
+        let (_simple, shared) = physics();
+        let (device, mut link) = link(shared);
+        drill(
+            device.faults(),
+            Expectations {
+                timed_out: |k| matches!(k, SensorLinkFailure::Transport(e) if timed_out(e)),
+                // A corrupted frame is dropped by the CRC: its command then times out.
+                corrupted: |k| matches!(k, SensorLinkFailure::Transport(e) if timed_out(e)),
+                disconnected: |k| matches!(k, SensorLinkFailure::Transport(e) if disconnected(e)),
+                garbage_is_skipped: true,
+            },
+            || link.command(Command::Ping),
+        );
+        let stats = link.stats();
+        assert!(
+            stats.decoder.crc_errors + stats.decoder.cobs_errors >= 2,
+            "{stats:?}"
+        );
+        // The dropped and the corrupted status frames leave gaps in the sensor's seq.
+        assert!(stats.seq_gaps >= 2 && stats.lost_frames >= 2, "{stats:?}");
+    }
+}
