@@ -101,6 +101,7 @@
 
 mod bytes;
 mod decoder;
+mod from_core;
 pub mod messages;
 mod remote;
 mod status;

@@ -847,3 +847,96 @@ fn golden_host_frames_are_stable() {
         assert_eq!(decode_all::<HostMessage>(&bytes).0, [Ok(frame)]);
     }
 }
+
+// ---- messages from the core's results -------------------------------------------------------
+
+#[test]
+fn attitude_from_a_pipeline_result() {
+    use crate::pipeline::{AttitudeQuality as PipelineQuality, AttitudeResult};
+    use crate::station::beam_in_station;
+    use crate::table::TableAngles;
+
+    let station_from_cam = *Rotation3::new(Vector3::new(0.1, -0.2, 0.3)).matrix();
+    let station = StationAngles { hz: 0.5, v: 1.2 };
+    let beam_in_station = beam_in_station(station);
+    // The measured beam, 1e-4 rad off the station's beam about an axis perpendicular to it.
+    let off_axis = Unit::new_normalize(beam_in_station.cross(&Vector3::z()));
+    let measured_in_station = Rotation3::from_axis_angle(&off_axis, 1e-4) * beam_in_station;
+    let yaw_pitch_roll = TableAngles {
+        alpha: 0.25,
+        beta: -0.125,
+        gamma: 0.0625,
+    };
+    let result = AttitudeResult {
+        station_from_cam,
+        yaw_pitch_roll,
+        quality: PipelineQuality {
+            pixel: Pixel { u: 600.0, v: 500.0 },
+            spot: None,
+            beam_in_cam: station_from_cam.transpose() * measured_in_station,
+            up_in_cam: station_from_cam.transpose() * Vector3::z(),
+            wahba_loss: 3e-9,
+            beam_to_up_rad: 1.1,
+        },
+    };
+    let attitude = Attitude::from_result(99, 41, station, &result);
+    assert_eq!(attitude.t_us, 99);
+    assert_eq!(attitude.station_seq, 41);
+    assert_eq!(
+        attitude.t_from_c,
+        AttitudeQuaternion::from_rotation(&station_from_cam)
+    );
+    // Copied bit for bit.
+    let copied = [
+        attitude.yaw,
+        attitude.pitch,
+        attitude.roll,
+        attitude.wahba_loss,
+        attitude.quality.beam_up_angle,
+    ];
+    assert_eq!(
+        copied.map(f64::to_bits),
+        [0.25, -0.125, 0.0625, 3e-9, 1.1].map(f64::to_bits)
+    );
+    assert!(
+        (attitude.quality.beam_residual - 1e-4).abs() < 1e-15,
+        "{attitude:?}"
+    );
+    assert!(attitude.quality.up_residual < 1e-15, "{attitude:?}");
+}
+
+#[test]
+fn spot_summary_from_a_quality_record() {
+    use crate::centroid::{SpotQuality, WindowRect};
+    let quality = SpotQuality {
+        energy_adu: 5000.0,
+        peak_adu: 4000,
+        saturated_pixels: 70_000,
+        pixels_above_threshold: 40,
+        window: WindowRect {
+            col: 100,
+            row: 200,
+            width: 17,
+            height: 19,
+        },
+        background_adu: 12.0,
+        noise_adu: 1.5,
+        threshold_adu: 20.0,
+    };
+    let centroid = Pixel {
+        u: 108.25,
+        v: 209.5,
+    };
+    assert_eq!(
+        SpotSummary::from_quality(centroid, &quality),
+        SpotSummary {
+            centroid,
+            energy: 5000.0,
+            peak: 4000,
+            // Beyond u16: sent as the largest value.
+            saturated_px: u16::MAX,
+            window_width: 17,
+            window_height: 19,
+        }
+    );
+}
