@@ -139,9 +139,7 @@ impl Pipeline {
         Ok(Self {
             calibration: *calibration,
             unprojector: Unprojector::new(calibration.intrinsics())?,
-            inclinometer: Inclinometer {
-                range_rad: calibration.inclinometer_range(),
-            },
+            inclinometer: calibration.inclinometer(),
             centroid,
         })
     }
