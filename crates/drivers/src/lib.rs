@@ -3,6 +3,7 @@
 //! that is generic over the serial port, with every protocol codec a pure function over bytes.
 #![warn(missing_docs)]
 
+pub mod duration_ms;
 pub mod error;
 pub mod geocom;
 pub mod inclinometer;

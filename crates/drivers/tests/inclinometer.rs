@@ -378,3 +378,28 @@ mod fuzz {
 
     }
 }
+
+/// A register map as a user writes it in a configuration file.
+#[test]
+fn register_map_from_a_config_file() {
+    let json = r#"{
+        "instrument": "SUBSEA-2 on /dev/ttyUSB2",
+        "timeout_ms": 500,
+        "map": {
+            "slave": 17,
+            "function": "Input",
+            "eta": { "address": 16, "format": "I16", "deg_per_unit": 0.001 },
+            "mu": { "address": 17, "format": "I16", "deg_per_unit": 0.001 },
+            "status": 18,
+            "range_rad": 0.2617993877991494
+        }
+    }"#;
+    let mut expected = int16_map();
+    expected.instrument = "SUBSEA-2 on /dev/ttyUSB2".into();
+    expected.timeout = Duration::from_millis(500);
+    let parsed: ModbusInclinometerConfig = serde_json::from_str(json).unwrap();
+    assert_eq!(parsed, expected);
+    let float_map = r#"{ "address": 0, "format": { "F32": "LowFirst" }, "deg_per_unit": 1.0 }"#;
+    let register: AngleRegister = serde_json::from_str(float_map).unwrap();
+    assert_eq!(register.format, RegisterFormat::F32(WordOrder::LowFirst));
+}

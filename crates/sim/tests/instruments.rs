@@ -599,3 +599,114 @@ mod sensor {
         assert!(stats.seq_gaps >= 2 && stats.lost_frames >= 2, "{stats:?}");
     }
 }
+
+/// One acquisition position through all four drivers on the rig: move, settle, lock, read the
+/// station, the inclinometer and a sensor observation — all consistent with the same physics.
+#[test]
+fn one_position_through_the_whole_rig() {
+    use tscal_core::link::{Command, SensorMessage};
+    use tscal_drivers::sensor_link::{SensorLink, SensorLinkConfig};
+    use tscal_sim::instruments::rig::{RigConfig, VirtualRig};
+
+    let (simple, shared) = physics();
+    let config = RigConfig::default();
+    let mut rig = VirtualRig::spawn(&config, &shared).unwrap();
+    let port = |device: &mut VirtualInstrument| Transport::new(device.take_port().unwrap());
+    let mut geocom = GeoComConfig::new("rig TS15");
+    geocom.timeout = TIMEOUT;
+    let mut ts = GeoComClient::new(port(&mut rig.ts15), geocom);
+    let mut table = ZaberTable::new(port(&mut rig.table), config.zaber_config(TIMEOUT));
+    let mut incl = ModbusInclinometer::new(
+        port(&mut rig.inclinometer),
+        config.inclinometer_config(TIMEOUT),
+    )
+    .unwrap();
+    let mut link_config = SensorLinkConfig::new("rig sensor");
+    link_config.timeout = TIMEOUT;
+    let mut sensor = SensorLink::new(port(&mut rig.sensor), link_config);
+
+    lock_on(&mut ts);
+    sensor.command(Command::StartStreaming).unwrap();
+    let target = TableAngles {
+        alpha: 0.02,
+        beta: -0.015,
+        gamma: 0.0,
+    };
+    table.move_to(target).unwrap();
+    let settled = table.wait_settled(Duration::from_secs(2)).unwrap();
+    assert!(
+        (settled.alpha - 0.02).abs() < 1.0 / STAGE_UNITS,
+        "{settled:?}"
+    );
+    let (view, spot, tilt) = {
+        let mut bench = simple.lock().unwrap();
+        (
+            bench.station_reading().unwrap(),
+            bench.spot().unwrap(),
+            bench.tilt(),
+        )
+    };
+    let measured = ts
+        .call(&GetFullMeas {
+            wait_ms: 1000,
+            inc_mode: IncMode::Auto,
+        })
+        .unwrap()
+        .value;
+    assert_eq!(measured.angles, view.angles);
+    sensor.send_station_angles(measured.angles, 1).unwrap();
+    let reading = incl.read_tilt().unwrap();
+    assert!(
+        (reading.tilt.eta - tilt.eta).abs() < 1e-6f64.to_radians(),
+        "{reading:?}"
+    );
+    // Observations taken before the move show the old pose; wait for one at the new pose.
+    let deadline = std::time::Instant::now() + Duration::from_secs(2);
+    loop {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no observation at the new pose"
+        );
+        if let SensorMessage::Observation(obs) = sensor.next_frame(TIMEOUT).unwrap().msg
+            && obs.spot.centroid == spot
+        {
+            break;
+        }
+    }
+}
+
+const STAGE_UNITS: f64 = tscal_sim::instruments::rig::STAGE_UNITS_PER_RAD;
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+    use tscal_sim::instruments::Protocol;
+    use tscal_sim::instruments::sensor::VirtualSensor;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(3_000))]
+
+        /// Every virtual device takes whatever the host sends without panicking.
+        #[test]
+        fn virtual_devices_never_panic_on_random_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..120)) {
+            let (_simple, shared) = physics();
+            let faults = Faults::default();
+            let config = tscal_sim::instruments::rig::RigConfig::default();
+            let mut devices: Vec<Box<dyn Protocol>> = vec![
+                Box::new(Ts15::new(Ts15Identity::default())),
+                Box::new(VirtualTable::new(config.table.clone())),
+                Box::new(VirtualInclinometer::Modbus(config.inclinometer_map.clone())),
+                Box::new(VirtualInclinometer::Bwsensing { address: 0 }),
+                Box::new(VirtualSensor::new(Duration::from_millis(1))),
+            ];
+            let text = String::from_utf8_lossy(&bytes).into_owned();
+            for device in &mut devices {
+                for input in [bytes.clone(), format!("%R1Q,{text}\r\n").into_bytes(), format!("/1 1 {text}\n").into_bytes()] {
+                    let mut rx = input;
+                    let _ = device.on_bytes(&mut rx, &shared, &faults);
+                    let _ = device.on_tick(&shared, &faults);
+                }
+            }
+        }
+    }
+}

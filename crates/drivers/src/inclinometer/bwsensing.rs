@@ -174,6 +174,7 @@ pub struct BwConfig {
     /// Device address (0 for a single device).
     pub address: u16,
     /// Reply timeout.
+    #[serde(rename = "timeout_ms", with = "crate::duration_ms")]
     pub timeout: Duration,
     /// The measuring range; readings beyond are flagged [`super::TiltStatus::OverRange`].
     pub range_rad: f64,

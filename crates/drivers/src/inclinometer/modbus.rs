@@ -137,6 +137,7 @@ pub struct ModbusInclinometerConfig {
     /// Name used in errors.
     pub instrument: String,
     /// Reply timeout.
+    #[serde(rename = "timeout_ms", with = "crate::duration_ms")]
     pub timeout: Duration,
     /// The register map.
     pub map: RegisterMap,

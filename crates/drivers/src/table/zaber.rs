@@ -287,10 +287,13 @@ pub struct ZaberConfig {
     /// Append and require `:CC` checksums.
     pub checksum: bool,
     /// Reply timeout per command.
+    #[serde(rename = "timeout_ms", with = "crate::duration_ms")]
     pub timeout: Duration,
     /// Pause between status polls while waiting to settle.
+    #[serde(rename = "poll_interval_ms", with = "crate::duration_ms")]
     pub poll_interval: Duration,
     /// Extra wait after all axes report idle, for the mechanics to stop ringing.
+    #[serde(rename = "settle_dwell_ms", with = "crate::duration_ms")]
     pub settle_dwell: Duration,
     /// The command words.
     pub commands: ZaberCommands,

@@ -10,6 +10,7 @@
 pub mod faults;
 pub mod inclinometer;
 pub mod physics;
+pub mod rig;
 pub mod sensor;
 pub mod table;
 pub mod ts15;
