@@ -1,1 +1,16 @@
-//! The non-orthogonal shaft laser theodolite (N-theodolite) measuring system ([W]).
+//! The non-orthogonal shaft laser theodolite (N-theodolite) measuring system ([W] = Wu et al.
+//! 2016): two or more stations, each two rotary tables and a collimated laser with skewed axes,
+//! calibrated intrinsically on a CMM and extrinsically with scale bars, then used to triangulate
+//! points. Lengths in this module are millimetres (every name says `_mm`), angles radians.
+
+pub mod aims;
+pub mod files;
+pub mod fit;
+pub mod line;
+pub mod pose;
+pub mod propagate;
+pub mod relative;
+pub mod sim;
+pub mod station;
+pub mod system;
+pub mod triangulate;

@@ -1,0 +1,343 @@
+//! The simulation of [W] §V A: two N-theodolites with Table I's intrinsics, related by the
+//! simulated R, T the paper prints, aiming at the ends of 900 mm scale bars in a
+//! 6700 × 4100 × 4000 mm volume, with rotary-table angle noise (0.005° by default, the paper's
+//! table accuracy) and optional gross aiming errors. Four bars (8 points) calibrate; the 18
+//! points of Table II (nine more bars) validate. An optional third station watches the same
+//! targets. Everything is in the first (left) station's frame, mm.
+
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use super::aims::{AimSet, Bar, Target};
+use super::line::Line;
+use super::pose::Pose;
+use super::station::{AimError, Angles, Station};
+
+/// [W]'s rotary-table accuracy, 0.005°, in rad.
+pub const PAPER_ANGLE_SIGMA_RAD: f64 = 0.005 * std::f64::consts::PI / 180.0;
+
+/// The nominal length of the paper's simulated bars, mm.
+pub const PAPER_BAR_MM: f64 = 900.0;
+
+/// A deliberate aiming blunder: `angle_rad` added to the θ of the first station at the first end
+/// of calibration bar `bar` (a mis-aimed target, the gross error [W] Eq. 14 screens for).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GrossError {
+    /// Index of the calibration bar.
+    pub bar: usize,
+    /// The blunder, rad.
+    pub angle_rad: f64,
+}
+
+/// What to simulate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// 1σ of every table angle, rad.
+    pub angle_sigma_rad: f64,
+    /// 1σ of the bars' certified length, mm (the bars themselves are exact).
+    pub bar_sigma_mm: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+    /// Add a third station (see [`third_station_pose`]).
+    pub three_stations: bool,
+    /// Blunders to add.
+    pub gross_errors: Vec<GrossError>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            angle_sigma_rad: PAPER_ANGLE_SIGMA_RAD,
+            bar_sigma_mm: 0.001,
+            seed: 1,
+            three_stations: false,
+            gross_errors: Vec::new(),
+        }
+    }
+}
+
+/// A simulated session with its truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimRun {
+    /// The stations' intrinsics (exact).
+    pub stations: Vec<Station>,
+    /// Their true poses, `first_from_station` (the first is the identity).
+    pub truth_poses: Vec<Pose>,
+    /// The calibration observations (4 bars).
+    pub calibration: AimSet,
+    /// True coordinates of the calibration targets, mm.
+    pub calibration_truth_mm: Vec<Vector3<f64>>,
+    /// The validation observations (the 9 bars of Table II).
+    pub validation: AimSet,
+    /// True coordinates of the validation targets, mm.
+    pub validation_truth_mm: Vec<Vector3<f64>>,
+}
+
+/// The simulation cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A station cannot aim at a target of the scene.
+    #[error("station {station} cannot aim at target {target}: {source}")]
+    Unreachable {
+        /// Station index.
+        station: usize,
+        /// Target name.
+        target: String,
+        /// Why.
+        source: AimError,
+    },
+    /// The angle σ is negative or not finite.
+    #[error("angle sigma {0} rad is not a non-negative number")]
+    BadSigma(f64),
+    /// A gross error names a calibration bar that does not exist.
+    #[error("gross error on bar {bar}, but there are {count} calibration bars")]
+    NoSuchBar {
+        /// The bar asked for.
+        bar: usize,
+        /// How many there are.
+        count: usize,
+    },
+}
+
+/// A line from Table I's printed numbers (the directions are unit to the printed four decimals
+/// and non-zero, so normalising them is safe).
+fn line(p: [f64; 3], d: [f64; 3]) -> Line {
+    Line::new(Vector3::from(p), Unit::new_normalize(Vector3::from(d)))
+}
+
+/// [W] Table I, left N-theodolite.
+pub fn table1_left() -> Station {
+    Station {
+        vertical: line([0.0, 0.0, 0.0], [0.0, -1.0, 0.0]),
+        horizontal: line([-226.3740, -872.3880, 0.0], [-0.9848, -0.1736, 0.0]),
+        sight: line([-224.4910, -883.0710, 16.8030], [0.0, 0.0, -1.0]),
+    }
+}
+
+/// [W] Table I, right N-theodolite.
+pub fn table1_right() -> Station {
+    Station {
+        vertical: line([0.0, 0.0, 0.0], [0.0, -1.0, 0.0]),
+        horizontal: line([231.2980, -873.2570, 0.0], [-0.9848, -0.1736, 0.0]),
+        sight: line([-229.4150, -883.9390, 16.8030], [0.0, 0.0, -1.0]),
+    }
+}
+
+/// The nearest rotation to a printed (rounded) rotation matrix, by SVD (the printed four
+/// decimals leave it non-orthogonal by ~1e-4).
+pub fn nearest_rotation(m: &Matrix3<f64>) -> Rotation3<f64> {
+    Rotation3::from_matrix_eps(m, 1e-15, 100, Rotation3::identity())
+}
+
+/// The simulated `left_from_right` that [W] §V A prints, orthonormalised.
+pub fn paper_right_pose() -> Pose {
+    #[rustfmt::skip]
+    let r = Matrix3::new(
+        0.9730, 0.2241, -0.0554,
+        -0.2267, 0.9729, -0.0452,
+        0.0438, 0.0566, 0.9974,
+    );
+    Pose {
+        first_from_station: nearest_rotation(&r),
+        translation_mm: Vector3::new(5093.0175, -377.6231, 284.7634),
+    }
+}
+
+/// The pose of the optional third station: between the two, 1.8 m lower along the vertical axis
+/// (y; Table I's vertical axis is −y) and 1 m back, turned 10° about the vertical.
+pub fn third_station_pose() -> Pose {
+    Pose {
+        first_from_station: Rotation3::from_axis_angle(&Vector3::y_axis(), 10f64.to_radians()),
+        translation_mm: Vector3::new(2500.0, 1800.0, -1000.0),
+    }
+}
+
+/// [W] Table II's true coordinates: 18 validation points, consecutive pairs being 900 mm bars.
+pub const TABLE2_TRUTH_MM: [[f64; 3]; 18] = [
+    [1866.181, 227.547, 2681.283],
+    [2642.346, 27.911, 2271.755],
+    [1154.868, 327.472, 2526.247],
+    [2044.215, 381.778, 2399.310],
+    [-2636.998, -840.931, 2615.029],
+    [-1736.998, -840.931, 2615.029],
+    [185.032, -680.128, 2314.229],
+    [1085.032, -680.128, 2314.229],
+    [365.104, -1636.532, 3185.671],
+    [1168.409, -2029.927, 3285.379],
+    [2197.774, 1640.075, 4036.364],
+    [3005.761, 1849.804, 3699.955],
+    [126.945, 989.221, 2178.261],
+    [982.949, 1224.594, 2326.099],
+    [2928.406, -2254.083, 2822.512],
+    [3809.935, -2105.256, 2926.229],
+    [3378.804, -79.464, 2905.110],
+    [4263.811, -194.11, 3021.812],
+];
+
+/// The calibration bars (not given by [W]): four 900 mm bars in the middle of the volume, in
+/// four different orientations, as the paper advises (§III C, last paragraph).
+pub fn calibration_bars_mm() -> [[Vector3<f64>; 2]; 4] {
+    let bar = |start: [f64; 3], dir: [f64; 3]| {
+        let start = Vector3::from(start);
+        let dir = Vector3::from(dir).normalize();
+        [start, start + dir * PAPER_BAR_MM]
+    };
+    [
+        bar([-500.0, -1000.0, 2600.0], [1.0, 0.0, 0.0]),
+        bar([1500.0, 600.0, 3200.0], [0.0, 1.0, 0.2]),
+        bar([2500.0, -1500.0, 2800.0], [0.6, 0.0, 0.8]),
+        bar([500.0, 900.0, 3600.0], [1.0, 1.0, -0.3]),
+    ]
+}
+
+/// Runs the simulation.
+pub fn simulate(config: &SimConfig) -> Result<SimRun, SimError> {
+    if !(config.angle_sigma_rad >= 0.0 && config.angle_sigma_rad.is_finite()) {
+        return Err(SimError::BadSigma(config.angle_sigma_rad));
+    }
+    let bars = calibration_bars_mm();
+    if let Some(g) = config.gross_errors.iter().find(|g| g.bar >= bars.len()) {
+        return Err(SimError::NoSuchBar {
+            bar: g.bar,
+            count: bars.len(),
+        });
+    }
+    let mut stations = vec![table1_left(), table1_right()];
+    let mut truth_poses = vec![Pose::identity(), paper_right_pose()];
+    if config.three_stations {
+        stations.push(table1_right());
+        truth_poses.push(third_station_pose());
+    }
+    let noise = Normal::new(0.0, config.angle_sigma_rad)
+        .map_err(|_| SimError::BadSigma(config.angle_sigma_rad))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut observe = |name: String, x_mm: &Vector3<f64>| -> Result<Target, SimError> {
+        let aims = stations
+            .iter()
+            .zip(&truth_poses)
+            .enumerate()
+            .map(|(s, (station, pose))| {
+                let exact = station
+                    .aim(&pose.point_from_first(x_mm))
+                    .map_err(|source| SimError::Unreachable {
+                        station: s,
+                        target: name.clone(),
+                        source,
+                    })?;
+                Ok(Some(Angles {
+                    theta_rad: exact.theta_rad + noise.sample(&mut rng),
+                    phi_rad: exact.phi_rad + noise.sample(&mut rng),
+                }))
+            })
+            .collect::<Result<Vec<_>, SimError>>()?;
+        Ok(Target { name, aims })
+    };
+    let calibration_truth_mm: Vec<Vector3<f64>> = bars.iter().flatten().copied().collect();
+    let mut calibration_targets = calibration_truth_mm
+        .iter()
+        .enumerate()
+        .map(|(k, x)| observe(format!("C{}{}", k / 2 + 1, ["a", "b"][k % 2]), x))
+        .collect::<Result<Vec<_>, _>>()?;
+    for g in &config.gross_errors {
+        if let Some(a) = calibration_targets[2 * g.bar].aims[0].as_mut() {
+            a.theta_rad += g.angle_rad;
+        }
+    }
+    let validation_truth_mm: Vec<Vector3<f64>> =
+        TABLE2_TRUTH_MM.iter().map(|p| Vector3::from(*p)).collect();
+    let validation_targets = validation_truth_mm
+        .iter()
+        .enumerate()
+        .map(|(k, x)| observe(format!("V{}", k + 1), x))
+        .collect::<Result<Vec<_>, _>>()?;
+    let bars_of = |truth: &[Vector3<f64>]| -> Vec<Bar> {
+        (0..truth.len() / 2)
+            .map(|b| Bar {
+                ends: [2 * b, 2 * b + 1],
+                length_mm: (truth[2 * b] - truth[2 * b + 1]).norm(),
+                sigma_mm: config.bar_sigma_mm,
+            })
+            .collect()
+    };
+    let station_count = stations.len();
+    Ok(SimRun {
+        calibration: AimSet {
+            station_count,
+            bars: bars_of(&calibration_truth_mm),
+            targets: calibration_targets,
+        },
+        validation: AimSet {
+            station_count,
+            bars: bars_of(&validation_truth_mm),
+            targets: validation_targets,
+        },
+        stations,
+        truth_poses,
+        calibration_truth_mm,
+        validation_truth_mm,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_free_aims_pass_through_the_truth() {
+        let run = simulate(&SimConfig {
+            angle_sigma_rad: 0.0,
+            three_stations: true,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        for (set, truth) in [
+            (&run.calibration, &run.calibration_truth_mm),
+            (&run.validation, &run.validation_truth_mm),
+        ] {
+            for (target, x) in set.targets.iter().zip(truth) {
+                for (s, aim) in target.aims.iter().enumerate() {
+                    let line =
+                        run.truth_poses[s].line_to_first(&run.stations[s].sight_line(aim.unwrap()));
+                    assert!(line.distance_to(x) < 1e-9, "{} station {s}", target.name);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_validation_points_are_nine_bars_of_900_mm() {
+        for pair in TABLE2_TRUTH_MM.chunks(2) {
+            let length = (Vector3::from(pair[0]) - Vector3::from(pair[1])).norm();
+            assert!((length - PAPER_BAR_MM).abs() < 0.1, "{length}");
+        }
+    }
+
+    #[test]
+    fn the_paper_rotation_is_close_to_its_printed_matrix() {
+        let r = paper_right_pose().first_from_station;
+        assert!((r.matrix()[(0, 1)] - 0.2241).abs() < 2e-3);
+        assert!((r.matrix().determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_configurations_are_refused() {
+        let bad_sigma = SimConfig {
+            angle_sigma_rad: -1.0,
+            ..SimConfig::default()
+        };
+        assert_eq!(simulate(&bad_sigma), Err(SimError::BadSigma(-1.0)));
+        let bad_bar = SimConfig {
+            gross_errors: vec![GrossError {
+                bar: 9,
+                angle_rad: 1e-3,
+            }],
+            ..SimConfig::default()
+        };
+        assert!(matches!(
+            simulate(&bad_bar),
+            Err(SimError::NoSuchBar { bar: 9, .. })
+        ));
+    }
+}
