@@ -575,6 +575,43 @@ mod sensor {
         );
     }
 
+    /// With the true calibration uploaded and the station's angles forwarded, the sensor's
+    /// attitude is the bench's true `t_from_c = base_from_r · r_from_c` (θ₀ = 0, so t = base).
+    #[test]
+    fn the_sensor_computes_the_attitude_once_calibrated() {
+        let (simple, shared) = physics();
+        let (_device, mut link) = link(shared);
+        let table = TableAngles {
+            alpha: 0.02,
+            beta: -0.01,
+            gamma: 0.015,
+        };
+        let (station, expected) = {
+            let mut bench = simple.lock().unwrap();
+            bench.move_table(&table);
+            let r_from_base = tscal_core::table::r_from_base(&table);
+            (
+                bench.station_reading().unwrap().angles,
+                r_from_base.transpose() * bench.c_from_r.transpose(),
+            )
+        };
+        link.upload_calibration(blob()).unwrap();
+        let station_seq = link.send_station_angles(station, 7).unwrap();
+        link.command(Command::StartStreaming).unwrap();
+        let attitude = loop {
+            if let SensorMessage::Attitude(a) = link.next_frame(TIMEOUT).unwrap().msg {
+                break a;
+            }
+        };
+        assert_eq!(attitude.station_seq, station_seq);
+        let error = (attitude.t_from_c.to_rotation() - expected).amax();
+        assert!(error < 1e-9, "t_from_c off by {error}: {attitude:?}");
+        assert!(
+            attitude.quality.beam_residual < 1e-9 && attitude.quality.up_residual < 1e-9,
+            "{attitude:?}"
+        );
+    }
+
     #[test]
     fn sensor_link_fault_drill() {
         let (_simple, shared) = physics();

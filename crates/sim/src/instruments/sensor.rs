@@ -1,15 +1,24 @@
 //! A virtual attitude sensor on the core's link (`tscal_core::link`): answers pings, commands
 //! and calibration uploads (checked with the core's blob decoder), and while streaming sends one
 //! [`Observation`] per exposure period with the spot and tilt from the bench physics (or a
-//! `CentroidNoSpot` status when the beam misses the image). It does not compute attitudes.
+//! `CentroidNoSpot` status when the beam misses the image). Once calibrated and given a station
+//! reading, it also sends the [`Attitude`] the core's [`Pipeline`] computes from them — the same
+//! code the firmware runs ([G] Eqs. 1–9).
 
 use std::time::{Duration, Instant};
 
+use nalgebra::Vector3;
 use tscal_core::calibration::{BLOB_LEN, SensorCalibration};
+use tscal_core::camera::Pixel;
+use tscal_core::centroid::CentroidConfig;
+use tscal_core::inclinometer::Tilt;
 use tscal_core::link::{
-    self, CalibrationBlob, Command, Decoder, HostMessage, MAX_ENCODED_LEN, Observation, RawWindow,
-    SensorFrame, SensorMessage, SpotSummary, Status, StatusCode, StatusFlags,
+    self, Attitude, AttitudeQuality, AttitudeQuaternion, CalibrationBlob, Command, Decoder,
+    HostMessage, MAX_ENCODED_LEN, Observation, RawWindow, SensorFrame, SensorMessage, SpotSummary,
+    Status, StatusCode, StatusFlags,
 };
+use tscal_core::pipeline::{Measurement, Pipeline, SpotInput};
+use tscal_core::station::{StationAngles, beam_in_station};
 
 use super::{Faults, Protocol, SharedPhysics, lock};
 
@@ -28,6 +37,11 @@ pub struct VirtualSensor {
     streaming: bool,
     next_exposure: Instant,
     calibration: Option<[u8; BLOB_LEN]>,
+    pipeline: Option<Pipeline>,
+    /// The last station reading and the `seq` of the host frame that carried it.
+    station: Option<(u32, StationAngles)>,
+    /// No station reading arrived since the previous observation.
+    station_stale: bool,
     host_frame_rejected: bool,
 }
 
@@ -43,6 +57,9 @@ impl VirtualSensor {
             streaming: false,
             next_exposure: now,
             calibration: None,
+            pipeline: None,
+            station: None,
+            station_stale: true,
             host_frame_rejected: false,
         }
     }
@@ -58,6 +75,9 @@ impl VirtualSensor {
         }
         if self.streaming {
             flags = flags.union(StatusFlags::STREAMING);
+        }
+        if self.station_stale {
+            flags = flags.union(StatusFlags::STATION_STALE);
         }
         if std::mem::take(&mut self.host_frame_rejected) {
             flags = flags.union(StatusFlags::HOST_FRAME_REJECTED);
@@ -91,16 +111,26 @@ impl VirtualSensor {
         physics: &SharedPhysics,
     ) -> Vec<SensorMessage> {
         match msg {
-            HostMessage::StationReading(_) => Vec::new(),
+            HostMessage::StationReading(reading) => {
+                self.station = Some((seq, reading.angles));
+                self.station_stale = false;
+                Vec::new()
+            }
             HostMessage::CalibrationUpload(blob) => {
-                let code = match SensorCalibration::decode(blob.as_slice()) {
-                    Ok(_) => {
+                let pipeline = SensorCalibration::decode(blob.as_slice())
+                    .map_err(StatusCode::from)
+                    .and_then(|c| {
+                        Pipeline::new(&c, CentroidConfig::DEFAULT).map_err(|e| e.status_code())
+                    });
+                let code = match pipeline {
+                    Ok(pipeline) => {
                         let mut stored = [0u8; BLOB_LEN];
                         stored.copy_from_slice(blob.as_slice());
                         self.calibration = Some(stored);
+                        self.pipeline = Some(pipeline);
                         StatusCode::Ok
                     }
-                    Err(e) => StatusCode::from(e),
+                    Err(code) => code,
                 };
                 vec![self.status(code, Some(seq))]
             }
@@ -165,14 +195,17 @@ impl VirtualSensor {
         .ok()
     }
 
-    fn exposure(&mut self, physics: &SharedPhysics) -> SensorMessage {
+    /// One exposure: an observation (or the centroid's refusal), then the attitude when the
+    /// sensor is calibrated and has a station reading.
+    fn exposure(&mut self, physics: &SharedPhysics) -> Vec<SensorMessage> {
         let (spot, tilt) = {
             let mut bench = lock(physics);
             (bench.spot(), bench.tilt())
         };
         let Some(centroid) = spot else {
-            return self.status(StatusCode::CentroidNoSpot, None);
+            return vec![self.status(StatusCode::CentroidNoSpot, None)];
         };
+        let t_us = self.t_us();
         let spot = SpotSummary {
             centroid,
             energy: 4.0e4,
@@ -181,11 +214,49 @@ impl VirtualSensor {
             window_width: u16::from(WINDOW_SIDE),
             window_height: u16::from(WINDOW_SIDE),
         };
-        SensorMessage::Observation(Observation {
-            t_us: self.t_us(),
+        let flags = self.flags();
+        let mut messages = vec![SensorMessage::Observation(Observation {
+            t_us,
             spot,
             tilt,
-            flags: self.flags(),
+            flags,
+        })];
+        messages.extend(self.attitude(t_us, centroid, tilt));
+        self.station_stale = true;
+        messages
+    }
+
+    fn attitude(&mut self, t_us: u64, centroid: Pixel, tilt: Tilt) -> Option<SensorMessage> {
+        let (pipeline, (station_seq, station)) = (self.pipeline.as_ref()?, self.station?);
+        let measurement = Measurement {
+            spot: SpotInput::Centroid(centroid),
+            tilt,
+            station,
+        };
+        Some(match pipeline.attitude(&measurement) {
+            Ok(result) => {
+                let t_from_c = result.station_from_cam;
+                let angle = |a: Vector3<f64>, b: Vector3<f64>| a.angle(&b);
+                let quality = AttitudeQuality {
+                    beam_residual: angle(
+                        beam_in_station(station),
+                        t_from_c * result.quality.beam_in_cam,
+                    ),
+                    up_residual: angle(Vector3::z(), t_from_c * result.quality.up_in_cam),
+                    beam_up_angle: result.quality.beam_to_up_rad,
+                };
+                SensorMessage::Attitude(Attitude {
+                    t_us,
+                    station_seq,
+                    t_from_c: AttitudeQuaternion::from_rotation(&t_from_c),
+                    yaw: result.yaw_pitch_roll.alpha,
+                    pitch: result.yaw_pitch_roll.beta,
+                    roll: result.yaw_pitch_roll.gamma,
+                    wahba_loss: result.quality.wahba_loss,
+                    quality,
+                })
+            }
+            Err(e) => self.status(e.status_code(), None),
         })
     }
 }
@@ -227,7 +298,7 @@ impl Protocol for VirtualSensor {
             return Vec::new();
         }
         self.next_exposure = now + self.exposure_period;
-        let message = self.exposure(physics);
-        self.frame(message).into_iter().collect()
+        let messages = self.exposure(physics);
+        messages.into_iter().filter_map(|m| self.frame(m)).collect()
     }
 }
