@@ -1,0 +1,193 @@
+"""Side-by-side benchmarks of tscal-core against OpenCV, NumPy and SciPy on the same inputs.
+
+Run through bench/peers/run.sh (which makes the virtual environment and builds tscal). Writes the
+inputs once into OUT, runs the tscal example on them, times the peers in this process (imports
+and process start excluded), and prints a Markdown table.
+"""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+REPEATS = 15
+CASES = {
+    "paper": (2269.28, 2269.53, 628.28, 509.80, 0.045, -0.007),
+    "strong": (2269.28, 2269.53, 628.28, 509.80, 0.3, -0.1),
+}
+FRAME_W, FRAME_H = 1280, 1024
+SPOT = (640.37, 500.81, 1.4)  # true centre (u, v) and Gaussian sigma, px
+
+
+def timed(fn, repeats=REPEATS):
+    fn()
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        runs.append(time.perf_counter() - start)
+    runs.sort()
+    return runs[0], runs[len(runs) // 2], runs[-1]
+
+
+def project(intr, x, y):
+    ax, ay, u0, v0, k1, k2 = intr
+    r2 = x * x + y * y
+    f = 1 + k1 * r2 + k2 * r2 * r2
+    return u0 + ax * x * f, v0 + ay * y * f
+
+
+def render(width, height, cu, cv, sigma, rng):
+    """A pixel-integrated Gaussian spot on a background, with shot and read noise, 8-bit."""
+    from math import erf, sqrt
+
+    def cdf(edges, c):
+        return np.array([0.5 * (1 + erf((e - c) / (sqrt(2) * sigma))) for e in edges])
+
+    gx = np.diff(cdf(np.arange(width + 1) - 0.5, cu))
+    gy = np.diff(cdf(np.arange(height + 1) - 0.5, cv))
+    signal = 20.0 + 200.0 * 2 * np.pi * sigma * sigma * np.outer(gy, gx)  # peak ≈ 200 ADU
+    noisy = rng.poisson(signal).astype(float) + rng.normal(0, 1.0, signal.shape)
+    return np.clip(np.rint(noisy), 0, 254).astype(np.uint8)
+
+
+def numpy_cog(img, threshold):
+    w = np.maximum(img.astype(np.float64) - threshold, 0.0)
+    total = w.sum()
+    rows, cols = np.indices(img.shape)
+    return (w * cols).sum() / total, (w * rows).sum() / total
+
+
+def cv_moments_cog(img, threshold):
+    w = np.maximum(img.astype(np.float32) - np.float32(threshold), 0)
+    m = cv2.moments(w, binaryImage=False)
+    return m["m10"] / m["m00"], m["m01"] / m["m00"]
+
+
+def main():
+    out = Path(sys.argv[1])
+    example = sys.argv[2]
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(20261213)
+
+    # Inputs, written once for both sides.
+    us, vs = np.meshgrid(np.arange(FRAME_W + 1) - 0.5, np.arange(FRAME_H + 1) - 0.5)
+    pixels = np.stack([us.ravel(), vs.ravel()], axis=1)
+    pixels.astype("<f8").tofile(out / "pixels.f64")
+    for case, intr in CASES.items():
+        (out / f"intrinsics_{case}.txt").write_text(" ".join(repr(p) for p in intr))
+    frame = render(FRAME_W, FRAME_H, *SPOT, rng)
+    frame.tofile(out / "frame.u8")
+    c0, r0 = int(round(SPOT[0])) - 32, int(round(SPOT[1])) - 32
+    window = np.ascontiguousarray(frame[r0 : r0 + 64, c0 : c0 + 64])
+    window.tofile(out / "window.u8")
+    n_pairs = 20000
+    truth = Rotation.random(n_pairs, random_state=7)
+    r1 = rng.normal(size=(n_pairs, 3))
+    r2 = rng.normal(size=(n_pairs, 3))
+    r1 /= np.linalg.norm(r1, axis=1)[:, None]
+    r2 /= np.linalg.norm(r2, axis=1)[:, None]
+    b1 = truth.apply(r1) + rng.normal(scale=1e-4, size=(n_pairs, 3))
+    b2 = truth.apply(r2) + rng.normal(scale=1e-4, size=(n_pairs, 3))
+    b1 /= np.linalg.norm(b1, axis=1)[:, None]
+    b2 /= np.linalg.norm(b2, axis=1)[:, None]
+    w = np.stack([np.full(n_pairs, 0.28), np.full(n_pairs, 0.72)], axis=1)
+    np.concatenate([b1, r1, b2, r2, w], axis=1).astype("<f8").tofile(out / "pairs.f64")
+
+    # tscal.
+    lines = subprocess.run([example, str(out), str(REPEATS)], check=True, capture_output=True, text=True).stdout
+    ours = {r["name"]: r for r in map(json.loads, lines.splitlines())}
+
+    rows = []
+
+    def row(work, tscal_name, tscal_ns, peer_name, peer_ns, quality, target_ratio=5.0):
+        ratio = peer_ns / tscal_ns
+        verdict = "met" if ratio >= target_ratio else f"MISSED (target {target_ratio:g}x)"
+        rows.append((work, tscal_name, f"{tscal_ns:.1f}", peer_name, f"{peer_ns:.1f}", f"{ratio:.1f}x", verdict, quality))
+
+    # Distortion inversion.
+    pts = pixels.reshape(-1, 1, 2)
+    for case, intr in CASES.items():
+        ax, ay, u0, v0, k1, k2 = intr
+        k = np.array([[ax, 0, u0], [0, ay, v0], [0, 0, 1]], dtype=np.float64)
+        dist = np.array([k1, k2, 0, 0, 0], dtype=np.float64)
+        beams = np.fromfile(out / f"beams_{case}.f64", dtype="<f8").reshape(-1, 2)
+        ok = np.isfinite(beams[:, 0])
+        bu, bv = project(intr, beams[ok, 0], beams[ok, 1])
+        ours_err = np.max(np.hypot(bu - pixels[ok, 0], bv - pixels[ok, 1]))
+        refused = int((~ok).sum())
+        t = ours[f"unproject_{case}"]["ns_per_item_median"]
+        for label, fn in [
+            ("cv2.undistortPoints (default: 5 iterations)", lambda: cv2.undistortPoints(pts, k, dist)),
+            (
+                "cv2.undistortPoints (tight: 100 it, eps 1e-12 px)",
+                lambda: cv2.undistortPoints(
+                    pts, k, dist, None, None, None, (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+                ),
+            ),
+        ]:
+            und = fn().reshape(-1, 2)
+            pu, pv = project(intr, und[:, 0], und[:, 1])
+            err = np.hypot(pu - pixels[:, 0], pv - pixels[:, 1])
+            peer_err = np.nanmax(np.where(ok, err, np.nan))
+            peer_ns = timed(fn)[1] / len(pixels) * 1e9
+            quality = (
+                f"max round trip: tscal {ours_err:.1e} px, peer {peer_err:.1e} px"
+                + (f"; tscal refused {refused} px outside the invertible radius" if refused else "")
+            )
+            row(f"unproject, {case} (k1={k1}, k2={k2})", "unproject", t, label, peer_ns, quality)
+
+    # Centroid.
+    centroids = np.fromfile(out / "centroids.f64", dtype="<f8").reshape(-1, 2)
+    for i, (name, img, origin) in enumerate([("frame", frame, (0, 0)), ("window", window, (c0, r0))]):
+        t = ours[f"centroid_{name}"]["ns_per_item_median"] / 1e3
+        copy_t = ours[f"copy_{name}"]["ns_per_item_median"] / 1e3
+        # Bandwidth: the centroid reads the frame once; the copy reads and writes it.
+        fraction = (img.nbytes / t) / (2 * img.nbytes / copy_t)
+        threshold = 20.0 + 3 * np.sqrt(20.0 + 1.0)
+        ours_err = np.hypot(centroids[i, 0] + origin[0] - SPOT[0], centroids[i, 1] + origin[1] - SPOT[1])
+        for label, fn in [("cv2.moments (thresholded)", cv_moments_cog), ("NumPy centre of gravity", numpy_cog)]:
+            cu, cv = fn(img, threshold)
+            peer_err = np.hypot(cu + origin[0] - SPOT[0], cv + origin[1] - SPOT[1])
+            peer_us = timed(lambda: fn(img, threshold), REPEATS * 2)[1] * 1e6
+            quality = (
+                f"error vs truth: tscal {ours_err:.3f} px, peer {peer_err:.3f} px; "
+                f"tscal at {fraction:.2f} of copy bandwidth (target 0.5)"
+            )
+            row(f"centroid, {name} {img.shape[1]}x{img.shape[0]} (us)", "find_spot", t, label, peer_us, quality)
+
+    # Two-vector attitude.
+    rot = np.fromfile(out / "rotations.f64", dtype="<f8").reshape(-1, 3, 3)
+    n_check = 2000
+
+    def scipy_all():
+        return [Rotation.align_vectors(np.stack([b1[i], b2[i]]), np.stack([r1[i], r2[i]]), weights=w[i])[0]
+                for i in range(n_check)]
+
+    peer = scipy_all()
+    disagreement = max(
+        (Rotation.from_matrix(rot[i]) * peer[i].inv()).magnitude() for i in range(n_check)
+    )
+    peer_ns = timed(scipy_all, 5)[1] / n_check * 1e9
+    for name in ["wahba_closed_form", "wahba_svd"]:
+        t = ours[name]["ns_per_item_median"]
+        row("two-vector attitude (ns)", name.replace("wahba_", ""), t, "scipy Rotation.align_vectors (loop)", peer_ns,
+            f"max disagreement with scipy {disagreement:.1e} rad")
+
+    print("| work | tscal | tscal ns (median) | peer | peer ns (median) | peer/tscal | 5x target | accuracy |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+    print()
+    print("Spreads (tscal, ns per item min/median/max):")
+    for name, r in ours.items():
+        print(f"- {name}: {r['ns_per_item_min']:.1f} / {r['ns_per_item_median']:.1f} / {r['ns_per_item_max']:.1f}")
+
+
+if __name__ == "__main__":
+    main()
