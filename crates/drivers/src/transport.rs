@@ -23,6 +23,7 @@ pub trait Port: Read + Write {
     fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()>;
 }
 
+#[cfg(unix)]
 impl Port for serialport::TTYPort {
     fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
         serialport::SerialPort::set_timeout(self, timeout).map_err(io::Error::from)

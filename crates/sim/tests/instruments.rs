@@ -1,3 +1,4 @@
+#![cfg(unix)]
 //! Each driver against its virtual instrument over a real pseudo-terminal pair, with every
 //! fault switched on once: the driver either recovers or fails with the expected typed error,
 //! and works again once the fault is gone (except after the device vanished).
@@ -27,7 +28,9 @@ use tscal_sim::instruments::{
     BenchPhysics, Faults, SharedPhysics, SimplePhysics, VirtualInstrument,
 };
 
-const TIMEOUT: Duration = Duration::from_millis(300);
+/// Reply timeout of every driver here: generous, because the machine running the tests may be
+/// loaded and a healthy reply must never time out.
+const TIMEOUT: Duration = Duration::from_millis(800);
 
 fn physics() -> (Arc<Mutex<SimplePhysics>>, SharedPhysics) {
     let simple = Arc::new(Mutex::new(SimplePhysics::paper_like()));

@@ -2,7 +2,7 @@
 //! [`crate::modbus`] ([`modbus::ModbusInclinometer`]) and the BWSENSING 0x77 binary protocol
 //! ([`bwsensing::BwInclinometer`]).
 //!
-//! η and μ are the tilt angles of [G] Eq. 4, `i_g = [sin η, sin μ, √(1 − sin²η − sin²μ)]`:
+//! η and μ are the tilt angles of \[G\] Eq. 4, `i_g = [sin η, sin μ, √(1 − sin²η − sin²μ)]`:
 //! η is the reading of the inclinometer's x axis, μ of its y axis.
 
 pub mod bwsensing;
@@ -41,7 +41,7 @@ impl TiltReading {
 pub enum TiltStatus {
     /// Within range, no device flag.
     Valid,
-    /// |η| or |μ| beyond the configured measuring range (±15° in [G]): the value is the
+    /// |η| or |μ| beyond the configured measuring range (±15° in \[G\]): the value is the
     /// sensor's saturated output, not the tilt.
     OverRange,
     /// The device's status register is non-zero (meaning device-specific, e.g. temperature

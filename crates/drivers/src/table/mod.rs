@@ -1,7 +1,7 @@
 //! Three-axis rotary tables: the [`RotaryTable`] trait the acquisition sequencer drives, and the
 //! [`zaber`] ASCII dialect as its first concrete controller.
 //!
-//! Angles follow [G] Eq. 10, `r_from_base(α, β, γ) = Rx(γ) · Ry(β) · Rz(α)`: α turns about the
+//! Angles follow \[G\] Eq. 10, `r_from_base(α, β, γ) = Rx(γ) · Ry(β) · Rz(α)`: α turns about the
 //! vertical (horizontal rotation), β about the table's y axis (vertical rotation), γ about its
 //! x axis (roll). Always radians at this API; each controller converts to its own units.
 

@@ -63,7 +63,7 @@ pub struct SimplePhysics {
 
 impl SimplePhysics {
     /// The paper's layout, roughly: the station 10 m away on the table's −x side, its beam
-    /// travelling along the roll axis into the camera (nominal mounting of [G] §4), a 1280 × 1024 sensor with 5.3 µm pixels
+    /// travelling along the roll axis into the camera (nominal mounting of \[G\] §4), a 1280 × 1024 sensor with 5.3 µm pixels
     /// behind a 50 mm lens, the prism 0.1 m above the rotation centre.
     pub fn paper_like() -> Self {
         Self {

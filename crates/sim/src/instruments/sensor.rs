@@ -3,7 +3,7 @@
 //! [`Observation`] per exposure period with the spot and tilt from the bench physics (or a
 //! `CentroidNoSpot` status when the beam misses the image). Once calibrated and given a station
 //! reading, it also sends the [`Attitude`] the core's [`Pipeline`] computes from them — the same
-//! code the firmware runs ([G] Eqs. 1–9).
+//! code the firmware runs (\[G\] Eqs. 1–9).
 
 use std::time::{Duration, Instant};
 
