@@ -5,6 +5,22 @@
 //! `u` = column, `v` = row, so the sample at (col, row) covers `[col − ½, col + ½] × [row − ½,
 //! row + ½]` — with a [`SpotQuality`] record, or refuses the frame with a [`CentroidError`].
 //!
+//! ```
+//! use tscal_core::centroid::{CentroidConfig, CentroidError, ImageView, find_spot};
+//!
+//! // A 64 × 64 8-bit ROI, background 10 ADU, with a small spot a little right of (30, 20).
+//! let mut roi = [10u8; 64 * 64];
+//! for (col, row, value) in [(29, 20, 60), (30, 20, 120), (31, 20, 80), (30, 19, 60), (30, 21, 60)] {
+//!     roi[row * 64 + col] = value;
+//! }
+//! let view = ImageView::new(&roi, 64, 64, 64)?;
+//! let spot = find_spot(&view, &CentroidConfig::DEFAULT)?;
+//! // Threshold 10 + 3 × 0.5 ADU (noise floor); weights 48.5, 108.5, 68.5 along row 20.
+//! assert!((spot.pixel.u - 30.062).abs() < 1e-3 && (spot.pixel.v - 20.0).abs() < 1e-9);
+//! assert_eq!(spot.quality.saturated_pixels, 0);
+//! # Ok::<(), CentroidError>(())
+//! ```
+//!
 //! # Method
 //! 1. **Search** (one streaming pass over the frame, [`search`]): each row is eroded by
 //!    horizontal pairs (`min(I(c), I(c + 1))`, so an isolated hot pixel vanishes) and the maximum
@@ -86,8 +102,9 @@ pub struct SpotQuality {
 /// Finds the one laser spot in `image` and measures its sub-pixel centre (see the module docs
 /// for the method and where it is valid).
 ///
-/// Reads every sample once in the search pass, then only small windows: no allocation, about
-/// 6 KiB of stack.
+/// Reads every sample once in the search pass, then only small windows. No allocation; the
+/// largest stack buffers are the search's 2 KiB strip accumulator and the ring statistics'
+/// 4 KiB of samples and differences (for the largest, 65-px window).
 ///
 /// # Errors
 /// [`CentroidError::InvalidConfig`], [`CentroidError::ImageSmallerThanWindow`],
@@ -139,7 +156,6 @@ struct Look {
     window: WindowRect,
     clipped: bool,
     background: Background,
-    threshold_adu: f64,
 }
 
 impl Look {
@@ -168,19 +184,12 @@ impl Look {
             image.width(),
             image.height(),
         );
-        let background = ring_background(
-            image,
-            window,
-            usize::from(config.ring_px),
-            config.min_noise_adu,
-        );
-        let threshold_adu = background.level_adu + config.threshold_sigma * background.noise_adu;
+        let background = ring_background(image, window, config);
         Self {
-            core: core_at(image, col, row, threshold_adu),
+            core: core_at(image, col, row, background.threshold_adu),
             window,
             clipped,
             background,
-            threshold_adu,
         }
     }
 
@@ -234,7 +243,7 @@ fn measure<S: Sample>(
     if look.clipped {
         return Err(clipped_error(&look));
     }
-    let mut moments = thresholded_moments(image, look.window, look.threshold_adu);
+    let mut moments = thresholded_moments(image, look.window, look.background.threshold_adu);
     for _ in 0..MAX_RECENTRING {
         // Moments are a convex combination of window coordinates, so they are ≥ 0.
         let col = libm::round(moments.u) as usize;
@@ -246,13 +255,13 @@ fn measure<S: Sample>(
         if look.clipped {
             return Err(clipped_error(&look));
         }
-        moments = thresholded_moments(image, look.window, look.threshold_adu);
+        moments = thresholded_moments(image, look.window, look.background.threshold_adu);
     }
     let spot = spot_of(&look, &moments);
     if moments.energy_adu <= 0.0 {
         return Err(look.no_spot());
     }
-    let ring_fraction = look.background.ring_fraction_above(look.threshold_adu);
+    let ring_fraction = look.background.ring_fraction_above;
     if ring_fraction > config.max_ring_spot_fraction {
         return Err(CentroidError::SpotLargerThanWindow {
             centre: spot.pixel,
@@ -283,7 +292,7 @@ fn spot_of(look: &Look, moments: &Moments) -> Spot {
             window: look.window,
             background_adu: look.background.level_adu,
             noise_adu: look.background.noise_adu,
-            threshold_adu: look.threshold_adu,
+            threshold_adu: look.background.threshold_adu,
         },
     }
 }

@@ -12,7 +12,7 @@
 use core::f64::consts::SQRT_2;
 
 use super::image::{ImageView, Sample, WindowRect};
-use super::{MAX_HALF_WINDOW_PX, MAX_RING_PX};
+use super::{CentroidConfig, MAX_HALF_WINDOW_PX, MAX_RING_PX};
 
 /// Ring samples of the largest window: `65² − 57²` = 976.
 const RING_CAPACITY: usize = {
@@ -36,12 +36,13 @@ pub(crate) struct Background {
     pub level_adu: f64,
     /// Noise, one sigma, ADU (at least the configured floor).
     pub noise_adu: f64,
-    /// The ring's samples, for the spot-size check.
-    ring: RingSamples,
+    /// Threshold `level + threshold_sigma · noise`, ADU.
+    pub threshold_adu: f64,
+    /// Fraction of the ring's samples above the threshold (0 for an empty ring).
+    pub ring_fraction_above: f64,
 }
 
-/// The ring's samples kept for counting those above a threshold.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The ring's samples.
 struct RingSamples {
     values: [u16; RING_CAPACITY],
     len: usize,
@@ -58,29 +59,14 @@ impl RingSamples {
     }
 }
 
-impl Background {
-    /// Fraction of the ring's samples above `threshold_adu` (0 for an empty ring).
-    pub(crate) fn ring_fraction_above(&self, threshold_adu: f64) -> f64 {
-        let ring = &self.ring.values[..self.ring.len];
-        if ring.is_empty() {
-            return 0.0;
-        }
-        let above = ring
-            .iter()
-            .filter(|&&value| f64::from(value) > threshold_adu)
-            .count();
-        above as f64 / ring.len() as f64
-    }
-}
-
-/// Estimates background and noise from the `ring_px`-wide border of `rect` (which lies inside
-/// the image and is at most 65 × 65 px), flooring the noise at `min_noise_adu`.
+/// Estimates background, noise and threshold from the `ring_px`-wide border of `rect` (which
+/// lies inside the image and is at most 65 × 65 px), flooring the noise at `min_noise_adu`.
 pub(crate) fn ring_background<S: Sample>(
     image: &ImageView<'_, S>,
     rect: WindowRect,
-    ring_px: usize,
-    min_noise_adu: f64,
+    config: &CentroidConfig,
 ) -> Background {
+    let ring_px = usize::from(config.ring_px);
     let mut ring = RingSamples {
         values: [0; RING_CAPACITY],
         len: 0,
@@ -118,16 +104,17 @@ pub(crate) fn ring_background<S: Sample>(
         previous_row = Some(samples);
     }
 
-    let mut scratch = ring.values;
-    let scratch = &mut scratch[..ring.len];
-    if scratch.is_empty() {
+    // Order does not matter for anything below, so the ring is selected in place.
+    let ring = &mut ring.values[..ring.len];
+    if ring.is_empty() {
         return Background {
             level_adu: 0.0,
-            noise_adu: min_noise_adu,
-            ring,
+            noise_adu: config.min_noise_adu,
+            threshold_adu: config.threshold_sigma * config.min_noise_adu,
+            ring_fraction_above: 0.0,
         };
     }
-    let median = *scratch.select_nth_unstable(scratch.len() / 2).1;
+    let median = f64::from(*ring.select_nth_unstable(ring.len() / 2).1);
     let differences = &mut differences[..difference_count];
     let median_difference = if differences.is_empty() {
         0
@@ -135,10 +122,10 @@ pub(crate) fn ring_background<S: Sample>(
         let middle = differences.len() / 2;
         *differences.select_nth_unstable(middle).1
     };
-    let noise_adu = (SIGMA_PER_MAD * f64::from(median_difference) / SQRT_2).max(min_noise_adu);
+    let noise_adu =
+        (SIGMA_PER_MAD * f64::from(median_difference) / SQRT_2).max(config.min_noise_adu);
 
-    let median = f64::from(median);
-    let (sum, count) = ring.values[..ring.len]
+    let (sum, count) = ring
         .iter()
         .map(|&value| f64::from(value))
         .filter(|value| (value - median).abs() <= CLIP_SIGMA * noise_adu)
@@ -151,10 +138,16 @@ pub(crate) fn ring_background<S: Sample>(
     } else {
         median
     };
+    let threshold_adu = level_adu + config.threshold_sigma * noise_adu;
+    let above = ring
+        .iter()
+        .filter(|&&value| f64::from(value) > threshold_adu)
+        .count();
     Background {
         level_adu,
         noise_adu,
-        ring,
+        threshold_adu,
+        ring_fraction_above: above as f64 / ring.len() as f64,
     }
 }
 
@@ -163,7 +156,7 @@ mod tests {
     use super::*;
 
     /// Background of the ring of a whole `side` × `side` frame.
-    fn ring_of_frame(frame: &[u8], side: usize, ring_px: usize) -> Background {
+    fn ring_of_frame(frame: &[u8], side: usize, ring_px: u16) -> Background {
         let view = match ImageView::new(frame, side, side, side) {
             Ok(view) => view,
             Err(error) => panic!("valid view: {error}"),
@@ -174,7 +167,11 @@ mod tests {
             width: side,
             height: side,
         };
-        ring_background(&view, rect, ring_px, 0.5)
+        let config = CentroidConfig {
+            ring_px,
+            ..CentroidConfig::DEFAULT
+        };
+        ring_background(&view, rect, &config)
     }
 
     #[test]
@@ -186,9 +183,10 @@ mod tests {
     fn ring_of_a_flat_window_is_its_level_with_the_noise_floor() {
         let frame = [37u8; 25 * 25];
         let background = ring_of_frame(&frame, 25, 2);
-        assert_eq!(background.ring.len, 25 * 25 - 21 * 21);
         assert!((background.level_adu - 37.0).abs() < 1e-12);
         assert!((background.noise_adu - 0.5).abs() < 1e-12);
+        assert!((background.threshold_adu - 38.5).abs() < 1e-12);
+        assert!(background.ring_fraction_above.abs() < 1e-12);
     }
 
     #[test]
@@ -206,10 +204,10 @@ mod tests {
         frame[0] = 255;
         frame[80] = 255;
         let background = ring_of_frame(&frame, 9, 1);
-        assert_eq!(background.ring.len, 32);
         assert!((background.noise_adu - 4.0 * SIGMA_PER_MAD / SQRT_2).abs() < 1e-12);
         assert!((background.level_adu - 604.0 / 30.0).abs() < 1e-12);
-        assert!((background.ring_fraction_above(30.0) - 2.0 / 32.0).abs() < 1e-12);
+        // Only the two hot samples exceed 604 / 30 + 3σ.
+        assert!((background.ring_fraction_above - 2.0 / 32.0).abs() < 1e-12);
     }
 
     #[test]
@@ -221,6 +219,8 @@ mod tests {
         }
         let background = ring_of_frame(&frame, 9, 1);
         assert!((background.noise_adu - SIGMA_PER_MAD / SQRT_2).abs() < 1e-12);
-        assert!(background.ring_fraction_above(background.level_adu + 3.0) > 0.2);
+        // Median and clipped mean 14 ADU, threshold 14 + 3σ ≈ 17.1: the nine 18s exceed it.
+        assert!((background.level_adu - 14.0).abs() < 1e-12);
+        assert!((background.ring_fraction_above - 9.0 / 32.0).abs() < 1e-12);
     }
 }
