@@ -6,15 +6,17 @@
 //! than a pixel does (σ ≥ 0.6 px keeps at least half its peak). The brightest blocks are kept as
 //! [`Candidate`]s for the window stage to confirm.
 //!
-//! The pass reads the frame row by row in vertical strips of [`STRIP_PX`] columns, with one
-//! strip-wide accumulator of vertical maxima (no allocation; 2 KiB of stack for `u16`); the inner
-//! loops are element-wise `min`/`max` that the compiler vectorises.
+//! The pass walks each band of [`BLOCK_PX`] rows once, in strips of up to [`STRIP_PX`] columns:
+//! one loop over the columns takes the eroded maximum over the band's eight rows, three shifted
+//! passes turn it into block maxima, and a band whose best block cannot enter the candidate list
+//! is skipped. Every sample is read once, by element-wise `min`/`max` loops that the compiler
+//! vectorises; two strip-wide buffers (2 × 2 KiB for `u16`) are the only state.
 
 use super::image::{ImageView, Sample, WindowRect};
 
 /// Side of a search block, px.
 pub(crate) const BLOCK_PX: usize = 8;
-/// Columns per strip of the pass (a multiple of [`BLOCK_PX`]).
+/// Columns per strip of the pass.
 const STRIP_PX: usize = 1024;
 /// Most candidates kept; of a frame with more bright blocks, only the brightest are looked at.
 pub(crate) const MAX_CANDIDATES: usize = 32;
@@ -66,10 +68,16 @@ impl Candidates {
         }
     }
 
+    /// Whether a block of `level` would enter the list.
+    #[inline]
+    pub(crate) fn would_take(&self, level: u16) -> bool {
+        level > self.floor
+    }
+
     /// Offers a block; cheap when the block is not brighter than the weakest kept one.
     #[inline]
     pub(crate) fn offer(&mut self, level: u16, block_col: usize, block_row: usize) {
-        if level > self.floor {
+        if self.would_take(level) {
             self.insert(Candidate {
                 level,
                 block_col,
@@ -102,51 +110,104 @@ pub(crate) fn search<S: Sample>(image: &ImageView<'_, S>) -> Candidates {
     let mut candidates = Candidates::new();
     // Pairs (col, col + 1) exist for col < width − 1.
     let pair_cols = image.width().saturating_sub(1);
-    let mut vertical_max = [S::default(); STRIP_PX];
+    let mut levels = [S::default(); STRIP_PX];
+    let mut scratch = [S::default(); STRIP_PX];
     for strip_start in (0..pair_cols).step_by(STRIP_PX) {
-        let strip_end = (strip_start + STRIP_PX).min(pair_cols);
-        let vertical_max = &mut vertical_max[..strip_end - strip_start];
-        for block_row_start in (0..image.height()).step_by(BLOCK_PX) {
-            let block_row_end = (block_row_start + BLOCK_PX).min(image.height());
-            for row in block_row_start..block_row_end {
-                // The view proved every row holds `width` samples; `row` is below the height.
-                let Some(samples) = image.row(row) else {
-                    continue;
-                };
-                // strip_end ≤ width − 1, so both slices lie inside the row.
-                let left = &samples[strip_start..strip_end];
-                let right = &samples[strip_start + 1..strip_end + 1];
-                if row == block_row_start {
-                    erode_into(vertical_max, left, right);
-                } else {
-                    erode_max_into(vertical_max, left, right);
+        let len = (pair_cols - strip_start).min(STRIP_PX);
+        let (levels, scratch) = (&mut levels[..len], &mut scratch[..len]);
+        for band_start in (0..image.height()).step_by(BLOCK_PX) {
+            let mut band: [&[S]; BLOCK_PX] = [&[]; BLOCK_PX];
+            let mut band_rows = 0;
+            for (slot, row) in band.iter_mut().zip(band_start..image.height()) {
+                // The view proved every row below the height holds `width` samples.
+                *slot = image.row(row).unwrap_or(&[]);
+                band_rows += 1;
+            }
+            if band_rows == BLOCK_PX {
+                erode_band(levels, &band, strip_start);
+            } else {
+                levels.fill(S::default());
+                for row in &band[..band_rows] {
+                    erode_max_into(levels, row, strip_start);
                 }
             }
-            let block_row = block_row_start / BLOCK_PX;
-            let first_block_col = strip_start / BLOCK_PX;
-            for (index, block) in vertical_max.chunks(BLOCK_PX).enumerate() {
-                let level = block.iter().copied().max().unwrap_or_default();
-                candidates.offer(level.into(), first_block_col + index, block_row);
+            let block_max = block_maxima(levels, scratch);
+            let band_max = block_max.iter().copied().fold(S::default(), S::max);
+            if !candidates.would_take(band_max.into()) {
+                continue;
+            }
+            let block_row = band_start / BLOCK_PX;
+            for (index, &level) in block_max.iter().step_by(BLOCK_PX).enumerate() {
+                candidates.offer(level.into(), strip_start / BLOCK_PX + index, block_row);
             }
         }
     }
     candidates
 }
 
-/// `out[i] = min(left[i], right[i])`.
+/// `out[i] = max over the band's rows of min(row[col + i], row[col + i + 1])` for a full band
+/// of [`BLOCK_PX`] rows, in one pass over the columns (the compiler keeps the running maximum in
+/// registers and vectorises across columns). The pairs lie inside the rows:
+/// `col + out.len() ≤ width − 1`.
 #[inline]
-fn erode_into<S: Sample>(out: &mut [S], left: &[S], right: &[S]) {
-    for ((out, &l), &r) in out.iter_mut().zip(left).zip(right) {
-        *out = l.min(r);
+fn erode_band<S: Sample>(out: &mut [S], band: &[&[S]; BLOCK_PX], col: usize) {
+    let len = out.len();
+    let mut rows: [&[S]; BLOCK_PX] = [&[]; BLOCK_PX];
+    for (row, samples) in rows.iter_mut().zip(band) {
+        let Some(samples) = samples.get(col..col + len + 1) else {
+            return;
+        };
+        *row = samples;
+    }
+    let [r0, r1, r2, r3, r4, r5, r6, r7] = rows;
+    let (r0, r1, r2, r3) = (&r0[..=len], &r1[..=len], &r2[..=len], &r3[..=len]);
+    let (r4, r5, r6, r7) = (&r4[..=len], &r5[..=len], &r6[..=len], &r7[..=len]);
+    for (i, out) in out.iter_mut().enumerate() {
+        let upper = r0[i].min(r0[i + 1]).max(r1[i].min(r1[i + 1]));
+        let upper = upper.max(r2[i].min(r2[i + 1])).max(r3[i].min(r3[i + 1]));
+        let lower = r4[i].min(r4[i + 1]).max(r5[i].min(r5[i + 1]));
+        let lower = lower.max(r6[i].min(r6[i + 1])).max(r7[i].min(r7[i + 1]));
+        *out = upper.max(lower);
     }
 }
 
-/// `out[i] = max(out[i], min(left[i], right[i]))`.
+/// `out[i] = max(out[i], min(row[col + i], row[col + i + 1]))` for the `out.len()` pairs from
+/// column `col` (they lie inside the row: `col + out.len() ≤ width − 1`). Used for the last,
+/// short band of a frame.
 #[inline]
-fn erode_max_into<S: Sample>(out: &mut [S], left: &[S], right: &[S]) {
+fn erode_max_into<S: Sample>(out: &mut [S], row: &[S], col: usize) {
+    let len = out.len();
+    let (Some(left), Some(right)) = (row.get(col..col + len), row.get(col + 1..col + 1 + len))
+    else {
+        return;
+    };
     for ((out, &l), &r) in out.iter_mut().zip(left).zip(right) {
         *out = (*out).max(l.min(r));
     }
+}
+
+/// Sliding maxima over 2, 4 and 8 columns (vector-friendly shifted passes between the two
+/// buffers): element `BLOCK_PX · j` of the result is the maximum of block `j` of `levels`.
+fn block_maxima<'a, S: Sample>(levels: &'a mut [S], scratch: &'a mut [S]) -> &'a [S] {
+    sliding_max(levels, scratch, 1);
+    sliding_max(scratch, levels, 2);
+    sliding_max(levels, scratch, 4);
+    scratch
+}
+
+/// `to[i] = max(from[i], from[i + shift])`, or `from[i]` where `i + shift` is past the end.
+#[inline]
+fn sliding_max<S: Sample>(from: &[S], to: &mut [S], shift: usize) {
+    let split = from.len().saturating_sub(shift);
+    let (head, tail) = to.split_at_mut(split);
+    for ((to, &here), &ahead) in head
+        .iter_mut()
+        .zip(from)
+        .zip(&from[shift.min(from.len())..])
+    {
+        *to = here.max(ahead);
+    }
+    tail.copy_from_slice(&from[split..]);
 }
 
 #[cfg(test)]
@@ -199,21 +260,24 @@ mod tests {
     }
 
     #[test]
-    fn pairs_across_a_strip_seam_are_seen() {
-        // Width 1100 splits into strips 0..1024 and 1024..1099; the pair (1023, 1024) belongs to
-        // the first strip, the pair (1024, 1025) to the second.
+    fn pairs_at_chunk_seams_and_in_the_tail_are_seen() {
+        // Width 1100: 34 full chunks of 32 pairs (0..1088) and a tail of 11. Pairs at a chunk
+        // seam (1023, 1024) / (1024, 1025) and in the tail (1095, 1096) are all seen.
         let width = 1100;
-        let mut frame = [0u8; 1100 * 2];
+        let mut frame = [0u8; 1100 * 16];
         frame[1023] = 90;
         frame[1024] = 90;
         frame[width + 1025] = 60;
         frame[width + 1026] = 60;
-        let Ok(image) = ImageView::new(&frame, width, 2, width) else {
+        frame[1095] = 30;
+        frame[1096] = 30;
+        let Ok(image) = ImageView::new(&frame, width, 16, width) else {
             panic!("valid view");
         };
         let (sorted, len) = search(&image).into_sorted();
-        assert_eq!(len, 2);
+        assert_eq!(len, 3);
         assert_eq!((sorted[0].level, sorted[0].block_col), (90, 127));
         assert_eq!((sorted[1].level, sorted[1].block_col), (60, 128));
+        assert_eq!((sorted[2].level, sorted[2].block_col), (30, 136));
     }
 }
