@@ -1,7 +1,10 @@
 //! Tests of the Levenberg–Marquardt solver (`tscal::lm`) on problems with known answers.
 
 use faer::MatMut;
-use tscal::lm::{EvalError, Options, Problem, Solution, Termination, solve};
+use tscal::lm::{
+    CovarianceError, EvalError, Loss, Options, Problem, Robust, Solution, SolveError, Termination,
+    solve,
+};
 
 /// A curve `y = f(b, x)` fitted to (x, y) samples, with the model's analytic gradient in `b`.
 struct CurveFit {
@@ -324,4 +327,497 @@ fn rosenbrock_stops_at_the_iteration_cap_when_told() {
     assert_eq!(solution.termination, Termination::IterationLimit);
     assert_eq!(solution.iterations, 2);
     assert!(solution.cost < solution.initial_cost);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Deterministic Gaussian noise (SplitMix64 + Box–Muller): seeded, no extra dependency.
+
+struct Gaussian(u64);
+
+impl Gaussian {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        // 53 random bits in (0, 1].
+        ((z >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    }
+
+    fn sample(&mut self, sigma: f64) -> f64 {
+        let (u1, u2) = (self.uniform(), self.uniform());
+        sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rotation manifold: fit `a_i = scale · a_from_b · b_i` on SO(3) with the geodesic (left) retract
+// `a_from_b ← exp(δθ) · a_from_b`; ∂r_i/∂δθ = −scale [a_from_b b_i]×, ∂r_i/∂scale = a_from_b b_i.
+
+use nalgebra::{Rotation3, Vector3};
+
+struct RotationFit {
+    vectors_in_b: Vec<Vector3<f64>>,
+    vectors_in_a: Vec<Vector3<f64>>,
+}
+
+#[derive(Debug, Clone)]
+struct RotationState {
+    a_from_b: Rotation3<f64>,
+    scale: f64,
+}
+
+impl Problem for RotationFit {
+    type Params = RotationState;
+    fn residual_count(&self) -> usize {
+        3 * self.vectors_in_b.len()
+    }
+    fn tangent_dim(&self) -> usize {
+        4
+    }
+    fn param_names(&self) -> Vec<String> {
+        ["a_from_b.rx", "a_from_b.ry", "a_from_b.rz", "scale"]
+            .map(String::from)
+            .to_vec()
+    }
+    fn evaluate(
+        &self,
+        p: &RotationState,
+        r: &mut [f64],
+        jacobian: Option<MatMut<'_, f64>>,
+    ) -> Result<(), EvalError> {
+        let mut jacobian = jacobian;
+        for (i, (b, a)) in self.vectors_in_b.iter().zip(&self.vectors_in_a).enumerate() {
+            let rotated = p.a_from_b * b;
+            let residual = p.scale * rotated - a;
+            r[3 * i..3 * i + 3].copy_from_slice(residual.as_slice());
+            if let Some(jacobian) = jacobian.as_mut() {
+                let d_rotation = -p.scale * rotated.cross_matrix();
+                for row in 0..3 {
+                    for col in 0..3 {
+                        jacobian[(3 * i + row, col)] = d_rotation[(row, col)];
+                    }
+                    jacobian[(3 * i + row, 3)] = rotated[row];
+                }
+            }
+        }
+        Ok(())
+    }
+    fn retract(&self, p: &RotationState, delta: &[f64]) -> RotationState {
+        let step = Rotation3::from_scaled_axis(Vector3::new(delta[0], delta[1], delta[2]));
+        RotationState {
+            a_from_b: step * p.a_from_b,
+            scale: p.scale + delta[3],
+        }
+    }
+    fn blocks(&self) -> tscal::lm::BlockLayout {
+        tscal::lm::BlockLayout::Uniform(3)
+    }
+}
+
+fn rotation_fit(
+    truth: &RotationState,
+    count: usize,
+    noise: &mut Gaussian,
+    sigma: f64,
+) -> RotationFit {
+    let vectors_in_b: Vec<Vector3<f64>> = (0..count)
+        .map(|_| Vector3::new(noise.sample(1.0), noise.sample(1.0), noise.sample(1.0)))
+        .collect();
+    let vectors_in_a = vectors_in_b
+        .iter()
+        .map(|b| {
+            truth.scale * (truth.a_from_b * b)
+                + Vector3::new(
+                    noise.sample(sigma),
+                    noise.sample(sigma),
+                    noise.sample(sigma),
+                )
+        })
+        .collect();
+    RotationFit {
+        vectors_in_b,
+        vectors_in_a,
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+    /// Noise-free vector pairs: from a start up to ~2.5 rad away, the geodesic retract converges to
+    /// the true rotation and scale.
+    #[test]
+    fn rotation_fit_recovers_truth_on_noise_free_data(
+        axis in proptest::array::uniform3(-1.0..1.0f64),
+        start_axis in proptest::array::uniform3(-1.4..1.4f64),
+        scale in 0.5..2.0f64,
+        seed in 0u64..1000,
+    ) {
+        let truth = RotationState { a_from_b: Rotation3::from_scaled_axis(Vector3::from(axis) * 1.5), scale };
+        let problem = rotation_fit(&truth, 6, &mut Gaussian(seed), 0.0);
+        let start = RotationState {
+            a_from_b: Rotation3::from_scaled_axis(Vector3::from(start_axis)) * truth.a_from_b,
+            scale: 1.0,
+        };
+        let solution = solve(&problem, start, &Options::default()).unwrap();
+        proptest::prop_assert!(solution.termination.converged(), "{:?}", solution.termination);
+        // ‖ΔR‖_F ≈ √2·angle, without the √ε floor of an acos-based angle.
+        let rotation_error = (solution.params.a_from_b.matrix() - truth.a_from_b.matrix()).norm();
+        proptest::prop_assert!(rotation_error < 1e-10, "rotation off by ‖ΔR‖ = {rotation_error}");
+        proptest::prop_assert!((solution.params.scale - scale).abs() < 1e-10 * scale);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rank deficiency: two parameters that enter only as their sum are named.
+
+fn sum_only(x: Vec<f64>) -> CurveFit {
+    let model: fn(&[f64], f64) -> f64 = |b, x| (b[0] + b[1]) * x + b[2] * x * x;
+    let y = x.iter().map(|&x| model(&[0.7, 0.8, -0.2], x)).collect();
+    CurveFit {
+        x,
+        y,
+        names: &["slope_a", "slope_b", "curvature"],
+        model,
+        gradient: |_, x, g| {
+            g[0] = x;
+            g[1] = x;
+            g[2] = x * x;
+        },
+    }
+}
+
+#[test]
+fn parameters_entering_only_as_a_sum_are_named_undeterminable() {
+    let problem = sum_only((1..=10).map(f64::from).collect());
+    let solution = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
+    // The fit itself still converges: the sum and the curvature are determined.
+    assert!(
+        solution.termination.converged(),
+        "{:?}",
+        solution.termination
+    );
+    assert!((solution.params[0] + solution.params[1] - 1.5).abs() < 1e-10);
+    match &solution.covariance {
+        Err(CovarianceError::Undeterminable {
+            names,
+            null_directions,
+            ..
+        }) => {
+            assert_eq!(names, &["slope_a", "slope_b"]);
+            assert_eq!(null_directions.len(), 1);
+            let message = solution.covariance.as_ref().unwrap_err().to_string();
+            assert!(
+                message.starts_with(
+                    "these parameters cannot be determined from these positions: slope_a, slope_b"
+                ),
+                "{message}"
+            );
+        }
+        other => panic!("expected a rank deficiency, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_well_posed_variant_of_the_same_fit_has_a_covariance() {
+    // Control for the test above: the same three parameters, the second now multiplying x³.
+    let x: Vec<f64> = (1..=10).map(f64::from).collect();
+    let model: fn(&[f64], f64) -> f64 = |b, x| b[0] * x + b[1] * x * x * x + b[2] * x * x;
+    let y = x
+        .iter()
+        .map(|&x| model(&[0.7, 0.8, -0.2], x) + 0.01 * (x * 7.3).sin())
+        .collect();
+    let problem = CurveFit {
+        x,
+        y,
+        names: &["slope_a", "cubic", "curvature"],
+        model,
+        gradient: |_, x, g| {
+            g[0] = x;
+            g[1] = x * x * x;
+            g[2] = x * x;
+        },
+    };
+    let solution = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
+    let covariance = solution.covariance.as_ref().unwrap();
+    assert!(
+        covariance.condition > covariance.scaled_condition,
+        "column scaling helps"
+    );
+    for j in 0..3 {
+        assert!((covariance.correlation[(j, j)] - 1.0).abs() < 1e-12);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Robust loss: gross outliers in 2-residual blocks are down-weighted and flagged.
+
+/// A 2-D track `(x0 + vx t, y0 + vy t)` observed at times t, one 2-residual block per sample.
+struct Track {
+    t: Vec<f64>,
+    observed: Vec<[f64; 2]>,
+}
+
+impl Problem for Track {
+    type Params = [f64; 4];
+    fn residual_count(&self) -> usize {
+        2 * self.t.len()
+    }
+    fn tangent_dim(&self) -> usize {
+        4
+    }
+    fn param_names(&self) -> Vec<String> {
+        ["x0", "vx", "y0", "vy"].map(String::from).to_vec()
+    }
+    fn evaluate(
+        &self,
+        p: &[f64; 4],
+        r: &mut [f64],
+        jacobian: Option<MatMut<'_, f64>>,
+    ) -> Result<(), EvalError> {
+        let mut jacobian = jacobian;
+        for (i, (&t, observed)) in self.t.iter().zip(&self.observed).enumerate() {
+            r[2 * i] = p[0] + p[1] * t - observed[0];
+            r[2 * i + 1] = p[2] + p[3] * t - observed[1];
+            if let Some(jacobian) = jacobian.as_mut() {
+                jacobian[(2 * i, 0)] = 1.0;
+                jacobian[(2 * i, 1)] = t;
+                jacobian[(2 * i + 1, 2)] = 1.0;
+                jacobian[(2 * i + 1, 3)] = t;
+            }
+        }
+        Ok(())
+    }
+    fn retract(&self, p: &[f64; 4], delta: &[f64]) -> [f64; 4] {
+        [
+            p[0] + delta[0],
+            p[1] + delta[1],
+            p[2] + delta[2],
+            p[3] + delta[3],
+        ]
+    }
+    fn blocks(&self) -> tscal::lm::BlockLayout {
+        tscal::lm::BlockLayout::Uniform(2)
+    }
+}
+
+const TRACK_TRUTH: [f64; 4] = [1.0, 0.5, -2.0, 0.25];
+
+/// 200 samples with noise σ per axis, and every 20th (i ≡ 7 mod 20) shifted by (40σ, −20σ).
+fn track_with_outliers(sigma: f64, seed: u64) -> (Track, Vec<usize>) {
+    let mut noise = Gaussian(seed);
+    let t: Vec<f64> = (0..200).map(|i| 0.05 * f64::from(i)).collect();
+    let outliers: Vec<usize> = (7..200).step_by(20).collect();
+    let observed = t
+        .iter()
+        .enumerate()
+        .map(|(i, &t)| {
+            let gross = if outliers.contains(&i) {
+                40.0 * sigma
+            } else {
+                0.0
+            };
+            [
+                TRACK_TRUTH[0] + TRACK_TRUTH[1] * t + noise.sample(sigma) + gross,
+                TRACK_TRUTH[2] + TRACK_TRUTH[3] * t + noise.sample(sigma) - 0.5 * gross,
+            ]
+        })
+        .collect();
+    (Track { t, observed }, outliers)
+}
+
+#[test]
+fn robust_loss_keeps_the_fit_near_truth_and_flags_the_outliers() {
+    let sigma = 0.01;
+    for loss in [Loss::Huber, Loss::Cauchy] {
+        let (track, outliers) = track_with_outliers(sigma, 11);
+        let plain = solve(&track, [0.0; 4], &Options::default()).unwrap();
+        let options = Options {
+            robust: Some(Robust::new(loss, 2.0 * sigma)),
+            ..Options::default()
+        };
+        // Start the robust fit from the plain one, as a caller would.
+        let robust = solve(&track, plain.params, &options).unwrap();
+        assert!(
+            robust.termination.converged(),
+            "{loss:?}: {:?}",
+            robust.termination
+        );
+        let std_dev = &robust.covariance.as_ref().unwrap().std_dev;
+        let sigmas_off = |params: &[f64; 4]| {
+            (0..4)
+                .map(|j| (params[j] - TRACK_TRUTH[j]).abs() / std_dev[j])
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            sigmas_off(&plain.params) > 4.0,
+            "the outliers must matter to the plain fit"
+        );
+        assert!(
+            sigmas_off(&robust.params) < 4.0,
+            "{loss:?}: {} σ off",
+            sigmas_off(&robust.params)
+        );
+        let report = robust.robust.as_ref().unwrap();
+        let rejected: Vec<usize> = report.rejected().map(|b| b.block).collect();
+        assert_eq!(rejected, outliers, "{loss:?}");
+        assert!(report.down_weighted().count() >= outliers.len());
+        for &block in &outliers {
+            assert!(
+                report.blocks[block].weight < 0.1,
+                "{loss:?} block {block}: {:?}",
+                report.blocks[block]
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reported covariance is honest: it matches the empirical spread over noisy seeds.
+
+#[test]
+fn covariance_matches_the_empirical_spread_over_seeds() {
+    let truth = [3.7, 1.3, -0.4];
+    let clean = exponential(&truth);
+    let sigma = 0.02;
+    let seeds = 400;
+    let mut sum = [0.0; 3];
+    let mut sum_squares = [0.0; 3];
+    let mut reported = [0.0; 3];
+    let mut s2_sum = 0.0;
+    for seed in 0..seeds {
+        let mut noise = Gaussian(1000 + seed);
+        let noisy = CurveFit {
+            y: clean.y.iter().map(|y| y + noise.sample(sigma)).collect(),
+            ..exponential(&truth)
+        };
+        let solution = solve(&noisy, truth.to_vec(), &Options::default()).unwrap();
+        assert!(solution.termination.converged());
+        let covariance = solution.covariance.as_ref().unwrap();
+        s2_sum += covariance.s2;
+        for j in 0..3 {
+            let error = solution.params[j] - truth[j];
+            sum[j] += error;
+            sum_squares[j] += error * error;
+            reported[j] += covariance.std_dev[j];
+        }
+    }
+    let n = seeds as f64;
+    // s² estimates σ²: its mean over seeds is within a few percent.
+    assert!(
+        (s2_sum / n / (sigma * sigma) - 1.0).abs() < 0.05,
+        "mean s² / σ² = {}",
+        s2_sum / n / (sigma * sigma)
+    );
+    for j in 0..3 {
+        let mean = sum[j] / n;
+        let empirical = (sum_squares[j] / n - mean * mean).sqrt();
+        let reported = reported[j] / n;
+        // 400 seeds estimate a standard deviation to ≈ 3.5 % (1/√(2·400)): 12 % is > 3 of those.
+        assert!(
+            (empirical / reported - 1.0).abs() < 0.12,
+            "p{j}: empirical {empirical:.4e}, reported {reported:.4e}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Input checks and failed evaluations.
+
+/// `r = ln(p) − ln(target)`: only defined for p > 0, so a full Gauss–Newton step from far away
+/// leaves the domain.
+struct LogFit {
+    target: f64,
+}
+
+impl Problem for LogFit {
+    type Params = f64;
+    fn residual_count(&self) -> usize {
+        1
+    }
+    fn tangent_dim(&self) -> usize {
+        1
+    }
+    fn param_names(&self) -> Vec<String> {
+        vec!["p".into()]
+    }
+    fn evaluate(
+        &self,
+        p: &f64,
+        r: &mut [f64],
+        jacobian: Option<MatMut<'_, f64>>,
+    ) -> Result<(), EvalError> {
+        if *p <= 0.0 {
+            return Err(EvalError::at_block(0, format!("p = {p} is not positive")));
+        }
+        r[0] = p.ln() - self.target.ln();
+        if let Some(mut jacobian) = jacobian {
+            jacobian[(0, 0)] = 1.0 / p;
+        }
+        Ok(())
+    }
+    fn retract(&self, p: &f64, delta: &[f64]) -> f64 {
+        p + delta[0]
+    }
+}
+
+#[test]
+fn steps_outside_the_domain_shrink_the_trust_region_and_the_fit_still_converges() {
+    let solution = solve(&LogFit { target: 1e-3 }, 100.0, &Options::default()).unwrap();
+    assert!(
+        solution.termination.converged(),
+        "{:?}",
+        solution.termination
+    );
+    assert!((solution.params - 1e-3).abs() < 1e-12);
+}
+
+#[test]
+fn a_start_outside_the_domain_is_refused() {
+    let error = solve(&LogFit { target: 1.0 }, -1.0, &Options::default()).unwrap_err();
+    assert_eq!(
+        error,
+        SolveError::InitialEvaluation(EvalError::at_block(0, "p = -1 is not positive"))
+    );
+    assert_eq!(
+        error.to_string(),
+        "the residuals cannot be evaluated at the initial parameters: residual block 0: p = -1 is not positive"
+    );
+}
+
+#[test]
+fn malformed_problems_and_options_are_refused() {
+    let too_few = CurveFit {
+        x: vec![1.0],
+        y: vec![2.0],
+        ..misra1a()
+    };
+    assert_eq!(
+        solve(&too_few, vec![1.0, 1.0], &Options::default()).unwrap_err(),
+        SolveError::TooFewResiduals {
+            residuals: 1,
+            params: 2
+        }
+    );
+    let odd = Track {
+        t: vec![0.0, 1.0, 2.0],
+        observed: vec![[0.0; 2]; 3],
+    };
+    let options = Options {
+        ftol: -1.0,
+        ..Options::default()
+    };
+    assert_eq!(
+        solve(&odd, [0.0; 4], &options).unwrap_err(),
+        SolveError::InvalidOption {
+            name: "ftol",
+            value: -1.0
+        }
+    );
+    assert_eq!(tscal::lm::BlockLayout::Uniform(2).ends(5), None);
+    assert_eq!(tscal::lm::BlockLayout::Ends(vec![2, 2, 5]).ends(5), None);
+    assert_eq!(
+        tscal::lm::BlockLayout::Ends(vec![2, 3, 5]).ends(5),
+        Some(vec![2, 3, 5])
+    );
 }

@@ -6,7 +6,7 @@ use super::covariance::{self, Covariance, CovarianceError};
 use super::factor::Factor;
 use super::robust::{self, RobustReport};
 use super::step::ScaledModel;
-use super::{EvalError, Options, Problem, Termination};
+use super::{EvalError, Options, Problem, Robust, Termination};
 
 /// A step is accepted iff its gain ratio ρ = actual / predicted reduction is at least this
 /// (MINPACK's 1e-4).
@@ -129,10 +129,11 @@ pub fn solve<P: Problem>(
 
     let mut ws = Workspace::new(m, n, ends.len());
     let mut x = initial;
-    evaluate(problem, &x, &mut ws.residuals, &mut ws.jacobian)
+    ws.current
+        .evaluate(problem, &x)
         .map_err(SolveError::InitialEvaluation)?;
     let mut evaluations = 1;
-    let mut cost = robust::weigh(robust, &ends, &ws.residuals, &mut ws.weights);
+    let mut cost = ws.current.weigh(robust, &ends);
     let initial_cost = cost;
 
     let mut lambda = 0.0;
@@ -181,19 +182,13 @@ pub fn solve<P: Problem>(
             }
             ws.unscale_step();
             let trial = problem.retract(&x, &ws.delta);
-            let trial_ok = evaluate(
-                problem,
-                &trial,
-                &mut ws.trial_residuals,
-                &mut ws.trial_jacobian,
-            );
+            let trial_ok = ws.trial.evaluate(problem, &trial);
             evaluations += 1;
 
             let (actual, trial_cost) = match trial_ok {
                 Ok(()) => {
                     failed_evaluations = 0;
-                    let trial_cost =
-                        robust::weigh(robust, &ends, &ws.trial_residuals, &mut ws.trial_weights);
+                    let trial_cost = ws.trial.weigh(robust, &ends);
                     let actual = if trial_cost < 100.0 * cost {
                         1.0 - trial_cost / cost
                     } else {
@@ -268,8 +263,8 @@ pub fn solve<P: Problem>(
     };
 
     // Statistics at the final point: weights, weighted Jacobian, covariance.
-    let robust_report = robust.map(|robust| robust::report(robust, &ends, &ws.residuals));
-    robust::weigh(robust, &ends, &ws.residuals, &mut ws.weights);
+    let robust_report = robust.map(|robust| robust::report(robust, &ends, &ws.current.residuals));
+    ws.current.weigh(robust, &ends);
     let residual_norm = ws.load_weighted(&ends);
     let covariance = covariance::analyze(
         &param_names,
@@ -282,7 +277,7 @@ pub fn solve<P: Problem>(
         termination,
         cost,
         initial_cost,
-        residuals: ws.residuals,
+        residuals: ws.current.residuals,
         iterations,
         evaluations,
         param_names,
@@ -318,40 +313,61 @@ fn check_options(options: &Options) -> Result<(), SolveError> {
     Ok(())
 }
 
-/// Residuals and Jacobian at `p` (Jacobian zeroed first), refusing non-finite values.
-fn evaluate<P: Problem>(
-    problem: &P,
-    p: &P::Params,
-    residuals: &mut [f64],
-    jacobian: &mut Mat<f64>,
-) -> Result<(), EvalError> {
-    jacobian.fill(0.0);
-    problem.evaluate(p, residuals, Some(jacobian.as_mut()))?;
-    if let Some(i) = residuals.iter().position(|r| !r.is_finite()) {
-        return Err(EvalError::new(format!(
-            "residual {i} is not finite ({})",
-            residuals[i]
-        )));
-    }
-    for j in 0..jacobian.ncols() {
-        if let Some(i) = jacobian.col_as_slice(j).iter().position(|a| !a.is_finite()) {
-            return Err(EvalError::new(format!(
-                "Jacobian entry ({i}, {j}) is not finite"
-            )));
+/// Residuals, Jacobian and block weights at one point.
+#[derive(Debug)]
+struct Point {
+    residuals: Vec<f64>,
+    jacobian: Mat<f64>,
+    weights: Vec<f64>,
+}
+
+impl Point {
+    fn new(m: usize, n: usize, blocks: usize) -> Self {
+        Self {
+            residuals: vec![0.0; m],
+            jacobian: Mat::zeros(m, n),
+            weights: vec![1.0; blocks],
         }
     }
-    Ok(())
+
+    /// Residuals and Jacobian at `p` (Jacobian zeroed first), refusing non-finite values.
+    fn evaluate<P: Problem>(&mut self, problem: &P, p: &P::Params) -> Result<(), EvalError> {
+        self.jacobian.fill(0.0);
+        problem.evaluate(p, &mut self.residuals, Some(self.jacobian.as_mut()))?;
+        if let Some(i) = self.residuals.iter().position(|r| !r.is_finite()) {
+            return Err(EvalError::new(format!(
+                "residual {i} is not finite ({})",
+                self.residuals[i]
+            )));
+        }
+        for j in 0..self.jacobian.ncols() {
+            if let Some(i) = self
+                .jacobian
+                .col_as_slice(j)
+                .iter()
+                .position(|a| !a.is_finite())
+            {
+                return Err(EvalError::new(format!(
+                    "Jacobian entry ({i}, {j}) is not finite"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The cost at this point; fills the block weights.
+    fn weigh(&mut self, robust: Option<&Robust>, ends: &[usize]) -> f64 {
+        robust::weigh(robust, ends, &self.residuals, &mut self.weights)
+    }
 }
 
 /// Every buffer of one solve.
 #[derive(Debug)]
 struct Workspace {
-    residuals: Vec<f64>,
-    jacobian: Mat<f64>,
-    weights: Vec<f64>,
-    trial_residuals: Vec<f64>,
-    trial_jacobian: Mat<f64>,
-    trial_weights: Vec<f64>,
+    /// The current (last accepted) point.
+    current: Point,
+    /// The point a trial step leads to.
+    trial: Point,
     /// `√w ⊙ r`.
     weighted_residuals: Vec<f64>,
     /// Column norms of the weighted Jacobian.
@@ -374,12 +390,8 @@ struct Workspace {
 impl Workspace {
     fn new(m: usize, n: usize, blocks: usize) -> Self {
         Self {
-            residuals: vec![0.0; m],
-            jacobian: Mat::zeros(m, n),
-            weights: vec![1.0; blocks],
-            trial_residuals: vec![0.0; m],
-            trial_jacobian: Mat::zeros(m, n),
-            trial_weights: vec![1.0; blocks],
+            current: Point::new(m, n, blocks),
+            trial: Point::new(m, n, blocks),
             weighted_residuals: vec![0.0; m],
             column_norms: vec![0.0; n],
             scaling: vec![1.0; n],
@@ -396,21 +408,21 @@ impl Workspace {
     /// point's residuals, Jacobian and block weights; returns `‖√w r‖`.
     fn load_weighted(&mut self, ends: &[usize]) -> f64 {
         let mut start = 0;
-        for (&end, &w) in ends.iter().zip(&self.weights) {
+        for (&end, &w) in ends.iter().zip(&self.current.weights) {
             let root = w.sqrt();
             for (wr, r) in self.weighted_residuals[start..end]
                 .iter_mut()
-                .zip(&self.residuals[start..end])
+                .zip(&self.current.residuals[start..end])
             {
                 *wr = root * r;
             }
             start = end;
         }
-        for j in 0..self.jacobian.ncols() {
-            let source = self.jacobian.col_as_slice(j);
+        for j in 0..self.current.jacobian.ncols() {
+            let source = self.current.jacobian.col_as_slice(j);
             let target = self.factor.a.col_as_slice_mut(j);
             let mut start = 0;
-            for (&end, &w) in ends.iter().zip(&self.weights) {
+            for (&end, &w) in ends.iter().zip(&self.current.weights) {
                 let root = w.sqrt();
                 for (t, s) in target[start..end].iter_mut().zip(&source[start..end]) {
                     *t = root * s;
@@ -504,8 +516,6 @@ impl Workspace {
 
     /// The trial point becomes the current one.
     fn accept_trial(&mut self) {
-        std::mem::swap(&mut self.residuals, &mut self.trial_residuals);
-        std::mem::swap(&mut self.jacobian, &mut self.trial_jacobian);
-        std::mem::swap(&mut self.weights, &mut self.trial_weights);
+        std::mem::swap(&mut self.current, &mut self.trial);
     }
 }
