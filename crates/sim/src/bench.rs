@@ -12,7 +12,12 @@
 //!    rendered; a rendered frame's noise is its shot and read noise, on its own stream);
 //! 5. the inclinometer reads the true tilt plus N(0, σ) on each axis; a reading beyond ±range
 //!    saturates at the limit and raises the out-of-range flag, as the instrument does.
+//!
+//! The virtual instruments read the same bench one instrument and one reading at a time
+//! through its [`BenchPhysics`] implementation (each call draws fresh noise).
 
+use tscal_core::camera::Pixel;
+use tscal_core::inclinometer::Tilt;
 use tscal_core::station::StationAngles;
 use tscal_core::table::TableAngles;
 use tscal_dataset::frame::GreyFrame;
@@ -23,6 +28,7 @@ use tscal_dataset::{
 
 use crate::config::{RenderConfig, SimConfig};
 use crate::error::SimError;
+use crate::instruments::physics::{BenchPhysics, StationView};
 use crate::noise::{Noise, Stream};
 use crate::render;
 use crate::scene::{Observation, Scene};
@@ -83,6 +89,31 @@ pub struct Bench {
     render: Option<RenderConfig>,
     readings: Noise,
     frames: Noise,
+    pose: TablePose,
+}
+
+/// Where the table stands: its true angles and its encoders' reading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TablePose {
+    /// The angles the table actually stands at.
+    pub true_angles: TableAngles,
+    /// What its encoders read.
+    pub read_angles: TableAngles,
+}
+
+impl Default for TablePose {
+    /// The default pose, read exactly.
+    fn default() -> Self {
+        let zero = TableAngles {
+            alpha: 0.0,
+            beta: 0.0,
+            gamma: 0.0,
+        };
+        Self {
+            true_angles: zero,
+            read_angles: zero,
+        }
+    }
 }
 
 impl Bench {
@@ -95,6 +126,7 @@ impl Bench {
             render: config.spot.render.clone(),
             readings: Noise::new(seed, Stream::Readings),
             frames: Noise::new(seed, Stream::Frames),
+            pose: TablePose::default(),
         }
     }
 
@@ -103,14 +135,14 @@ impl Bench {
         &self.scene
     }
 
-    /// Moves the table to `commanded` and records every instrument. `image_file` names the
-    /// frame in the record when frames are rendered (relative to the dataset's directory).
-    pub fn measure(
-        &mut self,
-        id: u32,
-        commanded: &TableAngles,
-        image_file: &str,
-    ) -> Result<Measurement, SimError> {
+    /// The table's current pose: the true angles and what its encoders read.
+    pub fn pose(&self) -> TablePose {
+        self.pose
+    }
+
+    /// Moves the table to `commanded`: it settles with its positioning error and its encoders
+    /// read with their reading error (steps 1–2 of the module docs). Returns the reading.
+    pub fn move_table(&mut self, commanded: &TableAngles) -> TableAngles {
         let levels = self.levels;
         let noise = &mut self.readings;
         let true_angles = TableAngles {
@@ -123,35 +155,45 @@ impl Bench {
             beta: true_angles.beta + noise.gaussian(levels.table_reading),
             gamma: true_angles.gamma + noise.gaussian(levels.table_reading),
         };
-        let observation = self.scene.observe(&true_angles)?;
+        self.pose = TablePose {
+            true_angles,
+            read_angles,
+        };
+        read_angles
+    }
+
+    /// What perfect instruments would read at the table's current true pose.
+    pub fn observe(&self) -> Result<Observation, SimError> {
+        self.scene.observe(&self.pose.true_angles)
+    }
+
+    /// Moves the table to `commanded` and records every instrument. `image_file` names the
+    /// frame in the record when frames are rendered (relative to the dataset's directory).
+    pub fn measure(
+        &mut self,
+        id: u32,
+        commanded: &TableAngles,
+        image_file: &str,
+    ) -> Result<Measurement, SimError> {
+        let read_angles = self.move_table(commanded);
+        let true_angles = self.pose.true_angles;
+        let observation = self.observe()?;
         let station = self.read_station(&observation);
-        let centroid_noise = [
-            self.readings.gaussian(levels.centroid_px),
-            self.readings.gaussian(levels.centroid_px),
-        ];
+        let centroid = self.read_centroid(&observation);
         let inclinometer = self.read_inclinometer(&observation);
 
         let (spot, frame) = match (observation.spot, &self.render) {
             (None, _) => (Spot::NoSpot, None),
-            (Some(pixel), None) => {
-                let measured = tscal_core::camera::Pixel {
-                    u: pixel.u + centroid_noise[0],
-                    v: pixel.v + centroid_noise[1],
-                };
-                // Noise can push a spot at the very edge off the array: the camera then sees
-                // no whole spot.
-                if self.scene.design.contains(measured) {
-                    (
-                        Spot::Centroid {
-                            u_px: measured.u,
-                            v_px: measured.v,
-                        },
-                        None,
-                    )
-                } else {
-                    (Spot::NoSpot, None)
-                }
-            }
+            (Some(_), None) => match centroid {
+                Some(measured) => (
+                    Spot::Centroid {
+                        u_px: measured.u,
+                        v_px: measured.v,
+                    },
+                    None,
+                ),
+                None => (Spot::NoSpot, None),
+            },
             (Some(pixel), Some(render)) => {
                 let window =
                     render::render_spot(pixel, &self.scene.design, render, &mut self.frames)?;
@@ -212,12 +254,38 @@ impl Bench {
         station_reading(StationAngles { hz, v }, distance)
     }
 
-    fn read_inclinometer(&mut self, observation: &Observation) -> InclinometerReading {
+    /// The measured centroid: the true spot plus noise (step 4), or `None` when the camera sees
+    /// no spot. Always draws its two deviates.
+    fn read_centroid(&mut self, observation: &Observation) -> Option<Pixel> {
+        let sigma = self.levels.centroid_px;
+        let noise = [self.readings.gaussian(sigma), self.readings.gaussian(sigma)];
+        let pixel = observation.spot?;
+        let measured = Pixel {
+            u: pixel.u + noise[0],
+            v: pixel.v + noise[1],
+        };
+        // Noise can push a spot at the very edge off the array: the camera then sees no whole
+        // spot.
+        self.scene.design.contains(measured).then_some(measured)
+    }
+
+    /// The inclinometer's noisy tilt before its range is applied (step 5), `None` upside
+    /// down. Always draws its two deviates.
+    fn read_tilt(&mut self, observation: &Observation) -> Option<Tilt> {
         let sigma = self.levels.inclinometer;
         let noise = [self.readings.gaussian(sigma), self.readings.gaussian(sigma)];
+        observation.tilt.map(|tilt| Tilt {
+            eta: tilt.eta + noise[0],
+            mu: tilt.mu + noise[1],
+        })
+    }
+
+    /// The inclinometer's record: the noisy tilt, saturated at ±range with the flag raised
+    /// beyond it.
+    fn read_inclinometer(&mut self, observation: &Observation) -> InclinometerReading {
         // The range is stated in degrees; saturating in degrees reports exactly ±range.
         let range_deg = self.inclinometer_range_deg;
-        let Some(tilt) = observation.tilt else {
+        let Some(tilt) = self.read_tilt(observation) else {
             // Upside down: both axes far beyond any range.
             return InclinometerReading {
                 eta_deg: range_deg,
@@ -225,13 +293,46 @@ impl Bench {
                 out_of_range: true,
             };
         };
-        let eta_deg = (tilt.eta + noise[0]).to_degrees();
-        let mu_deg = (tilt.mu + noise[1]).to_degrees();
+        let (eta_deg, mu_deg) = (tilt.eta.to_degrees(), tilt.mu.to_degrees());
         InclinometerReading {
             eta_deg: eta_deg.clamp(-range_deg, range_deg),
             mu_deg: mu_deg.clamp(-range_deg, range_deg),
             out_of_range: eta_deg.abs() > range_deg || mu_deg.abs() > range_deg,
         }
+    }
+}
+
+/// The virtual instruments' view of the bench: each call is one noisy reading at the table's
+/// current pose (drawn from the same readings stream as [`Bench::measure`]).
+impl BenchPhysics for Bench {
+    fn move_table(&mut self, commanded: &TableAngles) -> TableAngles {
+        Bench::move_table(self, commanded)
+    }
+
+    fn station_reading(&mut self) -> Option<StationView> {
+        let observation = self.observe().ok()?;
+        let reading = self.read_station(&observation);
+        Some(StationView {
+            angles: reading.angles(),
+            slope_distance_m: reading.slope_distance_m,
+        })
+    }
+
+    fn tilt(&mut self) -> Tilt {
+        // Upside down has no tilt: report one beyond any range, which the instrument flags.
+        let beyond_any_range = Tilt {
+            eta: core::f64::consts::FRAC_PI_2,
+            mu: core::f64::consts::FRAC_PI_2,
+        };
+        match self.observe() {
+            Ok(observation) => self.read_tilt(&observation).unwrap_or(beyond_any_range),
+            Err(_) => beyond_any_range,
+        }
+    }
+
+    fn spot(&mut self) -> Option<Pixel> {
+        let observation = self.observe().ok()?;
+        self.read_centroid(&observation)
     }
 }
 
