@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use common::{ScriptedPort, expect, reply};
 use tscal_drivers::table::zaber::{self, ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
-use tscal_drivers::table::{RotaryTable, TableAngles, TableFailure};
+use tscal_drivers::table::{RotaryTable, TableAngles, TableFailure, TableTiming};
 use tscal_drivers::transport::Transport;
 
 /// 1000 native units per radian keeps the golden numbers readable.
@@ -23,9 +23,11 @@ fn config(checksum: bool) -> ZaberConfig {
         instrument: "table (scripted)".into(),
         axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
         checksum,
-        timeout: Duration::from_millis(100),
-        poll_interval: Duration::ZERO,
-        settle_dwell: Duration::ZERO,
+        timing: TableTiming {
+            timeout: Duration::from_millis(100),
+            poll_interval: Duration::ZERO,
+            settle_dwell: Duration::ZERO,
+        },
         commands: ZaberCommands::default(),
     }
 }
@@ -239,7 +241,7 @@ fn a_table_that_never_settles_times_out() {
     }
     let mut port = ScriptedPort::new(steps);
     let mut cfg = config(false);
-    cfg.poll_interval = Duration::from_millis(20);
+    cfg.timing.poll_interval = Duration::from_millis(20);
     let mut table = ZaberTable::new(Transport::new(&mut port), cfg);
     let e = table.wait_settled(Duration::from_millis(10)).unwrap_err();
     assert!(matches!(e.kind, TableFailure::NotSettled(_)), "{e}");
@@ -269,6 +271,108 @@ mod fuzz {
             let reply = zaber::Reply { device, axis, id, accepted, busy, flag, data };
             let line = zaber::encode_reply(&reply, checksum);
             prop_assert_eq!(zaber::parse_reply(line.trim_end()).unwrap(), reply);
+        }
+    }
+}
+
+mod pi_gcs {
+    use super::*;
+    use tscal_drivers::table::pi_gcs::{GcsAxis, GcsCommands, PiGcsConfig, PiGcsTable};
+
+    /// GCS's "controller was stopped by command", from the PI error table.
+    const PI_CNTR_STOP: &str = "10";
+    /// GCS's "position out of limits".
+    const PI_CNTR_POS_OUT_OF_LIMITS: &str = "7";
+
+    fn config() -> PiGcsConfig {
+        let axis = |id: &str| GcsAxis {
+            id: id.into(),
+            units_per_rad: UNITS_PER_RAD,
+        };
+        PiGcsConfig {
+            instrument: "PI C-884 (scripted)".into(),
+            axes: [axis("1"), axis("2"), axis("3")],
+            timing: TableTiming {
+                timeout: Duration::from_millis(100),
+                poll_interval: Duration::ZERO,
+                settle_dwell: Duration::ZERO,
+            },
+            commands: GcsCommands::default(),
+        }
+    }
+
+    #[test]
+    fn move_settle_read_and_stop() {
+        let mut port = ScriptedPort::new([
+            expect("MOV 1 500 2 -250 3 0\n"),
+            expect("ERR?\n"),
+            reply("0\n"),
+            expect("ONT? 1 2 3\n"),
+            reply("1=0 \n2=1 \n3=1\n"),
+            expect("ONT? 1 2 3\n"),
+            reply("1=1 \n2=1 \n3=1\n"),
+            expect("POS? 1 2 3\n"),
+            reply("1=500.0 \n2=-250 \n3=0.0\n"),
+            expect("STP\n"),
+            expect("ERR?\n"),
+            reply(&format!("{PI_CNTR_STOP}\n")),
+        ]);
+        let mut table = PiGcsTable::new(Transport::new(&mut port), config());
+        let target = TableAngles {
+            alpha: 0.5,
+            beta: -0.25,
+            gamma: 0.0,
+        };
+        table.move_to(target).unwrap();
+        assert_eq!(table.wait_settled(Duration::from_secs(1)).unwrap(), target);
+        table.stop().unwrap();
+        drop(table);
+        port.finish();
+    }
+
+    #[test]
+    fn controller_errors_and_bad_replies() {
+        let mut port = ScriptedPort::new([
+            expect("MOV 1 99000 2 0 3 0\n"),
+            expect("ERR?\n"),
+            reply(&format!("{PI_CNTR_POS_OUT_OF_LIMITS}\n")),
+            expect("POS? 1 2 3\n"),
+            reply("1=0 \nA=0 \n3=0\n"),
+            expect("POS? 1 2 3\n"),
+            reply("1=0 \n2=zero \n3=0\n"),
+        ]);
+        let mut table = PiGcsTable::new(Transport::new(&mut port), config());
+        let e = table
+            .move_to(TableAngles {
+                alpha: 99.0,
+                beta: 0.0,
+                gamma: 0.0,
+            })
+            .unwrap_err();
+        assert!(
+            matches!(&e.kind, TableFailure::Rejected(r) if r == "GCS error 7"),
+            "{e}"
+        );
+        assert_eq!(e.request, "MOV 1 99000 2 0 3 0");
+        let e = table.position().unwrap_err();
+        assert!(matches!(e.kind, TableFailure::MalformedGcs(_)), "{e}");
+        let e = table.position().unwrap_err();
+        assert!(matches!(e.kind, TableFailure::MalformedGcs(_)), "{e}");
+        drop(table);
+        port.finish();
+    }
+
+    mod fuzz {
+        use proptest::prelude::*;
+        use tscal_drivers::table::pi_gcs;
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+            #[test]
+            fn axis_value_parser_never_panics(lines in proptest::collection::vec(".{0,20}", 0..4)) {
+                let _ = pi_gcs::parse_axis_values(&lines, &["1", "2", "3"]);
+            }
         }
     }
 }

@@ -19,7 +19,7 @@ use tscal_drivers::inclinometer::modbus::{
 use tscal_drivers::inclinometer::{Inclinometer, InclinometerFailure, TiltStatus};
 use tscal_drivers::modbus::ReadFunction;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
-use tscal_drivers::table::{RotaryTable, TableFailure};
+use tscal_drivers::table::{RotaryTable, TableFailure, TableTiming};
 use tscal_drivers::transport::{Transport, TransportError};
 use tscal_sim::instruments::inclinometer::VirtualInclinometer;
 use tscal_sim::instruments::table::{VirtualTable, VirtualTableConfig};
@@ -286,9 +286,11 @@ fn table_config(checksum: bool) -> ZaberConfig {
         instrument: "virtual table".into(),
         axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
         checksum,
-        timeout: TIMEOUT,
-        poll_interval: Duration::from_millis(5),
-        settle_dwell: Duration::ZERO,
+        timing: TableTiming {
+            timeout: TIMEOUT,
+            poll_interval: Duration::from_millis(5),
+            settle_dwell: Duration::ZERO,
+        },
         commands: ZaberCommands::default(),
     }
 }

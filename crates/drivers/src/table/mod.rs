@@ -1,10 +1,12 @@
-//! Three-axis rotary tables: the [`RotaryTable`] trait the acquisition sequencer drives, and the
-//! [`zaber`] ASCII dialect as its first concrete controller.
+//! Three-axis rotary tables: the [`RotaryTable`] trait the acquisition sequencer drives, with
+//! two publicly documented ASCII dialects behind it — [`zaber`] (Zaber ASCII, exercised against
+//! the virtual table) and [`pi_gcs`] (PI GCS 2.0, scripted tests only).
 //!
 //! Angles follow \[G\] Eq. 10, `r_from_base(α, β, γ) = Rx(γ) · Ry(β) · Rz(α)`: α turns about the
 //! vertical (horizontal rotation), β about the table's y axis (vertical rotation), γ about its
 //! x axis (roll). Always radians at this API; each controller converts to its own units.
 
+pub mod pi_gcs;
 pub mod zaber;
 
 use std::time::Duration;
@@ -23,6 +25,10 @@ pub enum TableFailure {
     /// The reply line is not in the controller's protocol (noise, truncation, bad checksum).
     #[error("malformed reply: {0}")]
     Malformed(#[from] zaber::ParseError),
+    /// A PI GCS reply is not `<axis>=<value>` lines for the axes asked (wrong axis ids in the
+    /// configuration, or noise).
+    #[error("malformed GCS reply: {0}")]
+    MalformedGcs(#[from] pi_gcs::ParseError),
     /// The controller refused the command (`RJ` with its reason, e.g. `BADDATA` for a target
     /// beyond the travel limits, `BADCOMMAND` for a command this firmware lacks).
     #[error("command rejected: {0}")]
@@ -40,6 +46,41 @@ pub enum TableFailure {
     /// The axes were still moving when the settle timeout ran out.
     #[error("axes still moving after {0:?}")]
     NotSettled(Duration),
+}
+
+/// How long a table driver waits: per reply, between settle polls, and after settling.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct TableTiming {
+    /// Reply timeout per command.
+    #[serde(rename = "timeout_ms", with = "crate::duration_ms")]
+    pub timeout: Duration,
+    /// Pause between status polls while waiting to settle.
+    #[serde(rename = "poll_interval_ms", with = "crate::duration_ms")]
+    pub poll_interval: Duration,
+    /// Extra wait after all axes report settled, for the mechanics to stop ringing.
+    #[serde(rename = "settle_dwell_ms", with = "crate::duration_ms")]
+    pub settle_dwell: Duration,
+}
+
+/// Polls `settled` until it returns true, then waits the dwell; gives `not_settled()` once
+/// `timeout` has passed. Shared by every dialect's [`RotaryTable::wait_settled`].
+fn poll_until_settled(
+    timing: &TableTiming,
+    timeout: Duration,
+    mut settled: impl FnMut() -> Result<bool, TableError>,
+    not_settled: impl FnOnce() -> TableError,
+) -> Result<(), TableError> {
+    let start = std::time::Instant::now();
+    loop {
+        if settled()? {
+            std::thread::sleep(timing.settle_dwell);
+            return Ok(());
+        }
+        if start.elapsed() >= timeout {
+            return Err(not_settled());
+        }
+        std::thread::sleep(timing.poll_interval);
+    }
 }
 
 /// A failed table exchange, with instrument, request and raw reply.

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use super::{RotaryTable, TableAngles, TableError, TableFailure};
+use super::{RotaryTable, TableAngles, TableError, TableFailure, TableTiming, poll_until_settled};
 use crate::error::DriverError;
 use crate::transport::{Port, Transport, TransportError, printable};
 
@@ -286,15 +286,9 @@ pub struct ZaberConfig {
     pub axes: [ZaberAxis; 3],
     /// Append and require `:CC` checksums.
     pub checksum: bool,
-    /// Reply timeout per command.
-    #[serde(rename = "timeout_ms", with = "crate::duration_ms")]
-    pub timeout: Duration,
-    /// Pause between status polls while waiting to settle.
-    #[serde(rename = "poll_interval_ms", with = "crate::duration_ms")]
-    pub poll_interval: Duration,
-    /// Extra wait after all axes report idle, for the mechanics to stop ringing.
-    #[serde(rename = "settle_dwell_ms", with = "crate::duration_ms")]
-    pub settle_dwell: Duration,
+    /// Timeouts and settle polling.
+    #[serde(flatten)]
+    pub timing: TableTiming,
     /// The command words.
     pub commands: ZaberCommands,
 }
@@ -322,7 +316,7 @@ impl<P: Port> ZaberTable<P> {
         // A failing discard is not this call's error; the read below will report it.
         let _ = self
             .transport
-            .discard_stale(Duration::from_millis(20), self.config.timeout);
+            .discard_stale(Duration::from_millis(20), self.config.timing.timeout);
         self.last_id = (self.last_id + 1) % 100;
         let id = self.last_id;
         let line = encode_command(
@@ -342,7 +336,7 @@ impl<P: Port> ZaberTable<P> {
         self.transport
             .write_all(line.as_bytes())
             .map_err(|e| fail("", e.into()))?;
-        let deadline = Instant::now() + self.config.timeout;
+        let deadline = Instant::now() + self.config.timing.timeout;
         loop {
             let remaining = deadline.saturating_duration_since(Instant::now());
             let raw = match self.transport.read_line(remaining) {
@@ -432,26 +426,23 @@ impl<P: Port> RotaryTable for ZaberTable<P> {
     }
 
     fn wait_settled(&mut self, timeout: Duration) -> Result<TableAngles, TableError> {
-        let start = Instant::now();
-        loop {
+        let timing = self.config.timing;
+        let instrument = self.config.instrument.clone();
+        let not_settled = || DriverError {
+            instrument,
+            request: "status poll".into(),
+            reply: String::new(),
+            kind: TableFailure::NotSettled(timeout),
+        };
+        let idle = |table: &mut Self| -> Result<bool, TableError> {
             let mut busy = false;
-            for axis in self.config.axes {
-                busy |= self.exchange(axis, "")?.busy;
+            for axis in table.config.axes {
+                busy |= table.exchange(axis, "")?.busy;
             }
-            if !busy {
-                std::thread::sleep(self.config.settle_dwell);
-                return self.position();
-            }
-            if start.elapsed() >= timeout {
-                return Err(DriverError {
-                    instrument: self.config.instrument.clone(),
-                    request: "status poll".into(),
-                    reply: String::new(),
-                    kind: TableFailure::NotSettled(timeout),
-                });
-            }
-            std::thread::sleep(self.config.poll_interval);
-        }
+            Ok(!busy)
+        };
+        poll_until_settled(&timing, timeout, || idle(self), not_settled)?;
+        self.position()
     }
 
     fn stop(&mut self) -> Result<(), TableError> {

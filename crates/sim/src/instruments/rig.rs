@@ -7,6 +7,7 @@ use tscal_drivers::inclinometer::modbus::{
     AngleRegister, ModbusInclinometerConfig, RegisterFormat, RegisterMap, WordOrder,
 };
 use tscal_drivers::modbus::ReadFunction;
+use tscal_drivers::table::TableTiming;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig};
 
 use super::inclinometer::VirtualInclinometer;
@@ -75,9 +76,11 @@ impl RigConfig {
             instrument: "virtual rotary table".into(),
             axes: self.table.axes,
             checksum: false,
-            timeout,
-            poll_interval: Duration::from_millis(10),
-            settle_dwell: Duration::ZERO,
+            timing: TableTiming {
+                timeout,
+                poll_interval: Duration::from_millis(10),
+                settle_dwell: Duration::ZERO,
+            },
             commands: self.table.commands.clone(),
         }
     }
