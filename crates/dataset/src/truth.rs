@@ -47,6 +47,9 @@ pub struct SensorTruth {
     pub lever_arm_in_r_m: [f64; 3],
     /// The station's origin (start of the distance measurement) in `base`, m.
     pub station_in_base_m: [f64; 3],
+    /// The camera's readout was simulated mirrored left–right (column `width − 1 − u`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored_readout: bool,
     /// The truth at the default pose.
     pub default_pose: PositionTruth,
     /// The truth at every position of the three runs, in the dataset's order.

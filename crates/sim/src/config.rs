@@ -135,6 +135,10 @@ pub struct SensorConfig {
     /// The prism's reflection centre relative to the table's rotation centre, in the table's
     /// internal frame `r` (x roll axis, y pitch axis, z up at the default pose), m.
     pub lever_arm_in_r_m: [f64; 3],
+    /// The camera's readout is mirrored left–right (a wrongly wired or configured sensor):
+    /// the calibration must detect it. Default false.
+    #[serde(default)]
+    pub mirrored_readout: bool,
 }
 
 impl Default for SensorConfig {
@@ -162,6 +166,7 @@ impl Default for SensorConfig {
             default_spot_offset_max_px: 8.0,
             beam_yaw_deg: 1.0,
             lever_arm_in_r_m: [0.02, 0.03, 0.05],
+            mirrored_readout: false,
         }
     }
 }

@@ -43,6 +43,10 @@ pub struct Scene {
     pub theta0: f64,
     /// The station's origin in `base`, m.
     pub station_in_base: Vector3<f64>,
+    /// The camera's readout is mirrored left–right (DESIGN §2): the sensor reports column
+    /// `width − 1 − u` for a spot at `u`. No proper rotation then explains the spots; the
+    /// calibration must detect it.
+    pub mirrored_readout: bool,
 }
 
 /// What perfect instruments read at one true pose.
@@ -93,6 +97,7 @@ impl Scene {
             theta0: beam_yaw - hz_at_default,
             // At the default pose `r` = `base`, so the prism is at the lever arm.
             station_in_base: lever_arm_in_r - beam_at_default * distance_m,
+            mirrored_readout: false,
         })
     }
 
@@ -131,7 +136,7 @@ impl Scene {
 
     /// Where a beam lands on the sensor, if it does: in front of the camera, inside the
     /// radius where the distortion model is monotonic (beyond it a real lens would not image
-    /// the ray where the model says), and on the pixel array.
+    /// the ray where the model says), and on the pixel array; mirrored if the readout is.
     pub fn spot(&self, beam_in_cam: &Vector3<f64>) -> Option<Pixel> {
         if beam_in_cam.z <= 0.0 {
             return None;
@@ -140,7 +145,10 @@ impl Scene {
         if ideal_radius >= self.intrinsics.invertible_radius() {
             return None;
         }
-        let pixel = self.intrinsics.project(beam_in_cam).ok()?;
+        let mut pixel = self.intrinsics.project(beam_in_cam).ok()?;
+        if self.mirrored_readout {
+            pixel.u = f64::from(self.design.image_width_px) - 1.0 - pixel.u;
+        }
         self.design.contains(pixel).then_some(pixel)
     }
 }

@@ -153,7 +153,7 @@ pub fn build_scene(config: &SimConfig, seed: u64) -> Result<Scene, SimError> {
         s.mount_roll_max_deg.to_radians(),
         &mut setup,
     )?;
-    Scene::new(
+    let mut scene = Scene::new(
         design_of(config),
         intrinsics,
         c_from_r,
@@ -162,7 +162,9 @@ pub fn build_scene(config: &SimConfig, seed: u64) -> Result<Scene, SimError> {
         beam_yaw,
         config.station.distance_m,
         config.station.hz_at_default_deg.to_radians(),
-    )
+    )?;
+    scene.mirrored_readout = s.mirrored_readout;
+    Ok(scene)
 }
 
 /// Runs the default pose and the three runs of [G] §4 on the configured bench.
@@ -259,6 +261,7 @@ pub fn simulate(config: &SimConfig, seed: u64) -> Result<Simulation, SimError> {
         station_hz_at_default_deg: default_truth.station.hz_deg,
         lever_arm_in_r_m: scene.lever_arm_in_r.into(),
         station_in_base_m: scene.station_in_base.into(),
+        mirrored_readout: scene.mirrored_readout,
         default_pose: default_truth,
         runs: RunsTruth {
             imaging: imaging_truth,

@@ -186,3 +186,25 @@ fn the_true_c_from_i_is_table_1_projected_onto_so3() {
     let product = truth.c_from_r.to_matrix() * truth.i_from_r.to_matrix().transpose();
     assert!((product - c_from_i).amax() < 1e-15);
 }
+
+#[test]
+fn a_mirrored_readout_reports_the_column_mirrored() {
+    let plain = simulate(&SimConfig::default().noise_free(), 17).expect("simulates");
+    let mut config = SimConfig::default().noise_free();
+    config.sensor.mirrored_readout = true;
+    let mirrored = simulate(&config, 17).expect("simulates");
+    assert!(mirrored.truth.mirrored_readout);
+    for (a, b) in plain
+        .dataset
+        .runs
+        .imaging
+        .iter()
+        .zip(&mirrored.dataset.runs.imaging)
+    {
+        let (a, b) = (
+            a.spot.centroid().expect("spot"),
+            b.spot.centroid().expect("spot"),
+        );
+        assert!((a.u - (1279.0 - b.u)).abs() < 1e-9 && (a.v - b.v).abs() < 1e-12);
+    }
+}

@@ -1,6 +1,8 @@
 //! The injected noise has the configured standard deviations (sample σ within 10 % over
 //! thousands of positions), and the same seed gives byte-identical files.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use tscal_sim::{Grid, SimConfig, Simulation, simulate};
@@ -209,4 +211,32 @@ fn switching_a_noise_off_leaves_the_others_unchanged() {
             .map(|p| p.commanded)
             .collect::<Vec<_>>()
     );
+}
+
+/// At the paper's noise the imaging residual at the true parameters is the paper's 0.23 px
+/// (2-D RMS): 0.164 px per axis of centroid noise plus the table's and station's 1″ seen
+/// through 2269 px/rad (about 0.011 px each).
+#[test]
+fn the_residual_at_the_truth_is_the_papers() {
+    let mut rms_by_seed = Vec::new();
+    for seed in 0..10 {
+        let sim = simulate(&SimConfig::default(), seed).expect("simulates");
+        let squares: Vec<f64> = sim
+            .dataset
+            .runs
+            .imaging
+            .iter()
+            .map(|p| {
+                let recorded = p.spot.centroid().expect("spot");
+                let modelled = common::modelled_spot(p, &sim.dataset, &sim.truth);
+                (recorded.u - modelled.u).powi(2) + (recorded.v - modelled.v).powi(2)
+            })
+            .collect();
+        rms_by_seed.push((squares.iter().sum::<f64>() / squares.len() as f64).sqrt());
+    }
+    let mean = rms_by_seed.iter().sum::<f64>() / rms_by_seed.len() as f64;
+    eprintln!(
+        "imaging residual at the truth, 2-D RMS per seed: {rms_by_seed:.4?}, mean {mean:.4} px"
+    );
+    assert!((0.22..0.25).contains(&mean), "{mean}");
 }

@@ -2,6 +2,8 @@
 //! imaging model with the beam correction, [G] Eq. 16–18 for the inclinometer, and the
 //! lever-arm geometry for the station.
 
+mod common;
+
 use nalgebra::Vector3;
 use tscal_core::inclinometer::tilt_from_up;
 use tscal_core::station::beam_in_station;
@@ -28,26 +30,12 @@ fn all_positions(dataset: &SensorDataset) -> impl Iterator<Item = &Position> {
 fn reprojecting_the_truth_gives_the_recorded_centroids() {
     for seed in [1, 2, 3] {
         let (dataset, truth) = noise_free(seed);
-        let hz0 = dataset.default_pose.station.angles().hz;
-        let phi = truth.beam_yaw_deg.to_radians();
-        let c_from_r = truth.c_from_r();
-        let intrinsics = truth.intrinsics();
         let mut compared = 0;
         for p in all_positions(&dataset) {
             let Some(recorded) = p.spot.centroid() else {
                 continue;
             };
-            let station = p.station.angles();
-            let (yaw, elevation) = (phi + (station.hz - hz0), station.elevation());
-            let beam_in_base = Vector3::new(
-                libm::cos(yaw) * libm::cos(elevation),
-                libm::sin(yaw) * libm::cos(elevation),
-                libm::sin(elevation),
-            );
-            let beam_in_cam = c_from_r * r_from_base(&p.read.to_radians()) * beam_in_base;
-            let modelled = intrinsics
-                .project(&beam_in_cam)
-                .expect("in front of the camera");
+            let modelled = common::modelled_spot(p, &dataset, &truth);
             assert!(
                 (modelled.u - recorded.u).abs() < 1e-9 && (modelled.v - recorded.v).abs() < 1e-9,
                 "seed {seed} id {}: modelled {modelled:?} recorded {recorded:?}",

@@ -59,6 +59,9 @@ pub struct SimulateSensorArgs {
     /// Sensor: the beam's yaw φ in the table's base at the default pose, degrees.
     #[arg(long, value_name = "DEG", default_value_t = defaults().sensor.beam_yaw_deg)]
     pub beam_yaw_deg: f64,
+    /// Sensor: mirror the camera's readout left–right (the calibration must detect it).
+    #[arg(long)]
+    pub mirrored_readout: bool,
     /// Sensor: largest mounting misalignment about the optical axis, degrees.
     #[arg(long, value_name = "DEG", default_value_t = defaults().sensor.mount_roll_max_deg)]
     pub mount_roll_max_deg: f64,
@@ -177,6 +180,7 @@ impl SimulateSensorArgs {
         };
         c.sensor.beam_yaw_deg = self.beam_yaw_deg;
         c.sensor.mount_roll_max_deg = self.mount_roll_max_deg;
+        c.sensor.mirrored_readout = self.mirrored_readout;
         c.inclinometer.sigma_deg = self.inclinometer_sigma_deg;
         c.inclinometer.range_deg = self.inclinometer_range_deg;
         c.spot.centroid_sigma_px = self.spot_sigma_px;
