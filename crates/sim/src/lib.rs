@@ -12,7 +12,6 @@
 pub mod bench;
 pub mod config;
 pub mod error;
-#[cfg(unix)]
 pub mod instruments;
 pub mod mounting;
 pub mod noise;

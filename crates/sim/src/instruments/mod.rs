@@ -1,7 +1,8 @@
 //! Virtual instruments: a TS15 speaking GeoCOM, a Zaber rotary table, a Modbus or BWSENSING
 //! inclinometer, and the attitude sensor's link, each serving the device end of a
 //! pseudo-terminal pair on its own thread, so the real drivers (and `tscal acquire`) talk to
-//! them exactly as to hardware. Unix only (`serialport::TTYPort::pair`).
+//! them exactly as to hardware. The pty parts ([`VirtualInstrument`], [`rig`]) are Unix only
+//! (`serialport::TTYPort::pair`); the physics, faults and protocols build everywhere.
 //!
 //! Every instrument reads the bench through a [`BenchPhysics`] shared between them (the table
 //! moves the scene; the station, inclinometer and sensor observe it), and each has switchable
@@ -10,22 +11,30 @@
 pub mod faults;
 pub mod inclinometer;
 pub mod physics;
+#[cfg(unix)]
 pub mod rig;
 pub mod sensor;
 pub mod table;
 pub mod ts15;
 
+#[cfg(unix)]
 use std::io::{self, Read, Write};
+#[cfg(unix)]
 use std::sync::Arc;
+#[cfg(unix)]
 use std::sync::atomic::{AtomicBool, Ordering};
+#[cfg(unix)]
 use std::thread::JoinHandle;
+#[cfg(unix)]
 use std::time::Duration;
 
+#[cfg(unix)]
 use serialport::{SerialPort, TTYPort};
 
 pub use faults::Faults;
 pub use physics::{BenchPhysics, SharedPhysics, SimplePhysics, StationView};
 
+#[cfg(unix)]
 /// How often a device thread wakes up to look for requests and ticks.
 const POLL: Duration = Duration::from_millis(2);
 
@@ -46,6 +55,7 @@ pub trait Protocol: Send + 'static {
     }
 }
 
+#[cfg(unix)]
 /// A running virtual instrument: its thread, its faults, and the host end of its port until
 /// [`VirtualInstrument::take_port`] hands it to a driver.
 #[derive(Debug)]
@@ -57,6 +67,7 @@ pub struct VirtualInstrument {
     thread: Option<JoinHandle<()>>,
 }
 
+#[cfg(unix)]
 /// Why a virtual instrument could not start.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot open a pseudo-terminal pair for {name}: {source}")]
@@ -68,6 +79,7 @@ pub struct SpawnError {
     pub source: serialport::Error,
 }
 
+#[cfg(unix)]
 impl VirtualInstrument {
     /// Starts `protocol` on a new pty pair, observing `physics`.
     pub fn spawn(
@@ -116,6 +128,7 @@ impl VirtualInstrument {
     }
 }
 
+#[cfg(unix)]
 impl Drop for VirtualInstrument {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
@@ -126,6 +139,7 @@ impl Drop for VirtualInstrument {
     }
 }
 
+#[cfg(unix)]
 /// The device thread: read, answer, tick, apply faults; until stopped, vanished, or the host
 /// end is gone.
 fn serve(
