@@ -28,8 +28,14 @@ pub(crate) fn brightest_core_place<S: Sample>(
     let rows = search.row.clamp(1, last_row)..=(search.row + search.height - 1).clamp(1, last_row);
     let mut best = (0u32, *cols.start(), *rows.start());
     for row in rows {
+        // Centres are at least one pixel inside the image, so all three rows exist.
+        let (Some(above), Some(here), Some(below)) =
+            (image.row(row - 1), image.row(row), image.row(row + 1))
+        else {
+            continue;
+        };
         for col in cols.clone() {
-            let sum = box_sum(image, col, row);
+            let sum = sum_of_three(above, col) + sum_of_three(here, col) + sum_of_three(below, col);
             if sum > best.0 {
                 best = (sum, col, row);
             }
@@ -38,10 +44,12 @@ pub(crate) fn brightest_core_place<S: Sample>(
     (best.1, best.2)
 }
 
-fn box_sum<S: Sample>(image: &ImageView<'_, S>, col: usize, row: usize) -> u32 {
-    neighbourhood(image, col, row)
-        .map(|value| u32::from(value.into()))
-        .sum()
+/// `row[col − 1] + row[col] + row[col + 1]` (0 where that is outside the row).
+#[inline]
+fn sum_of_three<S: Sample>(row: &[S], col: usize) -> u32 {
+    row.get(col.wrapping_sub(1)..col + 2).map_or(0, |three| {
+        three.iter().map(|&value| u32::from(value.into())).sum()
+    })
 }
 
 /// The (up to) nine samples of the 3 × 3 box centred on (`col`, `row`) that lie in the image.
@@ -142,20 +150,24 @@ pub(crate) fn thresholded_moments<S: Sample>(
     };
     // Moments about the window's first pixel keep the sums small and exact for long.
     let (mut sum_col, mut sum_row) = (0.0, 0.0);
+    // For whole-ADU samples, `value > T` exactly when `value > floor(T)`: most of a window is
+    // below the threshold and is passed over by one integer comparison.
+    let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
     for (row, samples) in image.rows_of(rect) {
-        let mut row_energy = 0.0;
+        let (mut row_energy, mut row_col_moment) = (0.0, 0.0);
         for (offset, &sample) in samples.iter().enumerate() {
             let value: u16 = sample.into();
             moments.peak_adu = moments.peak_adu.max(value);
             moments.saturated += u32::from(value >= saturation);
-            let weight = f64::from(value) - threshold_adu;
-            if weight > 0.0 {
+            if value > threshold_floor {
+                let weight = f64::from(value) - threshold_adu;
                 moments.pixels_above += 1;
                 row_energy += weight;
-                sum_col += weight * offset as f64;
+                row_col_moment += weight * offset as f64;
             }
         }
         moments.energy_adu += row_energy;
+        sum_col += row_col_moment;
         sum_row += row_energy * (row - rect.row) as f64;
     }
     let half_width = (rect.width.saturating_sub(1)) as f64 / 2.0;
