@@ -22,16 +22,17 @@
 //! ```
 //!
 //! # Method
-//! 1. **Search** (one streaming pass over the frame, [`search`]): each row is eroded by
+//! 1. **Search** (one streaming pass over the frame): each row is eroded by
 //!    horizontal pairs (`min(I(c), I(c + 1))`, so an isolated hot pixel vanishes) and the maximum
 //!    of each 8 × 8 block is kept; the 32 brightest blocks are candidates.
 //! 2. **Confirm**, brightest candidate first: centre a window of `2h + 1` px on the brightest
 //!    3 × 3 box of the block; estimate background and noise from the window's outer ring
-//!    (median, MAD, clipped mean); the threshold is `T = background + threshold_sigma · noise`.
+//!    (median, median difference of neighbours, clipped mean); the threshold is
+//!    `T = background + threshold_sigma · noise`.
 //!    A candidate is a spot when at least `min_core_pixels` of its 3 × 3 core exceed `T` and its
 //!    core peak exceeds the background by `detect_sigma · noise`; otherwise (hot pixel, noise) the
 //!    next candidate is tried, and if none passes the frame has [`CentroidError::NoSpot`].
-//! 3. **Measure**: the thresholded centre of gravity ([G] ref. 20;
+//! 3. **Measure**: the thresholded centre of gravity (\[G\] ref. 20;
 //!    `shared/reference/algorithms.md` §1.8) `u = Σ (Iᵢ − T)⁺ colᵢ / Σ (Iᵢ − T)⁺` over the window;
 //!    the window is re-centred on the result and the measurement repeated until it stays put (at
 //!    most [`MAX_RECENTRING`] times), so the window is symmetric about the spot.

@@ -128,7 +128,7 @@ pub(crate) struct Moments {
     pub saturated: u32,
 }
 
-/// Centre of gravity with threshold `T` ([G] ref. 20; `shared/reference/algorithms.md` §1.8):
+/// Centre of gravity with threshold `T` (\[G\] ref. 20; `shared/reference/algorithms.md` §1.8):
 /// `u = Σ max(Iᵢ − T, 0) · colᵢ / Σ max(Iᵢ − T, 0)`, `v` likewise with rows. The weight is
 /// continuous in `I`, so a symmetric spot gives a centre free of threshold bias; what remains is
 /// the sampling S-curve (below 1e-3 px for σ ≥ 0.6 px) and truncation by the window (negligible
