@@ -2,7 +2,7 @@
 //!
 //! - [`SensorDataset`] — one rotary-table run of the total-station attitude sensor: the sensor's
 //!   nominal design, the instruments' stated accuracies, the default-pose reading and the three
-//!   runs of [G] §4 (imaging sweep, inclinometer sweep, verification), with every position's
+//!   runs of \[G\] §4 (imaging sweep, inclinometer sweep, verification), with every position's
 //!   commanded and read table angles, the station's reading, the spot and the inclinometer
 //!   reading.
 //! - [`SensorTruth`] — every true parameter behind a simulated dataset.
@@ -12,6 +12,8 @@
 //! their field names (`hz_deg`, `slope_distance_m`); the accessors here return radians and
 //! metres in the core's types. [`load_sensor_dataset`] validates everything it can without the
 //! calibration and reports what is wrong with the file, the position and the field.
+
+#![warn(missing_docs)]
 
 pub mod error;
 pub mod frame;

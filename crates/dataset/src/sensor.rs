@@ -1,4 +1,4 @@
-//! The sensor dataset: one rotary-table calibration run of the attitude sensor ([G] §3–4).
+//! The sensor dataset: one rotary-table calibration run of the attitude sensor (\[G\] §3–4).
 //!
 //! The in-memory types are the file's: angles in degrees, named with their unit. Each record
 //! has accessors that return the core's types in radians and metres, which is what the
@@ -39,7 +39,7 @@ pub struct SensorDataset {
     /// the reference of the beam correction δφ = Hz − Hz₀ (DESIGN §4) and of θ₀ = φ − Hz₀
     /// (DESIGN §5).
     pub default_pose: Position,
-    /// The three runs of [G] §4.
+    /// The three runs of \[G\] §4.
     pub runs: Runs,
 }
 
@@ -62,15 +62,15 @@ impl SensorDataset {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Runs {
-    /// The imaging sweep ([G] §3.2, §4: α −15…15°, β −12…12°, γ = 0, 2° steps).
+    /// The imaging sweep (\[G\] §3.2, §4: α −15…15°, β −12…12°, γ = 0, 2° steps).
     pub imaging: Vec<Position>,
-    /// The inclinometer sweep ([G] §3.3, §4: α = 0, β and γ −10…10°, 5° steps).
+    /// The inclinometer sweep (\[G\] §3.3, §4: α = 0, β and γ −10…10°, 5° steps).
     pub inclinometer: Vec<Position>,
-    /// The verification positions ([G] §4: 27 random positions).
+    /// The verification positions (\[G\] §4: 27 random positions).
     pub verification: Vec<Position>,
 }
 
-/// The sensor's nominal design ([G] §4, Table 1 "ideal value").
+/// The sensor's nominal design (\[G\] §4, Table 1 "ideal value").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorDesign {
@@ -82,14 +82,14 @@ pub struct SensorDesign {
     pub pixel_pitch_um: f64,
     /// Design focal length of the converging lens, mm.
     pub focal_length_mm: f64,
-    /// The nominal mounting `c_from_r` of DESIGN §2 (`[[0,1,0],[0,0,1],[1,0,0]]` in [G]).
+    /// The nominal mounting `c_from_r` of DESIGN §2 (`[[0,1,0],[0,0,1],[1,0,0]]` in \[G\]).
     pub c_from_r_nominal: RotationRows,
-    /// The nominal mounting of the inclinometer on the table, `i_from_r` (≈ I in [G]).
+    /// The nominal mounting of the inclinometer on the table, `i_from_r` (≈ I in \[G\]).
     pub i_from_r_nominal: RotationRows,
 }
 
 impl SensorDesign {
-    /// The ideal intrinsics of this design ([G] Table 1: focal length / pixel pitch, half the
+    /// The ideal intrinsics of this design (\[G\] Table 1: focal length / pixel pitch, half the
     /// pixel counts, no distortion).
     pub fn ideal_intrinsics(&self) -> Intrinsics {
         Intrinsics::ideal(
@@ -133,7 +133,7 @@ pub struct StatedAccuracies {
     pub station_distance_sigma_ppm: f64,
     /// The inclinometer's readings (each axis), degrees.
     pub inclinometer_sigma_deg: f64,
-    /// The inclinometer's range ±, degrees ([G] §4: 15°).
+    /// The inclinometer's range ±, degrees (\[G\] §4: 15°).
     pub inclinometer_range_deg: f64,
     /// The spot centroid (each axis), px.
     pub spot_sigma_px: f64,
@@ -182,7 +182,7 @@ pub struct Position {
 }
 
 /// Table angles (or yaw, pitch, roll) in degrees: α about the vertical axis, β about the
-/// middle frame's axis, γ about the roll axis ([G] Eq. 10).
+/// middle frame's axis, γ about the roll axis (\[G\] Eq. 10).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableAnglesDeg {
@@ -288,7 +288,7 @@ pub struct ImageRef {
     pub bit_depth: u8,
 }
 
-/// A biaxial inclinometer's reading ([G] Eq. 4). When the tilt exceeds the range the
+/// A biaxial inclinometer's reading (\[G\] Eq. 4). When the tilt exceeds the range the
 /// instrument saturates: it reports the range limit on the saturated axis and raises its
 /// out-of-range flag, and the reading must not be used.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

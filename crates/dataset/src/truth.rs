@@ -16,8 +16,8 @@ pub const SENSOR_TRUTH_VERSION: u32 = 1;
 
 /// The true parameters of a simulated bench (`tscal-sensor-truth`, version 1).
 ///
-/// Frames as in DESIGN §2: `t_from_base = Rz(θ₀)` in [G] Eq. 10's form, the beam at the
-/// default pose has yaw φ in `base` and is level, `i_from_r = c_from_iᵀ · c_from_r` ([G] Eq. 21).
+/// Frames as in DESIGN §2: `t_from_base = Rz(θ₀)` in \[G\] Eq. 10's form, the beam at the
+/// default pose has yaw φ in `base` and is level, `i_from_r = c_from_iᵀ · c_from_r` (\[G\] Eq. 21).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorTruth {
@@ -27,17 +27,17 @@ pub struct SensorTruth {
     pub version: u32,
     /// The seed the simulation ran with.
     pub seed: u64,
-    /// The true intrinsics ([G] Eqs. 1–3).
+    /// The true intrinsics (\[G\] Eqs. 1–3).
     pub intrinsics: IntrinsicsTruth,
     /// The true camera mounting on the table's internal frame.
     pub c_from_r: RotationRows,
     /// The true inclinometer mounting on the table's internal frame.
     pub i_from_r: RotationRows,
-    /// The true camera-from-inclinometer rotation, `c_from_r · i_from_rᵀ` ([G] Eq. 21).
+    /// The true camera-from-inclinometer rotation, `c_from_r · i_from_rᵀ` (\[G\] Eq. 21).
     pub c_from_i: RotationRows,
     /// Angle between the true and the nominal `c_from_r`, degrees.
     pub c_from_r_misalignment_deg: f64,
-    /// The beam's yaw φ in `base` at the default pose ([G] Eq. 11), degrees.
+    /// The beam's yaw φ in `base` at the default pose (\[G\] Eq. 11), degrees.
     pub beam_yaw_deg: f64,
     /// The station's orientation: `t_from_base = Rz(θ₀)`, degrees.
     pub theta0_deg: f64,

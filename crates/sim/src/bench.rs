@@ -14,7 +14,7 @@
 //!    saturates at the limit and raises the out-of-range flag, as the instrument does.
 //!
 //! The virtual instruments read the same bench one instrument and one reading at a time
-//! through its [`BenchPhysics`] implementation (each call draws fresh noise).
+//! through its `BenchPhysics` implementation (each call draws fresh noise).
 
 use tscal_core::camera::Pixel;
 use tscal_core::inclinometer::Tilt;
@@ -28,6 +28,7 @@ use tscal_dataset::{
 
 use crate::config::{RenderConfig, SimConfig};
 use crate::error::SimError;
+#[cfg(unix)]
 use crate::instruments::physics::{BenchPhysics, StationView};
 use crate::noise::{Noise, Stream};
 use crate::render;
@@ -303,7 +304,9 @@ impl Bench {
 }
 
 /// The virtual instruments' view of the bench: each call is one noisy reading at the table's
-/// current pose (drawn from the same readings stream as [`Bench::measure`]).
+/// current pose (drawn from the same readings stream as [`Bench::measure`]). The virtual
+/// instruments are Unix-only (pseudo-terminals), and so is this.
+#[cfg(unix)]
 impl BenchPhysics for Bench {
     fn move_table(&mut self, commanded: &TableAngles) -> TableAngles {
         Bench::move_table(self, commanded)

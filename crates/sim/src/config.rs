@@ -1,5 +1,5 @@
 //! What the simulated bench looks like: every parameter with its unit in its name, and
-//! `Default` = the bench of [G] §4.
+//! `Default` = the bench of \[G\] §4.
 
 use serde::{Deserialize, Serialize};
 use tscal_dataset::{IntrinsicsTruth, RotationRows};
@@ -23,7 +23,7 @@ pub struct SimConfig {
 }
 
 impl Default for SimConfig {
-    /// The bench of [G] §4 at the paper's noise.
+    /// The bench of \[G\] §4 at the paper's noise.
     fn default() -> Self {
         Self {
             table: TableConfig::default(),
@@ -55,14 +55,14 @@ impl SimConfig {
     }
 }
 
-/// The levelled three-axis rotary table ([G] §3.1, Eq. 10).
+/// The levelled three-axis rotary table (\[G\] §3.1, Eq. 10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableConfig {
     /// How far each axis settles from its commanded angle (1 σ), arcsec.
     pub positioning_sigma_arcsec: f64,
     /// How far each encoder's reading is from the true angle (1 σ), arcsec: the table's
-    /// accuracy as an angle standard ([G] §4: 1″).
+    /// accuracy as an angle standard (\[G\] §4: 1″).
     pub reading_sigma_arcsec: f64,
 }
 
@@ -75,7 +75,7 @@ impl Default for TableConfig {
     }
 }
 
-/// The levelled total station locked on the prism (a Leica TS15 in [G] §4).
+/// The levelled total station locked on the prism (a Leica TS15 in \[G\] §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StationConfig {
@@ -116,10 +116,10 @@ pub struct SensorConfig {
     pub pixel_pitch_um: f64,
     /// Design focal length, mm.
     pub focal_length_mm: f64,
-    /// The true intrinsics (default: [G] Table 1, calibrated result).
+    /// The true intrinsics (default: \[G\] Table 1, calibrated result).
     pub intrinsics: IntrinsicsTruth,
     /// The true camera-from-inclinometer rotation before projection onto SO(3) (default: the
-    /// printed matrix of [G] Table 1, whose determinant is 0.99992).
+    /// printed matrix of \[G\] Table 1, whose determinant is 0.99992).
     pub c_from_i_unprojected: RotationRows,
     /// The nominal camera mounting `c_from_r` (DESIGN §2).
     pub c_from_r_nominal: RotationRows,
@@ -130,7 +130,7 @@ pub struct SensorConfig {
     /// Largest distance of the default pose's spot from the image centre on each axis,
     /// drawn uniformly, px.
     pub default_spot_offset_max_px: f64,
-    /// The beam's yaw φ in the table's base at the default pose, degrees ([G] Eq. 11).
+    /// The beam's yaw φ in the table's base at the default pose, degrees (\[G\] Eq. 11).
     pub beam_yaw_deg: f64,
     /// The prism's reflection centre relative to the table's rotation centre, in the table's
     /// internal frame `r` (x roll axis, y pitch axis, z up at the default pose), m.
@@ -171,7 +171,7 @@ impl Default for SensorConfig {
     }
 }
 
-/// The biaxial inclinometer ([G] Eq. 4, §4).
+/// The biaxial inclinometer (\[G\] Eq. 4, §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InclinometerConfig {
@@ -313,7 +313,7 @@ impl Grid {
     }
 }
 
-/// The positions of the three runs ([G] §4).
+/// The positions of the three runs (\[G\] §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunsConfig {

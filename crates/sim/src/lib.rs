@@ -1,13 +1,15 @@
 //! Physically faithful simulations of the calibration bench with known truth, and virtual
 //! instruments that speak the drivers' protocols.
 //!
-//! The sensor bench of [G] §3–4 (DESIGN §2, §4): a levelled three-axis rotary table, a levelled
+//! The sensor bench of \[G\] §3–4 (DESIGN §2, §4): a levelled three-axis rotary table, a levelled
 //! total station locked on the prism, the attitude sensor on the table's internal frame with its
-//! prism off the rotation centre. [`simulate`] runs the paper's three runs and returns the
+//! prism off the rotation centre. [`simulate()`] runs the paper's three runs and returns the
 //! dataset, its truth and any rendered frames; [`Bench`] measures one position at a time.
 //!
 //! Deterministic: the same configuration and seed give byte-identical files on any machine
 //! (ChaCha20 streams, `libm` for every transcendental function, shortest round-trip floats).
+
+#![warn(missing_docs)]
 
 pub mod bench;
 pub mod config;

@@ -1,9 +1,9 @@
 //! The bench's noise-free physics (DESIGN §2, §4): where the prism is, which way the beam
 //! goes, what a perfect station, camera and inclinometer would read at a true table pose.
 //!
-//! Frames, all left-handed as in [G]:
+//! Frames, all left-handed as in \[G\]:
 //! - `base`: the table's fixed base, levelled (z up); `r`: its internal frame,
-//!   `r_from_base = Rx(γ) Ry(β) Rz(α)` of the *true* angles ([G] Eq. 10).
+//!   `r_from_base = Rx(γ) Ry(β) Rz(α)` of the *true* angles (\[G\] Eq. 10).
 //! - `t`: the levelled station, `t_from_base = Rz(θ₀)` in Eq. 10's form, so a beam of yaw
 //!   ϑ in `base` reads Hz = ϑ − θ₀; with θ₀ = φ − Hz₀ the yaw is φ + (Hz − Hz₀), which is
 //!   the beam correction of DESIGN §4 exactly.
@@ -12,7 +12,7 @@
 //!
 //! The prism's reflection centre (the origin of `c`) sits at `lever_arm_in_r` from the
 //! rotation centre, so it moves as the table turns and the beam from the fixed station moves
-//! with it ([G] Fig. 4). The station stands `distance` away horizontally at the prism's height
+//! with it (\[G\] Fig. 4). The station stands `distance` away horizontally at the prism's height
 //! at the default pose, in the direction that makes the default beam's yaw φ and elevation 0.
 
 use nalgebra::{Matrix3, Vector3};

@@ -1,4 +1,4 @@
-//! The three runs of [G] §4 on the simulated bench, and writing them to a directory.
+//! The three runs of \[G\] §4 on the simulated bench, and writing them to a directory.
 
 use std::path::{Path, PathBuf};
 
@@ -167,7 +167,7 @@ pub fn build_scene(config: &SimConfig, seed: u64) -> Result<Scene, SimError> {
     Ok(scene)
 }
 
-/// Runs the default pose and the three runs of [G] §4 on the configured bench.
+/// Runs the default pose and the three runs of \[G\] §4 on the configured bench.
 pub fn simulate(config: &SimConfig, seed: u64) -> Result<Simulation, SimError> {
     let scene = build_scene(config, seed)?;
     let verification_poses = verification_poses(config, &scene, seed)?;

@@ -107,3 +107,38 @@ fn the_default_pose_is_set_up_as_in_the_paper() {
     assert_eq!(dataset.runs.inclinometer.len(), 25);
     assert_eq!(dataset.runs.verification.len(), 27);
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+
+    /// For any lever arm and pose, the camera sees the beam the station reports, rebuilt as
+    /// DESIGN §4 does: yaw φ + (Hz − Hz₀), elevation 90° − V, through `r_from_base`.
+    #[test]
+    fn the_station_reading_rebuilds_the_camera_beam(
+        lever in proptest::array::uniform3(-0.1f64..0.1),
+        alpha_deg in -20.0f64..20.0,
+        beta_deg in -15.0f64..15.0,
+        gamma_deg in -15.0f64..15.0,
+    ) {
+        let mut config = SimConfig::default().noise_free();
+        config.sensor.lever_arm_in_r_m = lever;
+        let scene = tscal_sim::simulate::build_scene(&config, 0).expect("scene");
+        let pose = tscal_core::table::TableAngles {
+            alpha: alpha_deg.to_radians(),
+            beta: beta_deg.to_radians(),
+            gamma: gamma_deg.to_radians(),
+        };
+        let seen = scene.observe(&pose).expect("observes");
+        let yaw = scene.beam_yaw + (seen.station.hz - config.station.hz_at_default_deg.to_radians());
+        let elevation = seen.station.elevation();
+        let beam_in_base = Vector3::new(
+            libm::cos(yaw) * libm::cos(elevation),
+            libm::sin(yaw) * libm::cos(elevation),
+            libm::sin(elevation),
+        );
+        let rebuilt = scene.c_from_r * r_from_base(&pose) * beam_in_base;
+        proptest::prop_assert!((rebuilt - seen.beam_in_cam).amax() < 1e-12);
+        let prism = r_from_base(&pose).transpose() * Vector3::from(lever);
+        proptest::prop_assert!(((prism - scene.station_in_base).norm() - seen.slope_distance_m).abs() < 1e-12);
+    }
+}

@@ -1,5 +1,7 @@
 //! The bench behind the virtual instruments (`BenchPhysics`): one reading per call at the
-//! table's current pose, the same physics as the dataset's records.
+//! table's current pose, the same physics as the dataset's records. Unix-only, as the virtual
+//! instruments are.
+#![cfg(unix)]
 
 use tscal_core::table::TableAngles;
 use tscal_sim::instruments::physics::BenchPhysics;

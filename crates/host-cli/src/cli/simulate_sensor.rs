@@ -1,5 +1,5 @@
 //! `tscal simulate sensor`: writes a simulated rotary-table dataset of the attitude sensor (the
-//! bench of [G] §4, `tscal-sim`) with its truth and, optionally, rendered spot frames.
+//! bench of \[G\] §4, `tscal-sim`) with its truth and, optionally, rendered spot frames.
 //!
 //! Every default below is the simulator's own `SimConfig::default()` (the paper's bench at the
 //! paper's noise); the help shows each with its unit.
