@@ -1,1 +1,30 @@
-//! Calibration and verification of the total-station attitude sensor ([G] §3–4).
+//! Calibration and verification of the total-station attitude sensor ([G] §3–4, DESIGN §4–5).
+//!
+//! - [`run`]: what a calibration needs (design, accuracies, the sweeps' observations);
+//! - [`beam`]: the station's beam in the table's base frame, with the beam correction ([G] Eq. 11);
+//! - [`imaging`], [`imaging_problem`]: the imaging model and its least-squares problem
+//!   ([G] Eqs. 11–14);
+//! - [`initial`]: the closed-form start (ideal intrinsics, φ and `c_from_r` by Procrustes);
+//! - [`procrustes`]: the orthogonal Procrustes problem by SVD ([G] Eq. 20);
+//! - [`inclinometer`]: `i_from_r` from the inclinometer sweep ([G] Eqs. 15–20);
+//! - [`calibrate`]: the whole calibration and its verdict ([G] §3, Eq. 21);
+//! - [`dataset`]: a `tscal-dataset` file to a run;
+//! - [`file`]: the calibration file and its conversion to the core's flash record;
+//! - [`verify`]: attitude against the table ([G] §4, DESIGN §5);
+//! - [`report`]: the reports, as records and as text.
+
+pub mod beam;
+pub mod calibrate;
+pub mod dataset;
+pub mod file;
+pub mod imaging;
+pub mod imaging_problem;
+pub mod inclinometer;
+pub mod initial;
+pub mod procrustes;
+pub mod report;
+pub mod run;
+pub mod verify;
+
+#[cfg(test)]
+mod testbench;

@@ -1,0 +1,172 @@
+//! The closed-form start of the imaging calibration: no hand-typed guess (DESIGN §4).
+//!
+//! The intrinsics start at the design's ideal values ([G] Table 1). With them every spot is
+//! back-projected to a beam in the camera frame, `c_vᵢ`. For a trial beam yaw φ the model's beam
+//! in the table frame is `r_vᵢ(φ) = r_from_baseᵢ · Rz(φ)ᵀ · base_vᵢ(0)` and the best `c_from_r`
+//! is a Procrustes fit of `c_vᵢ ≈ c_from_r · r_vᵢ(φ)`. Since `Rz(φ) = cos φ·P + sin φ·Q + Z`, the
+//! correlation matrix is `B(φ) = cos φ·M_P + sin φ·M_Q + M_Z`: three 3 × 3 sums built once,
+//! after which each trial φ costs one 3 × 3 SVD. φ is searched on a coarse grid over the whole
+//! circle and refined by golden-section search.
+//!
+//! A mirrored sensor readout (DESIGN §2) makes the camera frame right-handed: the best
+//! orthogonal matrix between the two sets of beams is then a reflection, which the same SVD
+//! shows; it is reported as [`StartError::MirroredReadout`].
+
+use nalgebra::{Matrix3, Vector3};
+use tscal_core::camera::{Intrinsics, UnprojectError};
+
+use super::imaging::{ImagingParams, ImagingPoint};
+use super::procrustes::{ProcrustesError, ProcrustesFit, fit_rotation};
+use super::run::PositionId;
+
+/// Step of the coarse φ grid, rad (5°: the score is smooth on a much wider scale).
+const PHI_GRID_STEP: f64 = 5.0 * core::f64::consts::PI / 180.0;
+/// Golden-section iterations: the bracket shrinks by 0.618 each, 5° → below 1e-9 rad.
+const GOLDEN_ITERATIONS: usize = 50;
+/// An improper fit this much better (in loss) than the best proper one means a mirror.
+const MIRROR_LOSS_RATIO: f64 = 0.01;
+
+/// The start and how well it fits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Start {
+    /// The initial parameters.
+    pub params: ImagingParams,
+    /// RMS angle between the back-projected and the modelled beams at the start, rad.
+    pub rms_angle_rad: f64,
+}
+
+/// Why no start could be found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StartError {
+    /// A spot cannot be back-projected with the design's intrinsics (only possible for a spot
+    /// far outside any sensible image).
+    #[error("{id}: the spot cannot be back-projected with the design's intrinsics: {source}")]
+    Unproject {
+        /// The position.
+        id: PositionId,
+        /// The camera model's reason.
+        source: UnprojectError,
+    },
+    /// The beams are degenerate (all parallel) or not finite.
+    #[error("the imaging sweep does not determine a rotation: {0}")]
+    Procrustes(#[from] ProcrustesError),
+    /// The spots are the mirror image of what any proper rotation of the camera can give:
+    /// the sensor's readout is mirrored (one image axis reversed), which flips the camera
+    /// frame's handedness (DESIGN §2). Calibrating it as is would give a meaningless fit.
+    #[error(
+        "the spots are mirrored: the best proper rotation leaves an RMS beam error of {proper_rms_deg:.3}°, \
+         a reflection would leave {improper_rms_deg:.4}°; the sensor's readout is mirrored (one image axis reversed)"
+    )]
+    MirroredReadout {
+        /// RMS angle of the best proper fit, degrees.
+        proper_rms_deg: f64,
+        /// RMS angle of the best improper fit, degrees.
+        improper_rms_deg: f64,
+    },
+}
+
+/// The three sums of [`B(φ)`](self): `B(φ) = cos φ·p + sin φ·q + z`.
+struct PhiCorrelation {
+    p: Matrix3<f64>,
+    q: Matrix3<f64>,
+    z: Matrix3<f64>,
+    count: f64,
+}
+
+impl PhiCorrelation {
+    fn new(points: &[ImagingPoint], beams_in_cam: &[Vector3<f64>]) -> Self {
+        let p_mask = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0));
+        let q_mask = Matrix3::new(0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let z_mask = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, 1.0));
+        let mut out = Self {
+            p: Matrix3::zeros(),
+            q: Matrix3::zeros(),
+            z: Matrix3::zeros(),
+            count: points.len() as f64,
+        };
+        for (point, c_v) in points.iter().zip(beams_in_cam) {
+            let left = c_v * point.deviation.beam_in_base(0.0).transpose();
+            let right = point.r_from_base.transpose();
+            out.p += left * p_mask * right;
+            out.q += left * q_mask * right;
+            out.z += left * z_mask * right;
+        }
+        out
+    }
+
+    fn at(&self, phi: f64) -> Matrix3<f64> {
+        self.p * libm::cos(phi) + self.q * libm::sin(phi) + self.z
+    }
+
+    /// Loss `Σ |c_vᵢ − R r_vᵢ|² = 2n − 2·score` of unit vectors, as an RMS angle (rad).
+    fn rms_angle(&self, score: f64) -> f64 {
+        libm::sqrt((2.0 * (self.count - score)).max(0.0) / self.count)
+    }
+}
+
+/// Maximises `score(φ)` over the circle: coarse grid, then golden section around the best.
+fn maximise_over_phi(score: impl Fn(f64) -> f64) -> f64 {
+    let steps = libm::round(core::f64::consts::TAU / PHI_GRID_STEP) as usize;
+    let grid = (0..steps).map(|k| -core::f64::consts::PI + k as f64 * PHI_GRID_STEP);
+    let best = grid
+        .map(|phi| (phi, score(phi)))
+        .fold((0.0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
+        .0;
+    let inv_golden = 0.5 * (libm::sqrt(5.0) - 1.0);
+    let (mut lo, mut hi) = (best - PHI_GRID_STEP, best + PHI_GRID_STEP);
+    let mut x1 = hi - inv_golden * (hi - lo);
+    let mut x2 = lo + inv_golden * (hi - lo);
+    let (mut f1, mut f2) = (score(x1), score(x2));
+    for _ in 0..GOLDEN_ITERATIONS {
+        if f1 > f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - inv_golden * (hi - lo);
+            f1 = score(x1);
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + inv_golden * (hi - lo);
+            f2 = score(x2);
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The closed-form start from the ideal intrinsics `ideal` (see the module's doc).
+pub fn closed_form_start(points: &[ImagingPoint], ideal: Intrinsics) -> Result<Start, StartError> {
+    let beams_in_cam = points
+        .iter()
+        .map(|p| {
+            ideal
+                .unproject(p.spot)
+                .map_err(|source| StartError::Unproject { id: p.id, source })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let sums = PhiCorrelation::new(points, &beams_in_cam);
+    // A failed SVD scores −∞ in the search; the final fit below reports the error.
+    let score_of = |phi: f64, proper: bool| {
+        fit_rotation(&sums.at(phi)).map_or(f64::NEG_INFINITY, |fit: ProcrustesFit| {
+            if proper { fit.proper_score() } else { fit.orthogonal_score() }
+        })
+    };
+    let phi = maximise_over_phi(|phi| score_of(phi, true));
+    let fit = fit_rotation(&sums.at(phi))?;
+    let proper_rms = sums.rms_angle(fit.proper_score());
+    let phi_improper = maximise_over_phi(|phi| score_of(phi, false));
+    let improper_rms = sums.rms_angle(score_of(phi_improper, false));
+    if improper_rms * improper_rms < MIRROR_LOSS_RATIO * proper_rms * proper_rms {
+        return Err(StartError::MirroredReadout {
+            proper_rms_deg: proper_rms.to_degrees(),
+            improper_rms_deg: improper_rms.to_degrees(),
+        });
+    }
+    Ok(Start {
+        params: ImagingParams {
+            phi,
+            c_from_r: fit.a_from_b,
+            intrinsics: ideal,
+        },
+        rms_angle_rad: proper_rms,
+    })
+}

@@ -1,0 +1,328 @@
+//! The calibration and verification reports: every parameter with its σ, the residuals, the
+//! verdict ([G] §4's figures beside ours), as records for `--json` and as text for people.
+
+use std::fmt::{self, Write as _};
+
+use nalgebra::Matrix3;
+use serde::Serialize;
+use tscal_core::so3;
+
+use super::calibrate::{Calibration, FitQuality, SpotResidual};
+use super::run::{PositionId, SensorDesign};
+use super::verify::{AngleStats, Verification};
+
+/// How many of the largest residuals the report lists.
+const WORST_COUNT: usize = 5;
+
+/// One estimated quantity with its standard deviation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParameterLine {
+    /// The parameter's name.
+    pub name: String,
+    /// Its value, in `unit`.
+    pub value: f64,
+    /// Its standard deviation, in `unit`.
+    pub sigma: f64,
+    /// The unit of both ("deg", "px", "1").
+    pub unit: &'static str,
+}
+
+/// Everything the calibration states about itself.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibrationReport {
+    /// Whether the fit is consistent with the stated noise, and why not.
+    pub quality: FitQuality,
+    /// Every parameter with its σ. Rotations are given as the rotation vector (degrees) from
+    /// their nominal value: `log(estimate · nominalᵀ)`.
+    pub parameters: Vec<ParameterLine>,
+    /// The calibrated `c_from_i`, rows.
+    pub c_from_i: [[f64; 3]; 3],
+    /// RMS spot residual distance over the accepted positions, px.
+    pub spot_rms_px: f64,
+    /// The same as an angle, degrees.
+    pub spot_rms_deg: f64,
+    /// The RMS the stated spot σ explains, px.
+    pub expected_spot_rms_px: f64,
+    /// RMS beam angle of the closed-form start, degrees.
+    pub start_rms_deg: f64,
+    /// RMS inclinometer residual angle, degrees.
+    pub inclinometer_rms_deg: f64,
+    /// RMS inclinometer residual per axis (η and μ), degrees.
+    pub inclinometer_rms_axis_deg: f64,
+    /// Condition number of the column-normalised imaging Jacobian.
+    pub scaled_condition: f64,
+    /// Condition number of the raw imaging Jacobian (units included).
+    pub raw_condition: f64,
+    /// Why the final LM stopped.
+    pub termination: String,
+    /// LM iterations over all stages.
+    pub iterations: usize,
+    /// Imaging positions used in the final fit.
+    pub positions_used: usize,
+    /// Positions rejected as gross errors.
+    pub rejected: Vec<SpotResidual>,
+    /// The largest residuals among the accepted positions.
+    pub worst: Vec<SpotResidual>,
+    /// Positions skipped because the camera saw no spot.
+    pub no_spot: Vec<PositionId>,
+    /// Every imaging position's residual (for plots and machines).
+    pub residuals: Vec<SpotResidual>,
+}
+
+fn rotation_lines(
+    name: &str,
+    estimate: &Matrix3<f64>,
+    nominal: &Matrix3<f64>,
+    covariance: &Matrix3<f64>,
+) -> [ParameterLine; 3] {
+    let omega = so3::log(&(estimate * nominal.transpose()));
+    core::array::from_fn(|i| ParameterLine {
+        name: format!("{name}.w{}", ["x", "y", "z"][i]),
+        value: omega[i].to_degrees(),
+        sigma: covariance[(i, i)].sqrt().to_degrees(),
+        unit: "deg",
+    })
+}
+
+impl CalibrationReport {
+    /// The report of `calibration` for a sensor of `design`.
+    pub fn new(calibration: &Calibration, design: &SensorDesign, no_spot: &[PositionId]) -> Self {
+        let imaging = &calibration.imaging;
+        let cov = &imaging.covariance;
+        let p = &calibration.params;
+        let block = |o: usize| Matrix3::from_fn(|j, k| cov.matrix[(o + j, o + k)]);
+        let mut parameters = vec![ParameterLine {
+            name: "phi".into(),
+            value: p.phi_rad.to_degrees(),
+            sigma: cov.std_dev[0].to_degrees(),
+            unit: "deg",
+        }];
+        parameters.extend(rotation_lines("c_from_r", &p.c_from_r, &design.nominal_c_from_r, &block(1)));
+        let intrinsics = p.intrinsics.to_array();
+        for (i, (name, unit)) in [("ax", "px"), ("ay", "px"), ("u0", "px"), ("v0", "px"), ("k1", "1"), ("k2", "1")]
+            .into_iter()
+            .enumerate()
+        {
+            parameters.push(ParameterLine {
+                name: name.into(),
+                value: intrinsics[i],
+                sigma: cov.std_dev[4 + i],
+                unit,
+            });
+        }
+        let nominal_i_from_r = design.nominal_c_from_i.transpose() * design.nominal_c_from_r;
+        parameters.extend(rotation_lines(
+            "i_from_r",
+            &p.i_from_r,
+            &nominal_i_from_r,
+            &calibration.inclinometer.covariance,
+        ));
+        parameters.extend(rotation_lines(
+            "c_from_i",
+            &p.c_from_i,
+            &design.nominal_c_from_i,
+            &calibration.c_from_i_covariance,
+        ));
+        let mut accepted: Vec<SpotResidual> =
+            imaging.residuals.iter().filter(|r| !r.rejected).copied().collect();
+        accepted.sort_by(|a, b| b.norm_px().total_cmp(&a.norm_px()));
+        accepted.truncate(WORST_COUNT);
+        Self {
+            quality: calibration.quality.clone(),
+            parameters,
+            c_from_i: core::array::from_fn(|i| core::array::from_fn(|j| p.c_from_i[(i, j)])),
+            spot_rms_px: imaging.rms_px,
+            spot_rms_deg: imaging.rms_angle_rad.to_degrees(),
+            expected_spot_rms_px: imaging.expected_rms_px,
+            start_rms_deg: imaging.start_rms_angle_rad.to_degrees(),
+            inclinometer_rms_deg: calibration.inclinometer.rms_angle_rad.to_degrees(),
+            inclinometer_rms_axis_deg: calibration.inclinometer.rms_axis_rad.to_degrees(),
+            scaled_condition: cov.scaled_condition,
+            raw_condition: cov.condition,
+            termination: format!("{:?}", imaging.termination),
+            iterations: imaging.iterations,
+            positions_used: imaging.residuals.iter().filter(|r| !r.rejected).count(),
+            rejected: imaging.residuals.iter().filter(|r| r.rejected).copied().collect(),
+            worst: accepted,
+            no_spot: no_spot.to_vec(),
+            residuals: imaging.residuals.clone(),
+        }
+    }
+}
+
+fn format_value(value: f64, unit: &str) -> String {
+    match unit {
+        "px" => format!("{value:>12.4} px "),
+        "deg" => format!("{value:>12.6} °  "),
+        _ => format!("{value:>12.6}    "),
+    }
+}
+
+impl fmt::Display for CalibrationReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "Sensor calibration ([G] §3)")?;
+        writeln!(f, "  {:<14} {:>16} {:>16}", "parameter", "value", "σ")?;
+        for line in &self.parameters {
+            writeln!(
+                f,
+                "  {:<14} {} {}",
+                line.name,
+                format_value(line.value, line.unit),
+                format_value(line.sigma, line.unit)
+            )?;
+        }
+        writeln!(f, "  (rotations: rotation vector from the nominal value, degrees)")?;
+        writeln!(f, "  c_from_i =")?;
+        for row in &self.c_from_i {
+            writeln!(f, "    [{:>10.6} {:>10.6} {:>10.6}]", row[0], row[1], row[2])?;
+        }
+        writeln!(
+            f,
+            "  spot residual RMS      {:.4} px = {:.5}° (stated noise explains {:.4} px; start {:.4}°)",
+            self.spot_rms_px, self.spot_rms_deg, self.expected_spot_rms_px, self.start_rms_deg
+        )?;
+        writeln!(
+            f,
+            "  inclinometer residual  {:.5}° RMS angle, {:.5}° RMS per axis",
+            self.inclinometer_rms_deg, self.inclinometer_rms_axis_deg
+        )?;
+        writeln!(
+            f,
+            "  positions used {}, rejected {}, no spot {}; LM {} iterations, {}; condition {:.2e} (scaled {:.2e})",
+            self.positions_used,
+            self.rejected.len(),
+            self.no_spot.len(),
+            self.iterations,
+            self.termination,
+            self.raw_condition,
+            self.scaled_condition
+        )?;
+        let list = |items: &[SpotResidual]| {
+            items.iter().fold(String::new(), |mut s, r| {
+                let _ = write!(s, " {} ({:.3} px);", r.id, r.norm_px());
+                s
+            })
+        };
+        if !self.rejected.is_empty() {
+            writeln!(f, "  rejected:{}", list(&self.rejected))?;
+        }
+        writeln!(f, "  worst:{}", list(&self.worst))?;
+        if self.quality.good {
+            writeln!(f, "  verdict: the fit is consistent with the stated noise")
+        } else {
+            for problem in &self.quality.problems {
+                writeln!(f, "  BAD FIT: {problem}")?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// mean |dev|, RMS and max |dev| of one angle, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AngleStatsDeg {
+    /// Mean absolute deviation, degrees.
+    pub mean_abs_deg: f64,
+    /// RMS deviation, degrees.
+    pub rms_deg: f64,
+    /// Largest absolute deviation, degrees.
+    pub max_abs_deg: f64,
+}
+
+impl From<AngleStats> for AngleStatsDeg {
+    fn from(s: AngleStats) -> Self {
+        Self {
+            mean_abs_deg: s.mean_abs_rad.to_degrees(),
+            rms_deg: s.rms_rad.to_degrees(),
+            max_abs_deg: s.max_abs_rad.to_degrees(),
+        }
+    }
+}
+
+/// One verification position in degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PositionDeviationDeg {
+    /// The position.
+    pub id: PositionId,
+    /// The table's reading (yaw, pitch, roll), degrees.
+    pub reference_deg: [f64; 3],
+    /// measured − reference (yaw, pitch, roll), degrees.
+    pub deviation_deg: [f64; 3],
+}
+
+/// One labelled verification.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VerificationVariant {
+    /// Short label ("calibrated", "ideal, nominal link", …).
+    pub label: String,
+    /// What the parameters and the link are.
+    pub description: String,
+    /// Yaw, pitch, roll statistics.
+    pub yaw: AngleStatsDeg,
+    /// Pitch statistics.
+    pub pitch: AngleStatsDeg,
+    /// Roll statistics.
+    pub roll: AngleStatsDeg,
+    /// Every position.
+    pub positions: Vec<PositionDeviationDeg>,
+}
+
+impl VerificationVariant {
+    /// A labelled record of `verification`.
+    pub fn new(label: &str, description: &str, verification: &Verification) -> Self {
+        let [yaw, pitch, roll] = verification.stats.map(AngleStatsDeg::from);
+        Self {
+            label: label.into(),
+            description: description.into(),
+            yaw,
+            pitch,
+            roll,
+            positions: verification
+                .positions
+                .iter()
+                .map(|p| PositionDeviationDeg {
+                    id: p.id,
+                    reference_deg: [p.reference.alpha, p.reference.beta, p.reference.gamma]
+                        .map(f64::to_degrees),
+                    deviation_deg: p.deviation_rad.map(f64::to_degrees),
+                })
+                .collect(),
+        }
+    }
+
+    /// The mean |dev| of (yaw, pitch, roll), degrees.
+    pub fn mean_abs_deg(&self) -> [f64; 3] {
+        [self.yaw.mean_abs_deg, self.pitch.mean_abs_deg, self.roll.mean_abs_deg]
+    }
+}
+
+/// The verification report: every variant side by side.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VerificationReport {
+    /// Number of verification positions.
+    pub positions: usize,
+    /// The variants (calibrated first).
+    pub variants: Vec<VerificationVariant>,
+}
+
+impl fmt::Display for VerificationReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "Verification ([G] §4) at {} positions: deviation from the table, degrees", self.positions)?;
+        writeln!(
+            f,
+            "  {:<28} {:>27} {:>27} {:>27}",
+            "", "yaw mean|dev| rms max", "pitch mean|dev| rms max", "roll mean|dev| rms max"
+        )?;
+        for v in &self.variants {
+            write!(f, "  {:<28}", v.label)?;
+            for s in [v.yaw, v.pitch, v.roll] {
+                write!(f, "  {:>8.5} {:>8.5} {:>8.5}", s.mean_abs_deg, s.rms_deg, s.max_abs_deg)?;
+            }
+            writeln!(f)?;
+        }
+        for v in &self.variants {
+            writeln!(f, "  {}: {}", v.label, v.description)?;
+        }
+        Ok(())
+    }
+}
