@@ -18,6 +18,7 @@
 use nalgebra::{Matrix3, Vector3};
 use tscal_core::camera::{Intrinsics, UnprojectError};
 use tscal_core::inclinometer::Inclinometer;
+use tscal_core::so3;
 
 use crate::lm::{self, CovarianceError, Loss, Robust, SolveError};
 
@@ -53,9 +54,18 @@ const HUBER_SCALE: f64 = 2.0;
 /// Block norm beyond which a position is rejected as a gross error, in units of σ√2
 /// (P(‖r‖ > 5σ√2) = e⁻²⁵ for a clean 2-D Gaussian spot: no clean position is ever rejected).
 const REJECT_NORM: f64 = 5.0;
-/// The fit is bad when the residual RMS exceeds the one expected from the stated spot σ by
-/// this factor ([G]'s 0.23 px is √2 · 0.164 px).
-const BAD_FIT_RMS_RATIO: f64 = 1.5;
+/// The fit is bad when the residual variance exceeds the one the stated spot σ explains by more
+/// than this many standard deviations of its χ² distribution, `s²/σ² > 1 + k √(2/dof)`: with
+/// 406 degrees of freedom (the paper's sweep) an RMS 19 % above the expected one ([G]'s 0.23 px
+/// is √2 · 0.164 px). A clean fit exceeds it with probability ~1e-9.
+const BAD_FIT_CHI2_SIGMAS: f64 = 6.0;
+/// The fit is bad when the fitted camera mounting is further than this from the design's
+/// nominal mounting, rad (10°: a third of the field of view). A flipped sign of β, for one, is
+/// fitted perfectly by a beam from behind (φ + 180°) and a camera turned half round.
+const MAX_MOUNTING_DEVIATION_RAD: f64 = 10.0 * core::f64::consts::PI / 180.0;
+/// Spot σ used where the stated one is 0 (noise-free simulated data), px: it sets the robust
+/// loss's scale and the expected RMS, which must be positive.
+const NOISE_FREE_SPOT_SIGMA_PX: f64 = 1e-6;
 /// The fit is bad when more than this share of the positions is rejected: then it is the model,
 /// not the spots, that is wrong.
 const BAD_FIT_REJECTED_SHARE: f64 = 0.1;
@@ -222,7 +232,8 @@ pub fn calibrate(
         .map(|o| ImagingPoint::new(o, hz0, options.beam_correction))
         .collect();
     let start = closed_form_start(&points, run.design.ideal_intrinsics())?;
-    let sigma_block = run.accuracy.spot_sigma_px * core::f64::consts::SQRT_2;
+    let spot_sigma_px = run.accuracy.spot_sigma_px.max(NOISE_FREE_SPOT_SIGMA_PX);
+    let sigma_block = spot_sigma_px * core::f64::consts::SQRT_2;
 
     let plain = lm::Options::default();
     let mut fit = lm::solve(&ImagingProblem { points: &points }, start.params, &plain)?;
@@ -271,8 +282,8 @@ pub fn calibrate(
             .sum::<f64>()
             / n_accepted,
     );
-    let expected_rms_px = run.accuracy.spot_sigma_px
-        * libm::sqrt((2.0 - TANGENT_DIM as f64 / n_accepted).max(0.0));
+    let expected_rms_px =
+        spot_sigma_px * libm::sqrt((2.0 - TANGENT_DIM as f64 / n_accepted).max(0.0));
     let imaging = ImagingFit {
         params,
         start: start.params,
@@ -285,7 +296,7 @@ pub fn calibrate(
         termination: fit.termination.clone(),
         iterations,
     };
-    let quality = judge(&imaging, &rejected);
+    let quality = judge(&imaging, &rejected, &run.design.nominal_c_from_r);
 
     let inclinometer = calibrate_inclinometer(
         &run.inclinometer,
@@ -399,16 +410,27 @@ fn rotation_block(covariance: &lm::Covariance) -> Matrix3<f64> {
 
 /// Judges the fit against the stated noise (see [`BAD_FIT_RMS_RATIO`],
 /// [`BAD_FIT_REJECTED_SHARE`]).
-fn judge(imaging: &ImagingFit, rejected: &[bool]) -> FitQuality {
+fn judge(imaging: &ImagingFit, rejected: &[bool], nominal_c_from_r: &Matrix3<f64>) -> FitQuality {
     let mut problems = Vec::new();
-    if imaging.rms_px > BAD_FIT_RMS_RATIO * imaging.expected_rms_px {
+    let variance_ratio = (imaging.rms_px / imaging.expected_rms_px).powi(2);
+    let dof = imaging.covariance.dof.max(1) as f64;
+    if variance_ratio > 1.0 + BAD_FIT_CHI2_SIGMAS * libm::sqrt(2.0 / dof) {
         problems.push(format!(
-            "the spot residual RMS {:.3} px is {:.1}× the {:.3} px the stated spot noise explains: \
-             the model does not describe the data (beam correction, a sign convention of the table \
-             or station angles, or the stated noise)",
+            "the spot residual RMS {:.3} px is {:.2}× the {:.3} px the stated spot noise explains \
+             (χ² test over {dof} degrees of freedom): the model does not describe the data (beam \
+             correction, a sign convention of the table or station angles, or the stated noise)",
             imaging.rms_px,
             imaging.rms_px / imaging.expected_rms_px,
             imaging.expected_rms_px
+        ));
+    }
+    let mounting_deviation = so3::angle_between(&imaging.params.c_from_r, nominal_c_from_r);
+    if mounting_deviation > MAX_MOUNTING_DEVIATION_RAD {
+        problems.push(format!(
+            "the fitted camera mounting c_from_r is {:.1}° from the nominal one (φ = {:.1}°): \
+             a sign convention of the table angles (β), or the dataset's nominal mounting, is wrong",
+            mounting_deviation.to_degrees(),
+            imaging.params.phi.to_degrees()
         ));
     }
     let n_rejected = rejected.iter().filter(|r| **r).count();

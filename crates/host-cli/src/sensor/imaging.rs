@@ -15,6 +15,7 @@ use tscal_core::so3;
 use tscal_core::table::r_from_base;
 
 use super::beam::{BeamCorrection, BeamDeviation};
+use super::rotation::rotation_vector;
 use super::run::{ImagingObservation, PositionId};
 
 /// Number of tangent parameters of [`ImagingParams`].
@@ -62,7 +63,7 @@ impl ImagingParams {
     /// The tangent vector from `reference` to `self`: the inverse of [`Self::retract`]
     /// (rotation part `log(self · referenceᵀ)`). Used to state parameter errors.
     pub fn difference(&self, reference: &Self) -> [f64; TANGENT_DIM] {
-        let omega = so3::log(&(self.c_from_r * reference.c_from_r.transpose()));
+        let omega = rotation_vector(&(self.c_from_r * reference.c_from_r.transpose()));
         let mut out = [0.0; TANGENT_DIM];
         out[0] = self.phi - reference.phi;
         out[1..4].copy_from_slice(omega.as_slice());

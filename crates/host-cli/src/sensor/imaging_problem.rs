@@ -33,6 +33,13 @@ impl Problem for ImagingProblem<'_> {
         residuals: &mut [f64],
         mut jacobian: Option<faer::MatMut<'_, f64>>,
     ) -> Result<(), EvalError> {
+        if !(p.intrinsics.ax > 0.0 && p.intrinsics.ay > 0.0) {
+            // A sign change of a scale factor would mirror the image: outside the model.
+            return Err(EvalError::new(format!(
+                "scale factors must be positive (ax = {}, ay = {})",
+                p.intrinsics.ax, p.intrinsics.ay
+            )));
+        }
         for (k, point) in self.points.iter().enumerate() {
             let (residual, block) = point
                 .residual_with_jacobian(p)

@@ -11,7 +11,9 @@
 //! - [`dataset`]: a `tscal-dataset` file to a run;
 //! - [`file`]: the calibration file and its conversion to the core's flash record;
 //! - [`verify`]: attitude against the table ([G] §4, DESIGN §5);
-//! - [`report`]: the reports, as records and as text.
+//! - [`report`]: the reports, as records and as text;
+//! - [`rotation`]: rotation vectors of small rotations, robust to rounding;
+//! - [`truth`]: a calibration against a simulation's truth.
 
 pub mod beam;
 pub mod calibrate;
@@ -23,7 +25,9 @@ pub mod inclinometer;
 pub mod initial;
 pub mod procrustes;
 pub mod report;
+pub mod rotation;
 pub mod run;
+pub mod truth;
 pub mod verify;
 
 #[cfg(test)]

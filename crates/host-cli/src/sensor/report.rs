@@ -5,9 +5,9 @@ use std::fmt::{self, Write as _};
 
 use nalgebra::Matrix3;
 use serde::Serialize;
-use tscal_core::so3;
 
 use super::calibrate::{Calibration, FitQuality, SpotResidual};
+use super::rotation::rotation_vector;
 use super::run::{PositionId, SensorDesign};
 use super::verify::{AngleStats, Verification};
 
@@ -75,7 +75,7 @@ fn rotation_lines(
     nominal: &Matrix3<f64>,
     covariance: &Matrix3<f64>,
 ) -> [ParameterLine; 3] {
-    let omega = so3::log(&(estimate * nominal.transpose()));
+    let omega = rotation_vector(&(estimate * nominal.transpose()));
     core::array::from_fn(|i| ParameterLine {
         name: format!("{name}.w{}", ["x", "y", "z"][i]),
         value: omega[i].to_degrees(),

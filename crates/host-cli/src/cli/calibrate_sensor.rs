@@ -1,0 +1,59 @@
+//! `tscal calibrate sensor DATASET --out CAL.json`: the integrated calibration ([G] §3).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::sensor::calibrate::{CalibrationOptions, Outliers, calibrate};
+use crate::sensor::file::CalibrationFile;
+use crate::sensor::report::CalibrationReport;
+
+/// Calibrate the attitude sensor: the imaging model by Levenberg–Marquardt ([G] Eqs. 11–14),
+/// the inclinometer by Procrustes ([G] Eqs. 15–20), c_from_i by [G] Eq. 21. Writes the
+/// calibration file and prints every parameter with its σ, the residuals and the verdict. Fails
+/// (exit 1, no file written) when the fit is inconsistent with the dataset's stated noise.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CalibrateSensorArgs {
+    /// The dataset (`tscal-sensor-dataset` JSON) with the imaging and inclinometer sweeps.
+    #[arg(value_name = "DATASET")]
+    pub dataset: PathBuf,
+    /// Where to write the calibration file (`tscal-sensor-calibration` JSON).
+    #[arg(long, value_name = "CAL.json")]
+    pub out: PathBuf,
+    /// The sensor's serial number, stored in the calibration and its flash blob.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub sensor_id: u32,
+    /// Keep every spot in a plain least-squares fit. Default: a Huber-robust fit rejects spots
+    /// whose residual exceeds 5·√2 σ of the stated spot noise, and the rest is refitted.
+    #[arg(long)]
+    pub keep_outliers: bool,
+    /// Print the report as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the command.
+pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
+    let loaded = super::load_run(&args.dataset)?;
+    let options = CalibrationOptions {
+        outliers: if args.keep_outliers { Outliers::Keep } else { Outliers::Reject },
+        ..CalibrationOptions::default()
+    };
+    let calibration = calibrate(&loaded.run, &options)
+        .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
+    let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
+    if args.json {
+        super::print_json(&report)?;
+    } else {
+        print!("{report}");
+    }
+    if let Some(problem) = calibration.quality.problems.first() {
+        anyhow::bail!("{}: the fit is bad, no calibration written: {problem}", args.dataset.display());
+    }
+    let file = CalibrationFile::new(&calibration, &args.dataset.display().to_string(), args.sensor_id);
+    file.save(&args.out)?;
+    if !args.json {
+        println!("calibration written to {}", args.out.display());
+    }
+    Ok(())
+}

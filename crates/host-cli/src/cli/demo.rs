@@ -1,0 +1,150 @@
+//! `tscal demo`: the paper's bench simulated (seeded), calibrated and verified, beside the
+//! paper's numbers ([G] Table 1, §4, Figs. 7–8) and the simulation's truth.
+
+use std::fmt::{self, Write as _};
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use tscal_sim::SimConfig;
+
+use crate::sensor::calibrate::{CalibrationOptions, calibrate};
+use crate::sensor::dataset::run_from_dataset;
+use crate::sensor::file::CalibrationFile;
+use crate::sensor::report::{CalibrationReport, VerificationReport};
+use crate::sensor::truth::{TruthLine, parameter_errors};
+use crate::sensor::verify::verify_variants;
+
+/// Simulate the bench of [G] §4 at the paper's noise (208 imaging, 25 inclinometer and 27
+/// verification positions; spot 0.164 px, inclinometer 0.0025°, table and station 1″), calibrate
+/// it, verify it, and print both reports with the paper's Table 1 and Figs. 7–8 figures and the
+/// error of every parameter against the simulation's truth, in units of its own σ.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DemoArgs {
+    /// Seed of the simulation (the same seed gives the same run on any machine).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also write the plots (SVG) into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
+    /// Print everything as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One line of the comparison with the paper.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PaperLine {
+    /// What is compared.
+    pub quantity: String,
+    /// The paper's value.
+    pub paper: f64,
+    /// This run's value.
+    pub this_run: f64,
+}
+
+/// Everything the demo shows.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DemoReport {
+    /// The simulation's seed.
+    pub seed: u64,
+    /// The calibration report.
+    pub calibration: CalibrationReport,
+    /// The verification report.
+    pub verification: VerificationReport,
+    /// This run beside [G].
+    pub paper: Vec<PaperLine>,
+    /// Every parameter against the truth.
+    pub truth: Vec<TruthLine>,
+}
+
+/// Runs the command.
+pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    let report = demo(args.seed)?;
+    if let Some(dir) = &args.plots {
+        crate::report::write_plots(dir, &report.calibration, &report.verification)?;
+    }
+    if args.json {
+        super::print_json(&report)
+    } else {
+        print!("{report}");
+        Ok(())
+    }
+}
+
+/// Simulates, calibrates and verifies the paper's bench with `seed`.
+pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
+    let simulation = tscal_sim::simulate(&SimConfig::default(), seed).context("simulating the bench")?;
+    let source = format!("tscal-sim seed {seed}");
+    let loaded = run_from_dataset(&simulation.dataset, Path::new(&source))?;
+    let calibration = calibrate(&loaded.run, &CalibrationOptions::default()).context("calibrating")?;
+    let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
+    let file = CalibrationFile::new(&calibration, &source, 0);
+    let verification = verify_variants(&file, &loaded.run).context("verifying")?;
+
+    let calibrated = &verification.variants[0];
+    let fitted = verification.variants.last().unwrap_or(calibrated);
+    let value = |name: &str| report.parameters.iter().find(|p| p.name == name).map_or(f64::NAN, |p| p.value);
+    let mut paper = vec![
+        PaperLine { quantity: "ax [px]".into(), paper: 2269.28, this_run: value("ax") },
+        PaperLine { quantity: "ay [px]".into(), paper: 2269.53, this_run: value("ay") },
+        PaperLine { quantity: "u0 [px]".into(), paper: 628.28, this_run: value("u0") },
+        PaperLine { quantity: "v0 [px]".into(), paper: 509.80, this_run: value("v0") },
+        PaperLine { quantity: "k1".into(), paper: 0.045, this_run: value("k1") },
+        PaperLine { quantity: "k2".into(), paper: -0.007, this_run: value("k2") },
+        PaperLine { quantity: "spot residual RMS [px]".into(), paper: 0.23, this_run: report.spot_rms_px },
+        PaperLine { quantity: "spot residual RMS [deg]".into(), paper: 0.0059, this_run: report.spot_rms_deg },
+        PaperLine {
+            quantity: "inclinometer residual RMS per axis [deg]".into(),
+            paper: 0.0025,
+            this_run: report.inclinometer_rms_axis_deg,
+        },
+    ];
+    let axes = ["yaw", "pitch", "roll"];
+    let calibrated_paper = [0.0066, 0.0018, 0.0023];
+    let uncalibrated_paper = [0.0193, 0.0119, 0.0163];
+    for (k, axis) in axes.iter().enumerate() {
+        paper.push(PaperLine {
+            quantity: format!("calibrated mean|dev| {axis} [deg] (Fig. 7)"),
+            paper: calibrated_paper[k],
+            this_run: calibrated.mean_abs_deg()[k],
+        });
+    }
+    for (k, axis) in axes.iter().enumerate() {
+        paper.push(PaperLine {
+            quantity: format!("uncalibrated mean|dev| {axis} [deg] (Fig. 8, link fitted to poses)"),
+            paper: uncalibrated_paper[k],
+            this_run: fitted.mean_abs_deg()[k],
+        });
+    }
+
+    let truth = parameter_errors(&calibration, &simulation.truth);
+    Ok(DemoReport { seed, calibration: report, verification, paper, truth })
+}
+
+impl fmt::Display for DemoReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "tscal demo: the bench of Gao et al. 2017 §4, simulated with seed {}", self.seed)?;
+        writeln!(f)?;
+        write!(f, "{}", self.calibration)?;
+        writeln!(f)?;
+        write!(f, "{}", self.verification)?;
+        writeln!(f)?;
+        writeln!(f, "Against the paper ([G] Table 1, §4, Figs. 7–8)")?;
+        writeln!(f, "  {:<66} {:>12} {:>12}", "", "paper", "this run")?;
+        for line in &self.paper {
+            writeln!(f, "  {:<66} {:>12.5} {:>12.5}", line.quantity, line.paper, line.this_run)?;
+        }
+        writeln!(f, "  (single-pose noise floor of mean|dev| at this noise, DESIGN §5: 0.0033°, 0.0017°, 0.0020°)")?;
+        writeln!(f)?;
+        writeln!(f, "Against the simulation's truth (angles in degrees)")?;
+        let mut table = String::new();
+        for line in &self.truth {
+            let _ = writeln!(
+                table,
+                "  {:<14} error {:>+12.3e}  σ {:>10.3e}  error/σ {:>+6.2}",
+                line.name, line.error, line.sigma, line.error_in_sigma
+            );
+        }
+        write!(f, "{table}")
+    }
+}

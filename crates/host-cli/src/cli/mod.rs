@@ -1,0 +1,100 @@
+//! The `tscal` command line (clap derive): subcommands grouped by instrument.
+//!
+//! Every command prints a human report by default and a JSON record with `--json`; it returns
+//! an error (printed by `main` as one line, exit code 1) when it cannot do its job.
+
+use std::path::Path;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+
+use crate::sensor::dataset::{LoadedRun, run_from_dataset};
+
+pub mod calibrate_sensor;
+pub mod calibration_export;
+pub mod demo;
+pub mod report;
+pub mod verify_sensor;
+
+/// tscal: calibration and verification of the total-station attitude sensor (Gao et al. 2017)
+/// and of the N-theodolite system (Wu et al. 2016).
+///
+/// Angles are degrees and lengths metres in every option and output unless the option's name
+/// says otherwise (`--spot-sigma-px`).
+#[derive(Debug, Parser)]
+#[command(name = "tscal", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The top-level commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Compute a calibration from a rotary-table run.
+    #[command(subcommand)]
+    Calibrate(CalibrateCommand),
+    /// Verify a calibration against the rotary table.
+    #[command(subcommand)]
+    Verify(VerifyCommand),
+    /// Work with calibration files.
+    #[command(subcommand)]
+    Calibration(CalibrationCommand),
+    /// Write reports and plots.
+    #[command(subcommand)]
+    Report(ReportCommand),
+    /// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
+    Demo(demo::DemoArgs),
+}
+
+/// `tscal calibrate …`
+#[derive(Debug, Subcommand)]
+pub enum CalibrateCommand {
+    /// Calibrate the attitude sensor from a dataset ([G] §3).
+    Sensor(calibrate_sensor::CalibrateSensorArgs),
+}
+
+/// `tscal verify …`
+#[derive(Debug, Subcommand)]
+pub enum VerifyCommand {
+    /// Verify a sensor calibration at the dataset's verification positions ([G] §4).
+    Sensor(verify_sensor::VerifySensorArgs),
+}
+
+/// `tscal calibration …`
+#[derive(Debug, Subcommand)]
+pub enum CalibrationCommand {
+    /// Convert a calibration file to the sensor's flash blob.
+    Export(calibration_export::ExportArgs),
+}
+
+/// `tscal report …`
+#[derive(Debug, Subcommand)]
+pub enum ReportCommand {
+    /// Calibration and verification report of the sensor, with plots.
+    Sensor(report::ReportSensorArgs),
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: &Cli) -> anyhow::Result<()> {
+    match &cli.command {
+        Command::Calibrate(CalibrateCommand::Sensor(args)) => calibrate_sensor::run(args),
+        Command::Verify(VerifyCommand::Sensor(args)) => verify_sensor::run(args),
+        Command::Calibration(CalibrationCommand::Export(args)) => calibration_export::run(args),
+        Command::Report(ReportCommand::Sensor(args)) => report::run(args),
+        Command::Demo(args) => demo::run(args),
+    }
+}
+
+/// Loads and converts a sensor dataset, naming the file in every error.
+pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
+    let dataset = tscal_dataset::load_sensor_dataset(path)?;
+    run_from_dataset(&dataset, path).with_context(|| format!("{}: cannot calibrate", path.display()))
+}
+
+/// Prints `value` as pretty JSON on stdout.
+pub(crate) fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(value).context("writing JSON")?);
+    Ok(())
+}

@@ -1,0 +1,40 @@
+//! `tscal verify sensor DATASET --calibration CAL.json`: attitude against the table ([G] §4).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::sensor::file::CalibrationFile;
+use crate::sensor::verify::verify_variants;
+
+/// Verify a calibration: at every verification position of the dataset, the attitude from beam
+/// and gravity (Wahba, [G] Eqs. 5–9) mapped back to table angles with the calibration's own
+/// link (θ₀ = φ̂ − Hz₀, DESIGN §5), compared with the table's readings. Prints mean |dev|, RMS
+/// and max of yaw, pitch and roll (degrees) for the calibration and, labelled, for the ideal
+/// parameters with the nominal link and with a link fitted to the verification poses.
+#[derive(Debug, Clone, clap::Args)]
+pub struct VerifySensorArgs {
+    /// The dataset with the verification positions.
+    #[arg(value_name = "DATASET")]
+    pub dataset: PathBuf,
+    /// The calibration file to verify.
+    #[arg(long, value_name = "CAL.json")]
+    pub calibration: PathBuf,
+    /// Print the report as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the command.
+pub fn run(args: &VerifySensorArgs) -> anyhow::Result<()> {
+    let loaded = super::load_run(&args.dataset)?;
+    let calibration = CalibrationFile::load(&args.calibration)?;
+    let report = verify_variants(&calibration, &loaded.run)
+        .with_context(|| format!("{}: verification failed", args.dataset.display()))?;
+    if args.json {
+        super::print_json(&report)
+    } else {
+        print!("{report}");
+        Ok(())
+    }
+}

@@ -1,0 +1,210 @@
+//! Figures for the sensor calibration and verification (SVG, through plotters):
+//!
+//! - `spot_residuals.svg`: the spot residual vectors over the image (magnified), rejected
+//!   positions in red;
+//! - `residuals_per_position.svg`: |residual| (px) per imaging position;
+//! - `fig7_calibrated.svg`, `fig8_ideal_fitted_link.svg`, `fig8_ideal_nominal_link.svg`: the
+//!   yaw, pitch and roll deviations per verification position for each labelled variant, as
+//!   [G] Figs. 7–8.
+//!
+//! PNG is not written: plotters' bitmap backend needs a font rasteriser (`ttf` with system
+//! font libraries, or `ab_glyph` with a bundled font file) to draw any text.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::sensor::report::{CalibrationReport, VerificationReport, VerificationVariant};
+
+/// Image size of the residual-vector plot's frame, px (the paper's sensor).
+const IMAGE_SIZE_PX: (f64, f64) = (1280.0, 1024.0);
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+fn plot_error<E: std::error::Error + Send + Sync + 'static>(
+    path: &Path,
+) -> impl FnOnce(DrawingAreaErrorKind<E>) -> anyhow::Error + '_ {
+    move |e| anyhow::anyhow!("drawing {}: {e}", path.display())
+}
+
+/// Writes every figure into `dir` (created if needed) and returns their paths.
+pub fn write_plots(
+    dir: &Path,
+    calibration: &CalibrationReport,
+    verification: &VerificationReport,
+) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut written = Vec::new();
+    let path = dir.join("spot_residuals.svg");
+    spot_residuals(&path, calibration)?;
+    written.push(path);
+    let path = dir.join("residuals_per_position.svg");
+    residuals_per_position(&path, calibration)?;
+    written.push(path);
+    for (variant, name) in verification.variants.iter().zip([
+        "fig7_calibrated.svg",
+        "fig8_ideal_nominal_link.svg",
+        "fig8_ideal_fitted_link.svg",
+    ]) {
+        let path = dir.join(name);
+        deviations(&path, variant)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// The spot residual vectors over the image, magnified so the largest accepted one is ~60 px.
+fn spot_residuals(path: &Path, report: &CalibrationReport) -> anyhow::Result<()> {
+    let largest = report
+        .residuals
+        .iter()
+        .filter(|r| !r.rejected)
+        .map(|r| r.norm_px())
+        .fold(0.0, f64::max);
+    let magnification = if largest > 0.0 { (60.0 / largest).round().max(1.0) } else { 1.0 };
+    let root = SVGBackend::new(path, (1000, 850)).into_drawing_area();
+    let fail = plot_error(path);
+    root.fill(&WHITE).map_err(plot_error(path))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("Spot residuals (measured − model) ×{magnification}, RMS {:.3} px", report.spot_rms_px),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..IMAGE_SIZE_PX.0, IMAGE_SIZE_PX.1..0.0)
+        .map_err(plot_error(path))?;
+    chart
+        .configure_mesh()
+        .x_desc("u [px]")
+        .y_desc("v [px]")
+        .draw()
+        .map_err(plot_error(path))?;
+    for r in &report.residuals {
+        let colour = if r.rejected { RED } else { BLUE };
+        let (du, dv) = if r.rejected {
+            // A gross error would leave the image: draw its direction at the largest length.
+            let n = r.norm_px().max(f64::MIN_POSITIVE);
+            (r.du_px / n * largest, r.dv_px / n * largest)
+        } else {
+            (r.du_px, r.dv_px)
+        };
+        let tip = (r.u_px + magnification * du, r.v_px + magnification * dv);
+        chart
+            .draw_series([
+                PathElement::new(vec![(r.u_px, r.v_px), tip], colour.stroke_width(2)),
+            ])
+            .map_err(plot_error(path))?;
+        chart
+            .draw_series([Circle::new((r.u_px, r.v_px), 2, colour.filled())])
+            .map_err(plot_error(path))?;
+    }
+    root.present().map_err(fail)?;
+    Ok(())
+}
+
+/// |residual| per imaging position, rejected positions in red.
+fn residuals_per_position(path: &Path, report: &CalibrationReport) -> anyhow::Result<()> {
+    let root = SVGBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error(path))?;
+    let n = report.residuals.len().max(1) as f64;
+    let top = report
+        .residuals
+        .iter()
+        .filter(|r| !r.rejected)
+        .map(|r| r.norm_px())
+        .fold(0.0, f64::max)
+        .max(1e-12)
+        * 1.2;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Spot residual per imaging position", ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(0.0..n, 0.0..top)
+        .map_err(plot_error(path))?;
+    chart
+        .configure_mesh()
+        .x_desc("imaging position")
+        .y_desc("|residual| [px] (rejected clipped)")
+        .draw()
+        .map_err(plot_error(path))?;
+    chart
+        .draw_series(report.residuals.iter().map(|r| {
+            let colour = if r.rejected { RED } else { BLUE };
+            Circle::new((r.id.index as f64, r.norm_px().min(top)), 3, colour.filled())
+        }))
+        .map_err(plot_error(path))?;
+    root.present().map_err(plot_error(path))?;
+    Ok(())
+}
+
+/// Yaw, pitch, roll deviations per verification position ([G] Figs. 7–8).
+fn deviations(path: &Path, variant: &VerificationVariant) -> anyhow::Result<()> {
+    let root = SVGBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error(path))?;
+    let n = variant.positions.len().max(1) as f64;
+    let largest = variant
+        .positions
+        .iter()
+        .flat_map(|p| p.deviation_deg.map(f64::abs))
+        .fold(0.0, f64::max)
+        .max(1e-12)
+        * 1.15;
+    let title = format!(
+        "{}: mean |dev| yaw {:.4}°, pitch {:.4}°, roll {:.4}°",
+        variant.label, variant.yaw.mean_abs_deg, variant.pitch.mean_abs_deg, variant.roll.mean_abs_deg
+    );
+    draw_deviation_chart(&root, path, &title, n, largest, variant)?;
+    root.present().map_err(plot_error(path))?;
+    Ok(())
+}
+
+fn draw_deviation_chart(
+    root: &Area<'_>,
+    path: &Path,
+    title: &str,
+    n: f64,
+    largest: f64,
+    variant: &VerificationVariant,
+) -> anyhow::Result<()> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.5..n + 0.5, -largest..largest)
+        .map_err(plot_error(path))?;
+    chart
+        .configure_mesh()
+        .x_desc("verification position")
+        .y_desc("deviation from the table [deg]")
+        .draw()
+        .map_err(plot_error(path))?;
+    for (axis, (name, colour)) in [("yaw", RED), ("pitch", GREEN), ("roll", BLUE)].into_iter().enumerate() {
+        let points: Vec<(f64, f64)> = variant
+            .positions
+            .iter()
+            .enumerate()
+            .map(|(k, p)| ((k + 1) as f64, p.deviation_deg[axis]))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+            .map_err(plot_error(path))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(points.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+            .map_err(plot_error(path))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_error(path))?;
+    Ok(())
+}
