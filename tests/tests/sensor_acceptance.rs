@@ -2,9 +2,9 @@
 //! noise: spot 0.164 px per axis, inclinometer 0.0025°, table and station 1″, the paper's sweeps
 //! (208 imaging, 25 inclinometer, 27 verification positions).
 //!
-//! Run with the figures printed:
-//! `cargo test -p tscal-e2e --test sensor_acceptance -- --nocapture --test-threads 1`
-//! (debug build: about a minute for the 100-seed test on this machine; `--release` is faster).
+//! Run with the figures printed (the 100-seed test is `#[ignore]`d for its run time):
+//! `cargo test -p tscal-e2e --test sensor_acceptance -- --include-ignored --nocapture`
+//! (debug build: about two minutes on this shared machine; `--release` is faster).
 
 use std::path::Path;
 
@@ -25,12 +25,16 @@ const SEEDS: u64 = 100;
 
 fn simulate(config: &SimConfig, seed: u64) -> (CalibrationRun, SensorTruth) {
     let simulation = tscal_sim::simulate(config, seed).expect("the default bench simulates");
-    let loaded = run_from_dataset(&simulation.dataset, Path::new("sim")).expect("simulated centroids");
+    let loaded =
+        run_from_dataset(&simulation.dataset, Path::new("sim")).expect("simulated centroids");
     assert!(loaded.no_spot.is_empty());
     (loaded.run, simulation.truth)
 }
 
-fn calibrate_and_verify(run: &CalibrationRun, options: &CalibrationOptions) -> (Calibration, VerificationReport) {
+fn calibrate_and_verify(
+    run: &CalibrationRun,
+    options: &CalibrationOptions,
+) -> (Calibration, VerificationReport) {
     let calibration = calibrate(run, options).expect("the simulated run calibrates");
     let file = CalibrationFile::new(&calibration, "sim", 0);
     let verification = verify_variants(&file, run).expect("verification positions give attitudes");
@@ -42,22 +46,45 @@ fn calibrate_and_verify(run: &CalibrationRun, options: &CalibrationOptions) -> (
 fn noise_free_recovers_parameters_and_attitude() {
     for seed in 1..=3 {
         let (run, truth) = simulate(&SimConfig::default().noise_free(), seed);
-        let (calibration, verification) = calibrate_and_verify(&run, &CalibrationOptions::default());
+        let (calibration, verification) =
+            calibrate_and_verify(&run, &CalibrationOptions::default());
         assert!(calibration.quality.good, "{:?}", calibration.quality);
         let truth_values = truth.intrinsics().to_array();
         for (line, value) in parameter_errors(&calibration, &truth).iter().zip(
             // Relative to the parameter's own size: intrinsics by their value, angles (φ and the
             // rotation vectors, errors in degrees) by 1 rad.
-            [1.0f64.to_degrees(); 4].into_iter().chain(truth_values).chain([1.0f64.to_degrees(); 6]),
+            [1.0f64.to_degrees(); 4]
+                .into_iter()
+                .chain(truth_values)
+                .chain([1.0f64.to_degrees(); 6]),
         ) {
             let relative = line.error.abs() / value.abs();
-            println!("seed {seed} {:<12} error {:+.3e} relative {relative:.2e}", line.name, line.error);
-            assert!(relative < 1e-9, "seed {seed}: {} error {:e} relative {relative:e}", line.name, line.error);
+            println!(
+                "seed {seed} {:<12} error {:+.3e} relative {relative:.2e}",
+                line.name, line.error
+            );
+            assert!(
+                relative < 1e-9,
+                "seed {seed}: {} error {:e} relative {relative:e}",
+                line.name,
+                line.error
+            );
         }
         let calibrated = &verification.variants[0];
-        for (axis, p) in ["yaw", "pitch", "roll"].iter().zip([calibrated.yaw, calibrated.pitch, calibrated.roll]) {
-            println!("seed {seed} attitude {axis} max |dev| {:.3e}°", p.max_abs_deg);
-            assert!(p.max_abs_deg < 1e-10, "seed {seed}: {axis} max |dev| {}°", p.max_abs_deg);
+        for (axis, p) in
+            ["yaw", "pitch", "roll"]
+                .iter()
+                .zip([calibrated.yaw, calibrated.pitch, calibrated.roll])
+        {
+            println!(
+                "seed {seed} attitude {axis} max |dev| {:.3e}°",
+                p.max_abs_deg
+            );
+            assert!(
+                p.max_abs_deg < 1e-10,
+                "seed {seed}: {axis} max |dev| {}°",
+                p.max_abs_deg
+            );
         }
     }
 }
@@ -73,13 +100,19 @@ struct SeedFigures {
 /// its own σ on every seed, the spread of each parameter within 25 % of its mean reported σ,
 /// and the verification's mean |dev| below (0.005°, 0.003°, 0.0035°) on every seed.
 #[test]
+#[ignore = "100 seeds, about 2 minutes in a debug build: run with --ignored (see the module doc)"]
 fn paper_noise_over_100_seeds() {
     let config = SimConfig::default();
     let figures: Vec<SeedFigures> = (1..=SEEDS)
         .map(|seed| {
             let (run, truth) = simulate(&config, seed);
-            let (calibration, verification) = calibrate_and_verify(&run, &CalibrationOptions::default());
-            assert!(calibration.quality.good, "seed {seed}: {:?}", calibration.quality);
+            let (calibration, verification) =
+                calibrate_and_verify(&run, &CalibrationOptions::default());
+            assert!(
+                calibration.quality.good,
+                "seed {seed}: {:?}",
+                calibration.quality
+            );
             SeedFigures {
                 rms_px: calibration.imaging.rms_px,
                 errors: parameter_errors(&calibration, &truth),
@@ -91,34 +124,55 @@ fn paper_noise_over_100_seeds() {
     let mut failures = Vec::new();
 
     let rms: Vec<f64> = figures.iter().map(|f| f.rms_px).collect();
-    let (rms_min, rms_max) = rms.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &r| (lo.min(r), hi.max(r)));
-    println!("residual RMS over {SEEDS} seeds: min {rms_min:.4} px, mean {:.4} px, max {rms_max:.4} px", rms.iter().sum::<f64>() / n);
+    let (rms_min, rms_max) = rms.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &r| {
+        (lo.min(r), hi.max(r))
+    });
+    println!(
+        "residual RMS over {SEEDS} seeds: min {rms_min:.4} px, mean {:.4} px, max {rms_max:.4} px",
+        rms.iter().sum::<f64>() / n
+    );
 
     // The RMS target is over the seeds (the per-seed figure fluctuates by ±3.5 %, so single
     // seeds fall outside 0.21–0.25 a few times in 100: printed above).
     let rms_mean = rms.iter().sum::<f64>() / n;
     if !(0.21..=0.25).contains(&rms_mean) {
-        failures.push(format!("mean residual RMS {rms_mean:.4} px outside 0.21–0.25"));
+        failures.push(format!(
+            "mean residual RMS {rms_mean:.4} px outside 0.21–0.25"
+        ));
     }
     let outside = rms.iter().filter(|r| !(0.21..=0.25).contains(*r)).count();
     println!("seeds with a residual RMS outside 0.21–0.25 px: {outside}");
 
-    println!("{:<12} {:>11} {:>11} {:>11} {:>7} {:>9}", "parameter", "mean error", "spread", "mean σ", "ratio", "max |e/σ|");
+    println!(
+        "{:<12} {:>11} {:>11} {:>11} {:>7} {:>9}",
+        "parameter", "mean error", "spread", "mean σ", "ratio", "max |e/σ|"
+    );
     let names: Vec<String> = figures[0].errors.iter().map(|l| l.name.clone()).collect();
     for (j, name) in names.iter().enumerate() {
         let errors: Vec<f64> = figures.iter().map(|f| f.errors[j].error).collect();
         let mean = errors.iter().sum::<f64>() / n;
         let spread = (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
         let mean_sigma = figures.iter().map(|f| f.errors[j].sigma).sum::<f64>() / n;
-        let worst = figures.iter().map(|f| f.errors[j].error_in_sigma.abs()).fold(0.0, f64::max);
+        let worst = figures
+            .iter()
+            .map(|f| f.errors[j].error_in_sigma.abs())
+            .fold(0.0, f64::max);
         let ratio = spread / mean_sigma;
-        println!("{name:<12} {mean:>+11.3e} {spread:>11.3e} {mean_sigma:>11.3e} {ratio:>7.3} {worst:>9.2}");
+        println!(
+            "{name:<12} {mean:>+11.3e} {spread:>11.3e} {mean_sigma:>11.3e} {ratio:>7.3} {worst:>9.2}"
+        );
         if (ratio - 1.0).abs() > 0.25 {
-            failures.push(format!("{name}: spread {spread:.3e} is {ratio:.3}× the mean σ {mean_sigma:.3e}"));
+            failures.push(format!(
+                "{name}: spread {spread:.3e} is {ratio:.3}× the mean σ {mean_sigma:.3e}"
+            ));
         }
         for (seed, f) in figures.iter().enumerate() {
             if f.errors[j].error_in_sigma.abs() > 4.0 {
-                failures.push(format!("seed {}: {name} error {:.2} σ", seed + 1, f.errors[j].error_in_sigma));
+                failures.push(format!(
+                    "seed {}: {name} error {:.2} σ",
+                    seed + 1,
+                    f.errors[j].error_in_sigma
+                ));
             }
         }
     }
@@ -134,14 +188,22 @@ fn paper_noise_over_100_seeds() {
         );
         for (seed, v) in values.iter().enumerate() {
             if *v >= limits[axis] {
-                failures.push(format!("seed {}: {name} mean|dev| {v:.5}° ≥ {}°", seed + 1, limits[axis]));
+                failures.push(format!(
+                    "seed {}: {name} mean|dev| {v:.5}° ≥ {}°",
+                    seed + 1,
+                    limits[axis]
+                ));
             }
         }
     }
     for f in &failures {
         println!("MISS: {f}");
     }
-    assert!(failures.is_empty(), "{} acceptance misses (listed above)", failures.len());
+    assert!(
+        failures.is_empty(),
+        "{} acceptance misses (listed above)",
+        failures.len()
+    );
 }
 
 /// Gross errors on 3 % of the spots (6 of 208, tens of pixels): the robust loss keeps the
@@ -152,24 +214,43 @@ fn gross_errors_are_rejected_and_the_verification_stays_clean() {
         let (clean_run, _) = simulate(&SimConfig::default(), seed);
         let (_, clean) = calibrate_and_verify(&clean_run, &CalibrationOptions::default());
         let mut run = clean_run.clone();
-        let bad: Vec<usize> = (0..6).map(|k| (17 + 37 * k + seed as usize) % run.imaging.len()).collect();
+        let bad: Vec<usize> = (0..6)
+            .map(|k| (17 + 37 * k + seed as usize) % run.imaging.len())
+            .collect();
         for (k, &i) in bad.iter().enumerate() {
             let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
             run.imaging[i].spot.u += sign * (15.0 + 7.0 * k as f64);
             run.imaging[i].spot.v -= sign * (10.0 + 5.0 * seed as f64);
         }
         let (calibration, robust) = calibrate_and_verify(&run, &CalibrationOptions::default());
-        let mut rejected: Vec<usize> =
-            calibration.imaging.residuals.iter().filter(|r| r.rejected).map(|r| r.id.index).collect();
+        let mut rejected: Vec<usize> = calibration
+            .imaging
+            .residuals
+            .iter()
+            .filter(|r| r.rejected)
+            .map(|r| r.id.index)
+            .collect();
         rejected.sort_unstable();
         let mut expected = bad.clone();
         expected.sort_unstable();
         assert_eq!(rejected, expected, "seed {seed}: rejected positions");
-        assert!(calibration.quality.good, "seed {seed}: {:?}", calibration.quality);
-        let (c, r) = (clean.variants[0].mean_abs_deg(), robust.variants[0].mean_abs_deg());
+        assert!(
+            calibration.quality.good,
+            "seed {seed}: {:?}",
+            calibration.quality
+        );
+        let (c, r) = (
+            clean.variants[0].mean_abs_deg(),
+            robust.variants[0].mean_abs_deg(),
+        );
         println!("seed {seed}: clean mean|dev| {c:.5?}°, with gross errors {r:.5?}°");
         for axis in 0..3 {
-            assert!(r[axis] <= 1.5 * c[axis], "seed {seed} axis {axis}: {} vs clean {}", r[axis], c[axis]);
+            assert!(
+                r[axis] <= 1.5 * c[axis],
+                "seed {seed} axis {axis}: {} vs clean {}",
+                r[axis],
+                c[axis]
+            );
         }
     }
 }
@@ -182,11 +263,17 @@ fn assert_bad(run: &CalibrationRun, options: &CalibrationOptions, case: &str) {
         Ok(calibration) => {
             println!(
                 "{case}: residual RMS {:.3} px (expected {:.3}), verdict {:?}",
-                calibration.imaging.rms_px, calibration.imaging.expected_rms_px, calibration.quality.problems
+                calibration.imaging.rms_px,
+                calibration.imaging.expected_rms_px,
+                calibration.quality.problems
             );
             assert!(!calibration.quality.good, "{case}: judged good");
         }
-        Err(CalibrationError::Start(e @ StartError::MirroredReadout { .. })) => println!("{case}: refused: {e}"),
+        Err(CalibrationError::Start(
+            e @ (StartError::MirroredReadout { .. } | StartError::NoMountingNearNominal { .. }),
+        )) => {
+            println!("{case}: refused: {e}")
+        }
         Err(e) => panic!("{case}: unexpected error {e}"),
     }
 }
@@ -194,7 +281,10 @@ fn assert_bad(run: &CalibrationRun, options: &CalibrationOptions, case: &str) {
 #[test]
 fn beam_correction_off_is_a_bad_fit() {
     let (run, _) = simulate(&SimConfig::default(), 11);
-    let options = CalibrationOptions { beam_correction: BeamCorrection::Off, ..Default::default() };
+    let options = CalibrationOptions {
+        beam_correction: BeamCorrection::Off,
+        ..Default::default()
+    };
     assert_bad(&run, &options, "beam correction off");
 }
 

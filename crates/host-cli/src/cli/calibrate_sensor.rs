@@ -36,7 +36,11 @@ pub struct CalibrateSensorArgs {
 pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
     let loaded = super::load_run(&args.dataset)?;
     let options = CalibrationOptions {
-        outliers: if args.keep_outliers { Outliers::Keep } else { Outliers::Reject },
+        outliers: if args.keep_outliers {
+            Outliers::Keep
+        } else {
+            Outliers::Reject
+        },
         ..CalibrationOptions::default()
     };
     let calibration = calibrate(&loaded.run, &options)
@@ -48,9 +52,16 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
         print!("{report}");
     }
     if let Some(problem) = calibration.quality.problems.first() {
-        anyhow::bail!("{}: the fit is bad, no calibration written: {problem}", args.dataset.display());
+        anyhow::bail!(
+            "{}: the fit is bad, no calibration written: {problem}",
+            args.dataset.display()
+        );
     }
-    let file = CalibrationFile::new(&calibration, &args.dataset.display().to_string(), args.sensor_id);
+    let file = CalibrationFile::new(
+        &calibration,
+        &args.dataset.display().to_string(),
+        args.sensor_id,
+    );
     file.save(&args.out)?;
     if !args.json {
         println!("calibration written to {}", args.out.display());

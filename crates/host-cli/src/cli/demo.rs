@@ -73,26 +73,66 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 
 /// Simulates, calibrates and verifies the paper's bench with `seed`.
 pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
-    let simulation = tscal_sim::simulate(&SimConfig::default(), seed).context("simulating the bench")?;
+    let simulation =
+        tscal_sim::simulate(&SimConfig::default(), seed).context("simulating the bench")?;
     let source = format!("tscal-sim seed {seed}");
     let loaded = run_from_dataset(&simulation.dataset, Path::new(&source))?;
-    let calibration = calibrate(&loaded.run, &CalibrationOptions::default()).context("calibrating")?;
+    let calibration =
+        calibrate(&loaded.run, &CalibrationOptions::default()).context("calibrating")?;
     let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
     let file = CalibrationFile::new(&calibration, &source, 0);
     let verification = verify_variants(&file, &loaded.run).context("verifying")?;
 
     let calibrated = &verification.variants[0];
     let fitted = verification.variants.last().unwrap_or(calibrated);
-    let value = |name: &str| report.parameters.iter().find(|p| p.name == name).map_or(f64::NAN, |p| p.value);
+    let value = |name: &str| {
+        report
+            .parameters
+            .iter()
+            .find(|p| p.name == name)
+            .map_or(f64::NAN, |p| p.value)
+    };
     let mut paper = vec![
-        PaperLine { quantity: "ax [px]".into(), paper: 2269.28, this_run: value("ax") },
-        PaperLine { quantity: "ay [px]".into(), paper: 2269.53, this_run: value("ay") },
-        PaperLine { quantity: "u0 [px]".into(), paper: 628.28, this_run: value("u0") },
-        PaperLine { quantity: "v0 [px]".into(), paper: 509.80, this_run: value("v0") },
-        PaperLine { quantity: "k1".into(), paper: 0.045, this_run: value("k1") },
-        PaperLine { quantity: "k2".into(), paper: -0.007, this_run: value("k2") },
-        PaperLine { quantity: "spot residual RMS [px]".into(), paper: 0.23, this_run: report.spot_rms_px },
-        PaperLine { quantity: "spot residual RMS [deg]".into(), paper: 0.0059, this_run: report.spot_rms_deg },
+        PaperLine {
+            quantity: "ax [px]".into(),
+            paper: 2269.28,
+            this_run: value("ax"),
+        },
+        PaperLine {
+            quantity: "ay [px]".into(),
+            paper: 2269.53,
+            this_run: value("ay"),
+        },
+        PaperLine {
+            quantity: "u0 [px]".into(),
+            paper: 628.28,
+            this_run: value("u0"),
+        },
+        PaperLine {
+            quantity: "v0 [px]".into(),
+            paper: 509.80,
+            this_run: value("v0"),
+        },
+        PaperLine {
+            quantity: "k1".into(),
+            paper: 0.045,
+            this_run: value("k1"),
+        },
+        PaperLine {
+            quantity: "k2".into(),
+            paper: -0.007,
+            this_run: value("k2"),
+        },
+        PaperLine {
+            quantity: "spot residual RMS [px]".into(),
+            paper: 0.23,
+            this_run: report.spot_rms_px,
+        },
+        PaperLine {
+            quantity: "spot residual RMS [deg]".into(),
+            paper: 0.0059,
+            this_run: report.spot_rms_deg,
+        },
         PaperLine {
             quantity: "inclinometer residual RMS per axis [deg]".into(),
             paper: 0.0025,
@@ -118,12 +158,22 @@ pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
     }
 
     let truth = parameter_errors(&calibration, &simulation.truth);
-    Ok(DemoReport { seed, calibration: report, verification, paper, truth })
+    Ok(DemoReport {
+        seed,
+        calibration: report,
+        verification,
+        paper,
+        truth,
+    })
 }
 
 impl fmt::Display for DemoReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "tscal demo: the bench of Gao et al. 2017 §4, simulated with seed {}", self.seed)?;
+        writeln!(
+            f,
+            "tscal demo: the bench of Gao et al. 2017 §4, simulated with seed {}",
+            self.seed
+        )?;
         writeln!(f)?;
         write!(f, "{}", self.calibration)?;
         writeln!(f)?;
@@ -132,9 +182,16 @@ impl fmt::Display for DemoReport {
         writeln!(f, "Against the paper ([G] Table 1, §4, Figs. 7–8)")?;
         writeln!(f, "  {:<66} {:>12} {:>12}", "", "paper", "this run")?;
         for line in &self.paper {
-            writeln!(f, "  {:<66} {:>12.5} {:>12.5}", line.quantity, line.paper, line.this_run)?;
+            writeln!(
+                f,
+                "  {:<66} {:>12.5} {:>12.5}",
+                line.quantity, line.paper, line.this_run
+            )?;
         }
-        writeln!(f, "  (single-pose noise floor of mean|dev| at this noise, DESIGN §5: 0.0033°, 0.0017°, 0.0020°)")?;
+        writeln!(
+            f,
+            "  (single-pose noise floor of mean|dev| at this noise, DESIGN §5: 0.0033°, 0.0017°, 0.0020°)"
+        )?;
         writeln!(f)?;
         writeln!(f, "Against the simulation's truth (angles in degrees)")?;
         let mut table = String::new();

@@ -90,11 +90,15 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
 /// Loads and converts a sensor dataset, naming the file in every error.
 pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
     let dataset = tscal_dataset::load_sensor_dataset(path)?;
-    run_from_dataset(&dataset, path).with_context(|| format!("{}: cannot calibrate", path.display()))
+    run_from_dataset(&dataset, path)
+        .with_context(|| format!("{}: cannot calibrate", path.display()))
 }
 
 /// Prints `value` as pretty JSON on stdout.
 pub(crate) fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
-    println!("{}", serde_json::to_string_pretty(value).context("writing JSON")?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(value).context("writing JSON")?
+    );
     Ok(())
 }

@@ -48,11 +48,22 @@ pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
     } else {
         Some(verify_variants(&file, &loaded.run).context("verifying")?)
     };
-    let empty = VerificationReport { positions: 0, variants: Vec::new() };
-    let plots = crate::report::write_plots(&args.plots, &report, verification.as_ref().unwrap_or(&empty))?;
+    let empty = VerificationReport {
+        positions: 0,
+        variants: Vec::new(),
+    };
+    let plots = crate::report::write_plots(
+        &args.plots,
+        &report,
+        verification.as_ref().unwrap_or(&empty),
+    )?;
     let plots: Vec<String> = plots.iter().map(|p| p.display().to_string()).collect();
     if args.json {
-        super::print_json(&Reports { calibration: report, verification, plots })
+        super::print_json(&Reports {
+            calibration: report,
+            verification,
+            plots,
+        })
     } else {
         print!("{report}");
         if let Some(v) = &verification {

@@ -63,13 +63,20 @@ fn spot_residuals(path: &Path, report: &CalibrationReport) -> anyhow::Result<()>
         .filter(|r| !r.rejected)
         .map(|r| r.norm_px())
         .fold(0.0, f64::max);
-    let magnification = if largest > 0.0 { (60.0 / largest).round().max(1.0) } else { 1.0 };
+    let magnification = if largest > 0.0 {
+        (60.0 / largest).round().max(1.0)
+    } else {
+        1.0
+    };
     let root = SVGBackend::new(path, (1000, 850)).into_drawing_area();
     let fail = plot_error(path);
     root.fill(&WHITE).map_err(plot_error(path))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("Spot residuals (measured − model) ×{magnification}, RMS {:.3} px", report.spot_rms_px),
+            format!(
+                "Spot residuals (measured − model) ×{magnification}, RMS {:.3} px",
+                report.spot_rms_px
+            ),
             ("sans-serif", 22),
         )
         .margin(15)
@@ -94,9 +101,10 @@ fn spot_residuals(path: &Path, report: &CalibrationReport) -> anyhow::Result<()>
         };
         let tip = (r.u_px + magnification * du, r.v_px + magnification * dv);
         chart
-            .draw_series([
-                PathElement::new(vec![(r.u_px, r.v_px), tip], colour.stroke_width(2)),
-            ])
+            .draw_series([PathElement::new(
+                vec![(r.u_px, r.v_px), tip],
+                colour.stroke_width(2),
+            )])
             .map_err(plot_error(path))?;
         chart
             .draw_series([Circle::new((r.u_px, r.v_px), 2, colour.filled())])
@@ -135,7 +143,11 @@ fn residuals_per_position(path: &Path, report: &CalibrationReport) -> anyhow::Re
     chart
         .draw_series(report.residuals.iter().map(|r| {
             let colour = if r.rejected { RED } else { BLUE };
-            Circle::new((r.id.index as f64, r.norm_px().min(top)), 3, colour.filled())
+            Circle::new(
+                (r.id.index as f64, r.norm_px().min(top)),
+                3,
+                colour.filled(),
+            )
         }))
         .map_err(plot_error(path))?;
     root.present().map_err(plot_error(path))?;
@@ -156,7 +168,10 @@ fn deviations(path: &Path, variant: &VerificationVariant) -> anyhow::Result<()> 
         * 1.15;
     let title = format!(
         "{}: mean |dev| yaw {:.4}°, pitch {:.4}°, roll {:.4}°",
-        variant.label, variant.yaw.mean_abs_deg, variant.pitch.mean_abs_deg, variant.roll.mean_abs_deg
+        variant.label,
+        variant.yaw.mean_abs_deg,
+        variant.pitch.mean_abs_deg,
+        variant.roll.mean_abs_deg
     );
     draw_deviation_chart(&root, path, &title, n, largest, variant)?;
     root.present().map_err(plot_error(path))?;
@@ -184,7 +199,10 @@ fn draw_deviation_chart(
         .y_desc("deviation from the table [deg]")
         .draw()
         .map_err(plot_error(path))?;
-    for (axis, (name, colour)) in [("yaw", RED), ("pitch", GREEN), ("roll", BLUE)].into_iter().enumerate() {
+    for (axis, (name, colour)) in [("yaw", RED), ("pitch", GREEN), ("roll", BLUE)]
+        .into_iter()
+        .enumerate()
+    {
         let points: Vec<(f64, f64)> = variant
             .positions
             .iter()
@@ -195,9 +213,15 @@ fn draw_deviation_chart(
             .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
             .map_err(plot_error(path))?
             .label(name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
         chart
-            .draw_series(points.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+            .draw_series(
+                points
+                    .into_iter()
+                    .map(|p| Circle::new(p, 3, colour.filled())),
+            )
             .map_err(plot_error(path))?;
     }
     chart

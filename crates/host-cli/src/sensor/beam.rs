@@ -95,7 +95,7 @@ mod tests {
         /// θ₀ = φ − Hz₀ about the vertical: `t_v = Rz(θ₀) · base_v` (DESIGN §5).
         #[test]
         fn beam_in_base_is_station_beam_turned_by_theta0(
-            phi in -3.0f64..3.0, hz0 in 0.0f64..6.28, hz in 0.0f64..6.28, v in 1.2f64..1.9,
+            phi in -3.0f64..3.0, hz0 in 0.0f64..core::f64::consts::TAU, hz in 0.0f64..core::f64::consts::TAU, v in 1.2f64..1.9,
         ) {
             let station = StationAngles { hz, v };
             let deviation = BeamDeviation::from_station(station, hz0, BeamCorrection::FromStation);
@@ -126,6 +126,12 @@ mod tests {
     fn correction_off_is_a_fixed_horizontal_beam() {
         let station = StationAngles { hz: 1.0, v: 1.5 };
         let deviation = BeamDeviation::from_station(station, 0.3, BeamCorrection::Off);
-        assert_eq!(deviation, BeamDeviation { delta_hz: 0.0, elevation: 0.0 });
+        assert_eq!(
+            deviation,
+            BeamDeviation {
+                delta_hz: 0.0,
+                elevation: 0.0
+            }
+        );
     }
 }

@@ -82,12 +82,21 @@ pub struct IntrinsicsRecord {
 impl IntrinsicsRecord {
     fn from_array(p: [f64; 6]) -> Self {
         let [ax_px, ay_px, u0_px, v0_px, k1, k2] = p;
-        Self { ax_px, ay_px, u0_px, v0_px, k1, k2 }
+        Self {
+            ax_px,
+            ay_px,
+            u0_px,
+            v0_px,
+            k1,
+            k2,
+        }
     }
 
     /// The core's intrinsics.
     pub fn to_intrinsics(&self) -> Intrinsics {
-        Intrinsics::from_array([self.ax_px, self.ay_px, self.u0_px, self.v0_px, self.k1, self.k2])
+        Intrinsics::from_array([
+            self.ax_px, self.ay_px, self.u0_px, self.v0_px, self.k1, self.k2,
+        ])
     }
 }
 
@@ -149,7 +158,9 @@ pub enum CalibrationFileError {
         source: serde_json::Error,
     },
     /// Another kind of file, or another version of this one.
-    #[error("{path}: format {found_format:?} version {found_version}, expected {CALIBRATION_FORMAT:?} version {CALIBRATION_VERSION}")]
+    #[error(
+        "{path}: format {found_format:?} version {found_version}, expected {CALIBRATION_FORMAT:?} version {CALIBRATION_VERSION}"
+    )]
     WrongFormat {
         /// The file.
         path: PathBuf,
@@ -252,10 +263,11 @@ impl CalibrationFile {
             path: path.to_owned(),
             source,
         })?;
-        let file: Self = serde_json::from_str(&text).map_err(|source| CalibrationFileError::Json {
-            path: path.to_owned(),
-            source,
-        })?;
+        let file: Self =
+            serde_json::from_str(&text).map_err(|source| CalibrationFileError::Json {
+                path: path.to_owned(),
+                source,
+            })?;
         if file.format != CALIBRATION_FORMAT || file.version != CALIBRATION_VERSION {
             return Err(CalibrationFileError::WrongFormat {
                 path: path.to_owned(),
@@ -263,10 +275,11 @@ impl CalibrationFile {
                 found_version: file.version,
             });
         }
-        file.to_core().map_err(|source| CalibrationFileError::InvalidRecord {
-            path: path.to_owned(),
-            source,
-        })?;
+        file.to_core()
+            .map_err(|source| CalibrationFileError::InvalidRecord {
+                path: path.to_owned(),
+                source,
+            })?;
         Ok(file)
     }
 

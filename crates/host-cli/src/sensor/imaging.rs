@@ -67,10 +67,12 @@ impl ImagingParams {
         let mut out = [0.0; TANGENT_DIM];
         out[0] = self.phi - reference.phi;
         out[1..4].copy_from_slice(omega.as_slice());
-        for (o, (a, b)) in out[4..]
-            .iter_mut()
-            .zip(self.intrinsics.to_array().iter().zip(reference.intrinsics.to_array()))
-        {
+        for (o, (a, b)) in out[4..].iter_mut().zip(
+            self.intrinsics
+                .to_array()
+                .iter()
+                .zip(reference.intrinsics.to_array()),
+        ) {
             *o = a - b;
         }
         out
@@ -125,16 +127,19 @@ impl ImagingPoint {
     ) -> Result<([f64; 2], SMatrix<f64, 2, TANGENT_DIM>), ProjectError> {
         let beam_in_cam = self.beam_in_cam(params);
         let projection = params.intrinsics.project_with_jacobian(&beam_in_cam)?;
-        let d_beam_d_phi = params.c_from_r
-            * self.r_from_base
-            * self.deviation.d_beam_in_base_d_phi(params.phi);
+        let d_beam_d_phi =
+            params.c_from_r * self.r_from_base * self.deviation.d_beam_in_base_d_phi(params.phi);
         // exp(ω) c_v ≈ c_v + ω × c_v = c_v − [c_v]× ω.
         let d_beam_d_omega = -beam_in_cam.cross_matrix();
         let d_pixel_d_phi = projection.d_pixel_d_beam * d_beam_d_phi;
         let d_pixel_d_omega = projection.d_pixel_d_beam * d_beam_d_omega;
         let mut jacobian = SMatrix::<f64, 2, TANGENT_DIM>::zeros();
-        jacobian.fixed_view_mut::<2, 1>(0, 0).copy_from(&(-d_pixel_d_phi));
-        jacobian.fixed_view_mut::<2, 3>(0, 1).copy_from(&(-d_pixel_d_omega));
+        jacobian
+            .fixed_view_mut::<2, 1>(0, 0)
+            .copy_from(&(-d_pixel_d_phi));
+        jacobian
+            .fixed_view_mut::<2, 3>(0, 1)
+            .copy_from(&(-d_pixel_d_omega));
         jacobian
             .fixed_view_mut::<2, 6>(0, 4)
             .copy_from(&(-projection.d_pixel_d_intrinsics));

@@ -70,7 +70,18 @@ impl Problem for ImagingProblem<'_> {
         // φ and the rotation vector are angles (1 rad); scale factors and principal point in
         // px by their size; the distortion coefficients are dimensionless, of order 1 at most.
         let i = p.intrinsics;
-        let m = [1.0, 1.0, 1.0, 1.0, i.ax.abs(), i.ay.abs(), i.u0.abs(), i.v0.abs(), 1.0, 1.0];
+        let m = [
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            i.ax.abs(),
+            i.ay.abs(),
+            i.u0.abs(),
+            i.v0.abs(),
+            1.0,
+            1.0,
+        ];
         magnitudes.copy_from_slice(&m);
     }
 }

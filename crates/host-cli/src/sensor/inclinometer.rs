@@ -146,18 +146,34 @@ mod tests {
 
     /// The paper's inclinometer sweep: β, γ in −10°…10° by 5°, read from an inclinometer at
     /// `i_from_r`, optionally with a deterministic per-position tilt offset.
-    fn sweep(i_from_r: &Matrix3<f64>, offset: impl Fn(usize) -> (f64, f64)) -> Vec<InclinometerObservation> {
+    fn sweep(
+        i_from_r: &Matrix3<f64>,
+        offset: impl Fn(usize) -> (f64, f64),
+    ) -> Vec<InclinometerObservation> {
         let mut out = Vec::new();
         for j in 0..5 {
             for k in 0..5 {
-                let (beta, gamma) = ((-10.0 + 5.0 * j as f64).to_radians(), (-10.0 + 5.0 * k as f64).to_radians());
+                let (beta, gamma) = (
+                    (-10.0 + 5.0 * j as f64).to_radians(),
+                    (-10.0 + 5.0 * k as f64).to_radians(),
+                );
                 let index = out.len();
                 let tilt = tilt_from_up(&(i_from_r * up_in_table(beta, gamma))).unwrap();
                 let (de, dm) = offset(index);
                 out.push(InclinometerObservation {
-                    id: PositionId { sweep: Sweep::Inclinometer, index },
-                    table: TableAngles { alpha: 0.0, beta, gamma },
-                    tilt: Tilt { eta: tilt.eta + de, mu: tilt.mu + dm },
+                    id: PositionId {
+                        sweep: Sweep::Inclinometer,
+                        index,
+                    },
+                    table: TableAngles {
+                        alpha: 0.0,
+                        beta,
+                        gamma,
+                    },
+                    tilt: Tilt {
+                        eta: tilt.eta + de,
+                        mu: tilt.mu + dm,
+                    },
                 });
             }
         }
@@ -180,11 +196,20 @@ mod tests {
     #[test]
     fn residuals_and_sigma_scale_with_the_reading_error() {
         let e = 0.0025f64.to_radians();
-        let obs = sweep(&Matrix3::identity(), |i| if i % 2 == 0 { (e, -e) } else { (-e, e) });
+        let obs = sweep(&Matrix3::identity(), |i| {
+            if i % 2 == 0 { (e, -e) } else { (-e, e) }
+        });
         let fit = calibrate_inclinometer(&obs, Inclinometer::PAPER).unwrap();
-        assert!((fit.rms_axis_rad / e - 1.0).abs() < 0.1, "rms {}", fit.rms_axis_rad / e);
+        assert!(
+            (fit.rms_axis_rad / e - 1.0).abs() < 0.1,
+            "rms {}",
+            fit.rms_axis_rad / e
+        );
         let sigma = fit.covariance[(0, 0)].sqrt();
-        assert!(sigma > 0.1 * e / 5.0 && sigma < 10.0 * e / 5.0, "sigma {sigma}");
+        assert!(
+            sigma > 0.1 * e / 5.0 && sigma < 10.0 * e / 5.0,
+            "sigma {sigma}"
+        );
     }
 
     #[test]
@@ -206,6 +231,9 @@ mod tests {
         let mut obs = sweep(&Matrix3::identity(), |_| (0.0, 0.0));
         obs[7].tilt.eta = 0.5;
         let err = calibrate_inclinometer(&obs, Inclinometer::PAPER).unwrap_err();
-        assert!(err.to_string().starts_with("inclinometer position 7"), "{err}");
+        assert!(
+            err.to_string().starts_with("inclinometer position 7"),
+            "{err}"
+        );
     }
 }

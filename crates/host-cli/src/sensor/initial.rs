@@ -14,6 +14,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 use tscal_core::camera::{Intrinsics, UnprojectError};
+use tscal_core::so3;
 
 use super::imaging::{ImagingParams, ImagingPoint};
 use super::procrustes::{ProcrustesError, ProcrustesFit, fit_rotation};
@@ -25,6 +26,9 @@ const PHI_GRID_STEP: f64 = 5.0 * core::f64::consts::PI / 180.0;
 const GOLDEN_ITERATIONS: usize = 50;
 /// An improper fit this much better (in loss) than the best proper one means a mirror.
 const MIRROR_LOSS_RATIO: f64 = 0.01;
+/// Largest angle between a start's `c_from_r` and the design's nominal mounting, rad (30°:
+/// the field of view; a sensor mounted further off would not see the beam at the default pose).
+pub const START_MOUNTING_TOLERANCE_RAD: f64 = 30.0 * core::f64::consts::PI / 180.0;
 
 /// The start and how well it fits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,15 +51,32 @@ pub enum StartError {
         /// The camera model's reason.
         source: UnprojectError,
     },
+    /// No proper rotation within the start's tolerance of the design's nominal mounting fits
+    /// the spots. If a reflection fits them well, the readout is mirrored or a table angle's
+    /// sign convention reversed; otherwise the dataset's nominal mounting is wrong (or the data
+    /// are not of this sensor).
+    #[error(
+        "no proper camera mounting within {tolerance_deg:.0}° of the nominal c_from_r fits the spots, while a \
+         reflection leaves an RMS beam error of {improper_rms_deg:.4}°: if that is small the sensor's readout is \
+         mirrored or a table angle's sign convention (α or β) is reversed, else the nominal mounting is wrong"
+    )]
+    NoMountingNearNominal {
+        /// The tolerance, degrees.
+        tolerance_deg: f64,
+        /// RMS angle of the best improper fit, degrees.
+        improper_rms_deg: f64,
+    },
     /// The beams are degenerate (all parallel) or not finite.
     #[error("the imaging sweep does not determine a rotation: {0}")]
     Procrustes(#[from] ProcrustesError),
-    /// The spots are the mirror image of what any proper rotation of the camera can give:
-    /// the sensor's readout is mirrored (one image axis reversed), which flips the camera
-    /// frame's handedness (DESIGN §2). Calibrating it as is would give a meaningless fit.
+    /// The spots are the mirror image of what any proper rotation of the camera near its
+    /// nominal mounting can give: the sensor's readout is mirrored (one image axis reversed),
+    /// which flips the camera frame's handedness (DESIGN §2), or the sign convention of a table
+    /// angle (α or β) is reversed. Calibrating it as is would give a meaningless fit.
     #[error(
-        "the spots are mirrored: the best proper rotation leaves an RMS beam error of {proper_rms_deg:.3}°, \
-         a reflection would leave {improper_rms_deg:.4}°; the sensor's readout is mirrored (one image axis reversed)"
+        "the spots are mirrored: the best proper rotation near the nominal mounting leaves an RMS beam error of \
+         {proper_rms_deg:.3}°, a reflection would leave {improper_rms_deg:.4}°; the sensor's readout is mirrored \
+         (one image axis reversed) or a table angle's sign convention (α or β) is reversed"
     )]
     MirroredReadout {
         /// RMS angle of the best proper fit, degrees.
@@ -104,37 +125,50 @@ impl PhiCorrelation {
     }
 }
 
-/// Maximises `score(φ)` over the circle: coarse grid, then golden section around the best.
-fn maximise_over_phi(score: impl Fn(f64) -> f64) -> f64 {
+/// Maximises `score(φ)` over the circle: coarse grid, then golden section around the best
+/// admissible grid point (`score` is `None` where φ is not admissible). `None` when no grid
+/// point is admissible.
+fn maximise_over_phi(score: impl Fn(f64) -> Option<f64>) -> Option<f64> {
     let steps = libm::round(core::f64::consts::TAU / PHI_GRID_STEP) as usize;
-    let grid = (0..steps).map(|k| -core::f64::consts::PI + k as f64 * PHI_GRID_STEP);
-    let best = grid
-        .map(|phi| (phi, score(phi)))
-        .fold((0.0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
+    let best = (0..steps)
+        .map(|k| -core::f64::consts::PI + k as f64 * PHI_GRID_STEP)
+        .filter_map(|phi| score(phi).map(|s| (phi, s)))
+        .fold(None, |best: Option<(f64, f64)>, (phi, s)| match best {
+            Some((_, b)) if b >= s => best,
+            _ => Some((phi, s)),
+        })?
         .0;
+    let f = |phi: f64| score(phi).unwrap_or(f64::NEG_INFINITY);
     let inv_golden = 0.5 * (libm::sqrt(5.0) - 1.0);
     let (mut lo, mut hi) = (best - PHI_GRID_STEP, best + PHI_GRID_STEP);
     let mut x1 = hi - inv_golden * (hi - lo);
     let mut x2 = lo + inv_golden * (hi - lo);
-    let (mut f1, mut f2) = (score(x1), score(x2));
+    let (mut f1, mut f2) = (f(x1), f(x2));
     for _ in 0..GOLDEN_ITERATIONS {
         if f1 > f2 {
             hi = x2;
             (x2, f2) = (x1, f1);
             x1 = hi - inv_golden * (hi - lo);
-            f1 = score(x1);
+            f1 = f(x1);
         } else {
             lo = x1;
             (x1, f1) = (x2, f2);
             x2 = lo + inv_golden * (hi - lo);
-            f2 = score(x2);
+            f2 = f(x2);
         }
     }
-    0.5 * (lo + hi)
+    Some(0.5 * (lo + hi))
 }
 
-/// The closed-form start from the ideal intrinsics `ideal` (see the module's doc).
-pub fn closed_form_start(points: &[ImagingPoint], ideal: Intrinsics) -> Result<Start, StartError> {
+/// The closed-form start from the ideal intrinsics `ideal` (see the module's doc). Only
+/// rotations within [`START_MOUNTING_TOLERANCE_RAD`] of the design's `nominal_c_from_r` are
+/// admitted: φ + 180° with the camera turned half round fits a flipped table angle or a mirrored
+/// readout as well as the right answer fits good data, and the nominal mounting tells them apart.
+pub fn closed_form_start(
+    points: &[ImagingPoint],
+    ideal: Intrinsics,
+    nominal_c_from_r: &Matrix3<f64>,
+) -> Result<Start, StartError> {
     let beams_in_cam = points
         .iter()
         .map(|p| {
@@ -144,17 +178,31 @@ pub fn closed_form_start(points: &[ImagingPoint], ideal: Intrinsics) -> Result<S
         })
         .collect::<Result<Vec<_>, _>>()?;
     let sums = PhiCorrelation::new(points, &beams_in_cam);
-    // A failed SVD scores −∞ in the search; the final fit below reports the error.
-    let score_of = |phi: f64, proper: bool| {
-        fit_rotation(&sums.at(phi)).map_or(f64::NEG_INFINITY, |fit: ProcrustesFit| {
-            if proper { fit.proper_score() } else { fit.orthogonal_score() }
-        })
+    // A failed SVD is not admissible in the search; the final fit below reports the error.
+    let near_nominal = |phi: f64| {
+        fit_rotation(&sums.at(phi))
+            .ok()
+            .and_then(|fit: ProcrustesFit| {
+                (so3::angle_between(&fit.a_from_b, nominal_c_from_r) < START_MOUNTING_TOLERANCE_RAD)
+                    .then(|| fit.proper_score())
+            })
     };
-    let phi = maximise_over_phi(|phi| score_of(phi, true));
+    let any_orthogonal = |phi: f64| {
+        fit_rotation(&sums.at(phi))
+            .ok()
+            .map(|fit| fit.orthogonal_score())
+    };
+    let improper_rms = maximise_over_phi(any_orthogonal)
+        .and_then(any_orthogonal)
+        .map_or(f64::INFINITY, |score| sums.rms_angle(score));
+    let Some(phi) = maximise_over_phi(near_nominal) else {
+        return Err(StartError::NoMountingNearNominal {
+            tolerance_deg: START_MOUNTING_TOLERANCE_RAD.to_degrees(),
+            improper_rms_deg: improper_rms.to_degrees(),
+        });
+    };
     let fit = fit_rotation(&sums.at(phi))?;
     let proper_rms = sums.rms_angle(fit.proper_score());
-    let phi_improper = maximise_over_phi(|phi| score_of(phi, false));
-    let improper_rms = sums.rms_angle(score_of(phi_improper, false));
     if improper_rms * improper_rms < MIRROR_LOSS_RATIO * proper_rms * proper_rms {
         return Err(StartError::MirroredReadout {
             proper_rms_deg: proper_rms.to_degrees(),

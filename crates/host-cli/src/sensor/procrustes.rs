@@ -59,7 +59,9 @@ pub enum ProcrustesError {
 const DEGENERATE_RATIO: f64 = 1e-12;
 
 /// The correlation matrix `B = Σ wᵢ aᵢ bᵢᵀ` of weighted pairs `(aᵢ, bᵢ, wᵢ)`.
-pub fn correlation<'a>(pairs: impl IntoIterator<Item = (&'a Vector3<f64>, &'a Vector3<f64>, f64)>) -> Matrix3<f64> {
+pub fn correlation<'a>(
+    pairs: impl IntoIterator<Item = (&'a Vector3<f64>, &'a Vector3<f64>, f64)>,
+) -> Matrix3<f64> {
     pairs
         .into_iter()
         .fold(Matrix3::zeros(), |b, (a, v, w)| b + a * v.transpose() * w)
@@ -129,7 +131,10 @@ mod tests {
                     prop_assert!((s2 - b.norm_squared()).abs() < 1e-9 * b.norm_squared());
                 }
                 // Nearly coplanar-through-one-line random draws can be degenerate; never wrong.
-                Err(e) => prop_assert!(matches!(e, ProcrustesError::Degenerate { .. })),
+                Err(e) => {
+                    let degenerate = matches!(e, ProcrustesError::Degenerate { .. });
+                    prop_assert!(degenerate, "unexpected error {}", e);
+                }
             }
         }
 
@@ -154,7 +159,10 @@ mod tests {
     fn parallel_directions_are_degenerate() {
         let a = Vector3::new(0.0, 0.0, 1.0);
         let b = correlation([(&a, &a, 1.0), (&a, &a, 2.0)]);
-        assert!(matches!(fit_rotation(&b), Err(ProcrustesError::Degenerate { .. })));
+        assert!(matches!(
+            fit_rotation(&b),
+            Err(ProcrustesError::Degenerate { .. })
+        ));
     }
 
     #[test]

@@ -97,11 +97,23 @@ impl CalibrationReport {
             sigma: cov.std_dev[0].to_degrees(),
             unit: "deg",
         }];
-        parameters.extend(rotation_lines("c_from_r", &p.c_from_r, &design.nominal_c_from_r, &block(1)));
+        parameters.extend(rotation_lines(
+            "c_from_r",
+            &p.c_from_r,
+            &design.nominal_c_from_r,
+            &block(1),
+        ));
         let intrinsics = p.intrinsics.to_array();
-        for (i, (name, unit)) in [("ax", "px"), ("ay", "px"), ("u0", "px"), ("v0", "px"), ("k1", "1"), ("k2", "1")]
-            .into_iter()
-            .enumerate()
+        for (i, (name, unit)) in [
+            ("ax", "px"),
+            ("ay", "px"),
+            ("u0", "px"),
+            ("v0", "px"),
+            ("k1", "1"),
+            ("k2", "1"),
+        ]
+        .into_iter()
+        .enumerate()
         {
             parameters.push(ParameterLine {
                 name: name.into(),
@@ -123,8 +135,12 @@ impl CalibrationReport {
             &design.nominal_c_from_i,
             &calibration.c_from_i_covariance,
         ));
-        let mut accepted: Vec<SpotResidual> =
-            imaging.residuals.iter().filter(|r| !r.rejected).copied().collect();
+        let mut accepted: Vec<SpotResidual> = imaging
+            .residuals
+            .iter()
+            .filter(|r| !r.rejected)
+            .copied()
+            .collect();
         accepted.sort_by(|a, b| b.norm_px().total_cmp(&a.norm_px()));
         accepted.truncate(WORST_COUNT);
         Self {
@@ -142,7 +158,12 @@ impl CalibrationReport {
             termination: format!("{:?}", imaging.termination),
             iterations: imaging.iterations,
             positions_used: imaging.residuals.iter().filter(|r| !r.rejected).count(),
-            rejected: imaging.residuals.iter().filter(|r| r.rejected).copied().collect(),
+            rejected: imaging
+                .residuals
+                .iter()
+                .filter(|r| r.rejected)
+                .copied()
+                .collect(),
             worst: accepted,
             no_spot: no_spot.to_vec(),
             residuals: imaging.residuals.clone(),
@@ -171,10 +192,17 @@ impl fmt::Display for CalibrationReport {
                 format_value(line.sigma, line.unit)
             )?;
         }
-        writeln!(f, "  (rotations: rotation vector from the nominal value, degrees)")?;
+        writeln!(
+            f,
+            "  (rotations: rotation vector from the nominal value, degrees)"
+        )?;
         writeln!(f, "  c_from_i =")?;
         for row in &self.c_from_i {
-            writeln!(f, "    [{:>10.6} {:>10.6} {:>10.6}]", row[0], row[1], row[2])?;
+            writeln!(
+                f,
+                "    [{:>10.6} {:>10.6} {:>10.6}]",
+                row[0], row[1], row[2]
+            )?;
         }
         writeln!(
             f,
@@ -292,7 +320,11 @@ impl VerificationVariant {
 
     /// The mean |dev| of (yaw, pitch, roll), degrees.
     pub fn mean_abs_deg(&self) -> [f64; 3] {
-        [self.yaw.mean_abs_deg, self.pitch.mean_abs_deg, self.roll.mean_abs_deg]
+        [
+            self.yaw.mean_abs_deg,
+            self.pitch.mean_abs_deg,
+            self.roll.mean_abs_deg,
+        ]
     }
 }
 
@@ -307,7 +339,11 @@ pub struct VerificationReport {
 
 impl fmt::Display for VerificationReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "Verification ([G] §4) at {} positions: deviation from the table, degrees", self.positions)?;
+        writeln!(
+            f,
+            "Verification ([G] §4) at {} positions: deviation from the table, degrees",
+            self.positions
+        )?;
         writeln!(
             f,
             "  {:<28} {:>27} {:>27} {:>27}",
@@ -316,7 +352,11 @@ impl fmt::Display for VerificationReport {
         for v in &self.variants {
             write!(f, "  {:<28}", v.label)?;
             for s in [v.yaw, v.pitch, v.roll] {
-                write!(f, "  {:>8.5} {:>8.5} {:>8.5}", s.mean_abs_deg, s.rms_deg, s.max_abs_deg)?;
+                write!(
+                    f,
+                    "  {:>8.5} {:>8.5} {:>8.5}",
+                    s.mean_abs_deg, s.rms_deg, s.max_abs_deg
+                )?;
             }
             writeln!(f)?;
         }

@@ -38,7 +38,14 @@ impl Truth {
             imaging: ImagingParams {
                 phi: 1.0f64.to_radians(),
                 c_from_r: so3::exp(&Vector3::new(0.004, -0.006, 0.003)) * nominal_c_from_r(),
-                intrinsics: Intrinsics { ax: 2269.28, ay: 2269.53, u0: 628.28, v0: 509.80, k1: 0.045, k2: -0.007 },
+                intrinsics: Intrinsics {
+                    ax: 2269.28,
+                    ay: 2269.53,
+                    u0: 628.28,
+                    v0: 509.80,
+                    k1: 0.045,
+                    k2: -0.007,
+                },
             },
             i_from_r: so3::exp(&Vector3::new(0.002, 0.003, -0.004)),
             theta0: 0.7,
@@ -61,7 +68,11 @@ impl Truth {
     /// The station's reading with the table at `table`.
     fn station(&self, table: &TableAngles) -> StationAngles {
         let prism = |t: &TableAngles| r_from_base(t).transpose() * self.lever_in_r_m;
-        let prism0 = prism(&TableAngles { alpha: 0.0, beta: 0.0, gamma: 0.0 });
+        let prism0 = prism(&TableAngles {
+            alpha: 0.0,
+            beta: 0.0,
+            gamma: 0.0,
+        });
         let phi = self.imaging.phi;
         let station_in_base = prism0 - self.distance_m * Vector3::new(phi.cos(), phi.sin(), 0.0);
         let beam_in_base = prism(table) - station_in_base;
@@ -70,13 +81,22 @@ impl Truth {
     }
 
     fn spot(&self, table: &TableAngles, station: StationAngles, hz0: f64) -> Pixel {
-        let deviation = super::beam::BeamDeviation::from_station(station, hz0, super::beam::BeamCorrection::FromStation);
-        let beam = self.imaging.c_from_r * r_from_base(table) * deviation.beam_in_base(self.imaging.phi);
-        self.imaging.intrinsics.project(&beam).expect("beam in front of the camera")
+        let deviation = super::beam::BeamDeviation::from_station(
+            station,
+            hz0,
+            super::beam::BeamCorrection::FromStation,
+        );
+        let beam =
+            self.imaging.c_from_r * r_from_base(table) * deviation.beam_in_base(self.imaging.phi);
+        self.imaging
+            .intrinsics
+            .project(&beam)
+            .expect("beam in front of the camera")
     }
 
     fn tilt(&self, table: &TableAngles) -> Tilt {
-        tilt_from_up(&(self.i_from_r * up_in_table(table.beta, table.gamma))).expect("tilt in range")
+        tilt_from_up(&(self.i_from_r * up_in_table(table.beta, table.gamma)))
+            .expect("tilt in range")
     }
 }
 
@@ -89,7 +109,11 @@ pub struct Noise {
 
 impl Noise {
     pub fn new(seed: u64, spot_sigma_px: f64, tilt_sigma_rad: f64) -> Self {
-        Self { state: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1, spot_sigma_px, tilt_sigma_rad }
+        Self {
+            state: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1,
+            spot_sigma_px,
+            tilt_sigma_rad,
+        }
     }
 
     pub fn none() -> Self {
@@ -111,39 +135,64 @@ impl Noise {
 
 fn grid(from_deg: f64, to_deg: f64, step_deg: f64) -> Vec<f64> {
     let n = ((to_deg - from_deg) / step_deg).round() as usize;
-    (0..=n).map(|k| (from_deg + step_deg * k as f64).to_radians()).collect()
+    (0..=n)
+        .map(|k| (from_deg + step_deg * k as f64).to_radians())
+        .collect()
 }
 
 /// The paper's runs: 16 × 13 imaging positions, 5 × 5 inclinometer positions, and a
 /// verification grid of 27 positions.
 pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
-    let zero = TableAngles { alpha: 0.0, beta: 0.0, gamma: 0.0 };
+    let zero = TableAngles {
+        alpha: 0.0,
+        beta: 0.0,
+        gamma: 0.0,
+    };
     let station_at_default = truth.station(&zero);
     let hz0 = station_at_default.hz;
     let mut imaging = Vec::new();
     for beta in grid(-12.0, 12.0, 2.0) {
         for alpha in grid(-15.0, 15.0, 2.0) {
-            let table = TableAngles { alpha, beta, gamma: 0.0 };
+            let table = TableAngles {
+                alpha,
+                beta,
+                gamma: 0.0,
+            };
             let station = truth.station(&table);
             let spot = truth.spot(&table, station, hz0);
             let spot = Pixel {
                 u: spot.u + noise.spot_sigma_px * noise.gauss(),
                 v: spot.v + noise.spot_sigma_px * noise.gauss(),
             };
-            let id = PositionId { sweep: Sweep::Imaging, index: imaging.len() };
-            imaging.push(ImagingObservation { id, table, station, spot });
+            let id = PositionId {
+                sweep: Sweep::Imaging,
+                index: imaging.len(),
+            };
+            imaging.push(ImagingObservation {
+                id,
+                table,
+                station,
+                spot,
+            });
         }
     }
     let mut inclinometer = Vec::new();
     for beta in grid(-10.0, 10.0, 5.0) {
         for gamma in grid(-10.0, 10.0, 5.0) {
-            let table = TableAngles { alpha: 0.0, beta, gamma };
+            let table = TableAngles {
+                alpha: 0.0,
+                beta,
+                gamma,
+            };
             let tilt = truth.tilt(&table);
             let tilt = Tilt {
                 eta: tilt.eta + noise.tilt_sigma_rad * noise.gauss(),
                 mu: tilt.mu + noise.tilt_sigma_rad * noise.gauss(),
             };
-            let id = PositionId { sweep: Sweep::Inclinometer, index: inclinometer.len() };
+            let id = PositionId {
+                sweep: Sweep::Inclinometer,
+                index: inclinometer.len(),
+            };
             inclinometer.push(InclinometerObservation { id, table, tilt });
         }
     }
@@ -151,11 +200,24 @@ pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
     for (k, alpha) in grid(-12.0, 12.0, 12.0).into_iter().enumerate() {
         for (j, beta) in grid(-9.0, 9.0, 9.0).into_iter().enumerate() {
             for gamma in grid(-8.0, 8.0, 8.0) {
-                let table = TableAngles { alpha: alpha + 0.01 * j as f64, beta: beta + 0.005 * k as f64, gamma };
+                let table = TableAngles {
+                    alpha: alpha + 0.01 * j as f64,
+                    beta: beta + 0.005 * k as f64,
+                    gamma,
+                };
                 let station = truth.station(&table);
                 let spot = truth.spot(&table, station, hz0);
-                let id = PositionId { sweep: Sweep::Verification, index: verification.len() };
-                verification.push(VerificationObservation { id, table, station, spot, tilt: truth.tilt(&table) });
+                let id = PositionId {
+                    sweep: Sweep::Verification,
+                    index: verification.len(),
+                };
+                verification.push(VerificationObservation {
+                    id,
+                    table,
+                    station,
+                    spot,
+                    tilt: truth.tilt(&table),
+                });
             }
         }
     }
@@ -169,7 +231,10 @@ pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
             nominal_c_from_i: nominal_c_from_r(),
             inclinometer_range_rad: 15.0f64.to_radians(),
         },
-        accuracy: StatedAccuracy { spot_sigma_px: 0.164, tilt_sigma_rad: 0.0025f64.to_radians() },
+        accuracy: StatedAccuracy {
+            spot_sigma_px: 0.164,
+            tilt_sigma_rad: 0.0025f64.to_radians(),
+        },
         station_at_default,
         imaging,
         inclinometer,

@@ -36,13 +36,26 @@ pub fn parameter_errors(calibration: &Calibration, truth: &SensorTruth) -> Vec<T
     let sigma_deg = |cov: &Matrix3<f64>, i: usize| cov[(i, i)].sqrt().to_degrees();
     let mut out = Vec::new();
     let mut push = |name: String, error: f64, sigma: f64| {
-        out.push(TruthLine { name, error, sigma, error_in_sigma: error / sigma });
+        out.push(TruthLine {
+            name,
+            error,
+            sigma,
+            error_in_sigma: error / sigma,
+        });
     };
-    push("phi".into(), p.phi_rad.to_degrees() - truth.beam_yaw_deg, sd[0].to_degrees());
+    push(
+        "phi".into(),
+        p.phi_rad.to_degrees() - truth.beam_yaw_deg,
+        sd[0].to_degrees(),
+    );
     let axes = ["x", "y", "z"];
     let c_from_r_error = rotation_error_deg(&p.c_from_r, &truth.c_from_r());
     for (i, axis) in axes.iter().enumerate() {
-        push(format!("c_from_r.w{axis}"), c_from_r_error[i], sd[1 + i].to_degrees());
+        push(
+            format!("c_from_r.w{axis}"),
+            c_from_r_error[i],
+            sd[1 + i].to_degrees(),
+        );
     }
     let estimate = p.intrinsics.to_array();
     let true_intrinsics = truth.intrinsics().to_array();
