@@ -317,6 +317,29 @@ fn exponential_recovers_truth_on_noise_free_data() {
     );
 }
 
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    /// Any decaying exponential, from a start 30 % off in every parameter, with or without a
+    /// robust loss (which must not bias a noise-free fit).
+    #[test]
+    fn exponential_recovers_any_truth_on_noise_free_data(
+        amplitude in 0.5..5.0f64,
+        rate in 0.3..2.0f64,
+        offset in -1.0..1.0f64,
+        factors in proptest::array::uniform3(0.7..1.3f64),
+        robust in proptest::bool::ANY,
+    ) {
+        let truth = [amplitude, rate, offset];
+        let start: Vec<f64> = truth.iter().zip(factors).map(|(t, f)| t * f).collect();
+        let robust = robust.then(|| Robust::new(Loss::Cauchy, 0.01));
+        let solution = solve(&exponential(&truth), start, &Options { robust, ..Options::default() }).unwrap();
+        proptest::prop_assert!(solution.termination.converged(), "{:?}", solution.termination);
+        for (got, want) in solution.params.iter().zip(&truth) {
+            proptest::prop_assert!((got - want).abs() <= 1e-10 * (1.0 + want.abs()), "{got} vs {want}");
+        }
+    }
+}
+
 #[test]
 fn rosenbrock_stops_at_the_iteration_cap_when_told() {
     let options = Options {
@@ -820,4 +843,372 @@ fn malformed_problems_and_options_are_refused() {
         tscal::lm::BlockLayout::Ends(vec![2, 3, 5]).ends(5),
         Some(vec![2, 3, 5])
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// A problem shaped like the sensor calibration ([G] Eqs. 11–14, simplified: no beam correction):
+// 208 table positions (α, β) × 2 pixel residuals, 10 parameters (cam_from_r on SO(3), φ, ax, ay,
+// u0, v0, k1, k2): `beam_in_cam = cam_from_r · r_from_base(α, β) · [cos φ, sin φ, 0]`, with
+// `r_from_base = Ry(−β) Rz(−α)`; raw condition ~1e5 because ax ~ 2000 px while k2 acts on ρ² ~ 1e-3.
+
+#[derive(Debug, Clone)]
+struct CameraState {
+    cam_from_r: Rotation3<f64>,
+    /// φ (rad), ax, ay, u0, v0 (px), k1, k2.
+    intrinsics: [f64; 7],
+}
+
+struct CameraFit {
+    /// Table angles (α, β) per position (rad).
+    angles: Vec<(f64, f64)>,
+    spots_px: Vec<[f64; 2]>,
+}
+
+impl CameraFit {
+    /// Modelled pixel of position `i` and, if asked, its 2 × 10 Jacobian rows.
+    fn project(
+        &self,
+        p: &CameraState,
+        (alpha, beta): (f64, f64),
+        jacobian: Option<&mut [[f64; 10]; 2]>,
+    ) -> [f64; 2] {
+        let [phi, ax, ay, u0, v0, k1, k2] = p.intrinsics;
+        let r_from_base = Rotation3::from_scaled_axis(Vector3::y() * -beta)
+            * Rotation3::from_scaled_axis(Vector3::z() * -alpha);
+        let cam_from_base = p.cam_from_r * r_from_base;
+        let beam_in_cam = cam_from_base * Vector3::new(phi.cos(), phi.sin(), 0.0);
+        let (x, y) = (beam_in_cam.x / beam_in_cam.z, beam_in_cam.y / beam_in_cam.z);
+        let rho = x * x + y * y;
+        let distortion = 1.0 + k1 * rho + k2 * rho * rho;
+        if let Some(jacobian) = jacobian {
+            let d_distortion = k1 + 2.0 * k2 * rho;
+            // ∂(u, v)/∂(x, y).
+            let du = [
+                ax * (distortion + 2.0 * x * x * d_distortion),
+                ax * 2.0 * x * y * d_distortion,
+            ];
+            let dv = [
+                ay * 2.0 * x * y * d_distortion,
+                ay * (distortion + 2.0 * y * y * d_distortion),
+            ];
+            // ∂(x, y)/∂c.
+            let z = beam_in_cam.z;
+            let dx = Vector3::new(1.0 / z, 0.0, -x / z);
+            let dy = Vector3::new(0.0, 1.0 / z, -y / z);
+            let du_dc = du[0] * dx + du[1] * dy;
+            let dv_dc = dv[0] * dx + dv[1] * dy;
+            // ∂c/∂δθ = −[c]× (left retract), ∂c/∂φ = R ∂b/∂φ.
+            let dc_dtheta = -beam_in_cam.cross_matrix();
+            let dc_dphi = cam_from_base * Vector3::new(-phi.sin(), phi.cos(), 0.0);
+            for (row, d_dc) in [du_dc, dv_dc].iter().enumerate() {
+                let d_dtheta = d_dc.transpose() * dc_dtheta;
+                jacobian[row][..3].copy_from_slice(d_dtheta.as_slice());
+                jacobian[row][3] = d_dc.dot(&dc_dphi);
+            }
+            jacobian[0][4..].copy_from_slice(&[
+                x * distortion,
+                0.0,
+                1.0,
+                0.0,
+                ax * x * rho,
+                ax * x * rho * rho,
+            ]);
+            jacobian[1][4..].copy_from_slice(&[
+                0.0,
+                y * distortion,
+                0.0,
+                1.0,
+                ay * y * rho,
+                ay * y * rho * rho,
+            ]);
+        }
+        [ax * x * distortion + u0, ay * y * distortion + v0]
+    }
+
+    fn new(truth: &CameraState, noise: &mut Gaussian, sigma_px: f64) -> Self {
+        let angles: Vec<(f64, f64)> = (0..16)
+            .flat_map(|i| {
+                (0..13).map(move |j| {
+                    (
+                        (-10.0 + 20.0 * f64::from(i) / 15.0).to_radians(),
+                        (-8.0 + 16.0 * f64::from(j) / 12.0).to_radians(),
+                    )
+                })
+            })
+            .collect();
+        let mut fit = CameraFit {
+            angles,
+            spots_px: Vec::new(),
+        };
+        fit.spots_px = fit
+            .angles
+            .iter()
+            .map(|&a| {
+                let [u, v] = fit.project(truth, a, None);
+                [u + noise.sample(sigma_px), v + noise.sample(sigma_px)]
+            })
+            .collect();
+        fit
+    }
+}
+
+impl Problem for CameraFit {
+    type Params = CameraState;
+    fn residual_count(&self) -> usize {
+        2 * self.angles.len()
+    }
+    fn tangent_dim(&self) -> usize {
+        10
+    }
+    fn param_names(&self) -> Vec<String> {
+        [
+            "cam_from_r.rx",
+            "cam_from_r.ry",
+            "cam_from_r.rz",
+            "phi",
+            "ax",
+            "ay",
+            "u0",
+            "v0",
+            "k1",
+            "k2",
+        ]
+        .map(String::from)
+        .to_vec()
+    }
+    fn evaluate(
+        &self,
+        p: &CameraState,
+        r: &mut [f64],
+        jacobian: Option<MatMut<'_, f64>>,
+    ) -> Result<(), EvalError> {
+        let mut jacobian = jacobian;
+        let mut rows = [[0.0; 10]; 2];
+        for (i, (&angles, spot)) in self.angles.iter().zip(&self.spots_px).enumerate() {
+            let want_jacobian = jacobian.is_some();
+            let [u, v] = self.project(p, angles, want_jacobian.then_some(&mut rows));
+            r[2 * i] = u - spot[0];
+            r[2 * i + 1] = v - spot[1];
+            if let Some(jacobian) = jacobian.as_mut() {
+                for (k, row) in rows.iter().enumerate() {
+                    for (j, &value) in row.iter().enumerate() {
+                        jacobian[(2 * i + k, j)] = value;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+    fn retract(&self, p: &CameraState, delta: &[f64]) -> CameraState {
+        let step = Rotation3::from_scaled_axis(Vector3::new(delta[0], delta[1], delta[2]));
+        let mut intrinsics = p.intrinsics;
+        for (value, d) in intrinsics.iter_mut().zip(&delta[3..]) {
+            *value += d;
+        }
+        CameraState {
+            cam_from_r: step * p.cam_from_r,
+            intrinsics,
+        }
+    }
+    fn blocks(&self) -> tscal::lm::BlockLayout {
+        tscal::lm::BlockLayout::Uniform(2)
+    }
+    fn tangent_magnitudes(&self, p: &CameraState, magnitudes: &mut [f64]) {
+        magnitudes[..3].fill(1.0);
+        for (m, value) in magnitudes[3..].iter_mut().zip(&p.intrinsics) {
+            *m = value.abs();
+        }
+    }
+}
+
+/// The camera looks along r's x axis: cam z = r x, cam x = r y, cam y = r z.
+fn nominal_cam_from_r() -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0,
+    ))
+}
+
+fn camera_truth() -> CameraState {
+    CameraState {
+        cam_from_r: Rotation3::from_scaled_axis(Vector3::new(0.01, -0.02, 0.015))
+            * nominal_cam_from_r(),
+        intrinsics: [0.02, 2010.0, 1995.0, 652.0, 471.0, -0.12, 0.05],
+    }
+}
+
+fn camera_start() -> CameraState {
+    CameraState {
+        cam_from_r: nominal_cam_from_r(),
+        intrinsics: [0.0, 2000.0, 2000.0, 640.0, 480.0, 0.0, 0.0],
+    }
+}
+
+#[test]
+fn camera_jacobian_matches_central_differences() {
+    let truth = camera_truth();
+    let problem = CameraFit::new(&truth, &mut Gaussian(5), 0.16);
+    let (m, n) = (problem.residual_count(), problem.tangent_dim());
+    let mut jacobian = faer::Mat::<f64>::zeros(m, n);
+    let mut r = vec![0.0; m];
+    problem
+        .evaluate(&truth, &mut r, Some(jacobian.as_mut()))
+        .unwrap();
+    let (mut plus, mut minus) = (vec![0.0; m], vec![0.0; m]);
+    for j in 0..n {
+        let h = 1e-6;
+        let mut delta = vec![0.0; n];
+        delta[j] = h;
+        problem
+            .evaluate(&problem.retract(&truth, &delta), &mut plus, None)
+            .unwrap();
+        delta[j] = -h;
+        problem
+            .evaluate(&problem.retract(&truth, &delta), &mut minus, None)
+            .unwrap();
+        for i in 0..m {
+            let numeric = (plus[i] - minus[i]) / (2.0 * h);
+            assert!(
+                (numeric - jacobian[(i, j)]).abs() < 1e-4 * (1.0 + numeric.abs()),
+                "({i}, {j}): {numeric} vs {}",
+                jacobian[(i, j)]
+            );
+        }
+    }
+}
+
+#[test]
+fn camera_shaped_fit_recovers_truth_on_noise_free_data() {
+    let truth = camera_truth();
+    let problem = CameraFit::new(&truth, &mut Gaussian(5), 0.0);
+    let solution = solve(&problem, camera_start(), &Options::default()).unwrap();
+    assert!(
+        solution.termination.converged(),
+        "{:?}",
+        solution.termination
+    );
+    let rotation_error = (solution.params.cam_from_r.matrix() - truth.cam_from_r.matrix()).norm();
+    assert!(rotation_error < 1e-11, "‖ΔR‖ = {rotation_error}");
+    for (j, (got, want)) in solution
+        .params
+        .intrinsics
+        .iter()
+        .zip(&truth.intrinsics)
+        .enumerate()
+    {
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs(),
+            "intrinsic {j}: {got} vs {want}"
+        );
+    }
+    eprintln!(
+        "camera noise-free: {} iterations, {} evaluations, {:?}",
+        solution.iterations, solution.evaluations, solution.termination
+    );
+}
+
+/// Convergence and cost at the paper's spot noise (0.16 px per axis). Prints the time per solve
+/// (meaningful in a release build: `cargo test --release -p tscal --test lm camera -- --nocapture`).
+#[test]
+fn camera_shaped_fit_at_spot_noise_converges_in_few_iterations() {
+    let truth = camera_truth();
+    let problem = CameraFit::new(&truth, &mut Gaussian(8), 0.16);
+    let solution = solve(&problem, camera_start(), &Options::default()).unwrap();
+    assert!(
+        solution.termination.converged(),
+        "{:?}",
+        solution.termination
+    );
+    assert!(
+        solution.iterations <= 20,
+        "{} iterations",
+        solution.iterations
+    );
+    let covariance = solution.covariance.as_ref().unwrap();
+    // 416 residuals, 10 parameters: s ≈ 0.16 px to within sampling error (≈ 3.5 %).
+    assert!(
+        (covariance.s2.sqrt() / 0.16 - 1.0).abs() < 0.12,
+        "s = {}",
+        covariance.s2.sqrt()
+    );
+    for (j, name) in solution.param_names.iter().enumerate().skip(3) {
+        let error = solution.params.intrinsics[j - 3] - truth.intrinsics[j - 3];
+        assert!(
+            error.abs() < 4.0 * covariance.std_dev[j],
+            "{name}: error {error:.3e}, σ {:.3e}",
+            covariance.std_dev[j]
+        );
+    }
+    // Debug builds instantiate faer's and nalgebra's generics unoptimised (≈ 0.4 s per solve):
+    // time only optimised builds seriously.
+    let repetitions = if cfg!(debug_assertions) { 1 } else { 1000 };
+    let started = std::time::Instant::now();
+    for _ in 0..repetitions {
+        std::hint::black_box(solve(&problem, camera_start(), &Options::default()).unwrap());
+    }
+    eprintln!(
+        "camera at 0.16 px: {} iterations, {} evaluations, {:?}; raw condition {:.2e}, scaled {:.2e}; {:.1} µs per solve",
+        solution.iterations,
+        solution.evaluations,
+        solution.termination,
+        covariance.condition,
+        covariance.scaled_condition,
+        started.elapsed().as_secs_f64() * 1e6 / f64::from(repetitions)
+    );
+}
+
+/// `inner`, except that only the starting point can be evaluated: every trial step fails.
+struct FailsAfterStart<P> {
+    inner: P,
+    calls: std::cell::Cell<usize>,
+}
+
+impl<P: Problem> Problem for FailsAfterStart<P> {
+    type Params = P::Params;
+    fn residual_count(&self) -> usize {
+        self.inner.residual_count()
+    }
+    fn tangent_dim(&self) -> usize {
+        self.inner.tangent_dim()
+    }
+    fn param_names(&self) -> Vec<String> {
+        self.inner.param_names()
+    }
+    fn evaluate(
+        &self,
+        p: &P::Params,
+        r: &mut [f64],
+        jacobian: Option<MatMut<'_, f64>>,
+    ) -> Result<(), EvalError> {
+        self.calls.set(self.calls.get() + 1);
+        if self.calls.get() > 1 {
+            return Err(EvalError::new("the model diverges away from the start"));
+        }
+        self.inner.evaluate(p, r, jacobian)
+    }
+    fn retract(&self, p: &P::Params, delta: &[f64]) -> P::Params {
+        self.inner.retract(p, delta)
+    }
+}
+
+#[test]
+fn repeated_failed_trials_end_with_the_last_error_and_the_start_kept() {
+    let problem = FailsAfterStart {
+        inner: LogFit { target: 1e-3 },
+        calls: std::cell::Cell::new(0),
+    };
+    let options = Options {
+        max_failed_evaluations: 4,
+        ..Options::default()
+    };
+    let solution = solve(&problem, 3.0, &options).unwrap();
+    assert_eq!(
+        solution.termination,
+        Termination::EvaluationFailed(EvalError::new("the model diverges away from the start"))
+    );
+    assert_eq!(solution.evaluations, 5);
+    assert!(
+        (solution.params - 3.0).abs() < f64::EPSILON,
+        "the start is kept"
+    );
+    assert!(!solution.termination.converged());
 }

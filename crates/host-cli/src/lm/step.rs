@@ -136,7 +136,8 @@ impl ScaledModel<'_> {
         };
         // Upper bound: ‖z(λ)‖ ≤ ‖Σ b‖ / λ.
         let mut hi = gradient_norm / delta;
-        let mut lambda = previous.clamp(lo, hi);
+        // (max/min rather than clamp: rounding may leave lo a hair above hi.)
+        let mut lambda = previous.max(lo).min(hi);
         if lambda <= 0.0 {
             lambda = gradient_norm / gauss_newton_norm;
         }
