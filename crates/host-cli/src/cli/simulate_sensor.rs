@@ -285,7 +285,10 @@ mod tests {
             "0",
         ]);
         let config = args.config().expect("valid");
-        assert_eq!(config.sensor.lever_arm_in_r_m, [0.0, 0.0, 0.1]);
+        assert_eq!(
+            config.sensor.lever_arm_in_r_m.map(f64::to_bits),
+            [0.0, 0.0, 0.1].map(f64::to_bits)
+        );
         assert_eq!(config.runs.imaging_alpha, Grid::new(-10.0, 10.0, 5.0));
         let render = config.spot.render.clone().expect("rendering");
         assert_eq!((render.bit_depth, render.window_px), (8, None));
@@ -296,6 +299,33 @@ mod tests {
             }
         );
         assert_eq!(config.spot.centroid_sigma_px.to_bits(), 0.0_f64.to_bits());
+    }
+
+    #[test]
+    fn run_writes_a_dataset_that_loads() {
+        let dir =
+            std::env::temp_dir().join(format!("tscal-simulate-sensor-{}", std::process::id()));
+        let out = dir.to_str().expect("a UTF-8 temp path");
+        let argv = [
+            "tscal",
+            "--out",
+            out,
+            "--images",
+            "--imaging-alpha-deg",
+            "-10,10,10",
+            "--imaging-beta-deg",
+            "0,0,1",
+            "--verification-count",
+            "2",
+            "--json",
+        ];
+        let args = Cli::try_parse_from(argv).expect("parses").args;
+        run(&args).expect("runs");
+        let dataset = tscal_dataset::load_sensor_dataset(&dir.join("dataset.json")).expect("loads");
+        assert_eq!(dataset.runs.imaging.len(), 3);
+        assert!(dir.join("truth.json").is_file());
+        assert!(dir.join("images/imaging-0000.png").is_file());
+        std::fs::remove_dir_all(&dir).expect("clean up");
     }
 
     #[test]
