@@ -501,6 +501,10 @@ pub struct BarRecord {
     /// 1σ of the certified length, mm (default 0.001).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_mm: Option<f64>,
+    /// A length measured elsewhere (another instrument, a paper's table), mm, printed beside
+    /// this tool's by `measure`; not used in any computation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_mm: Option<f64>,
 }
 
 /// `tscal-ntheo-aims` v1: targets with each station's readings, and bars between them.
@@ -533,8 +537,21 @@ pub struct AimsData {
     pub angle_sigma_rad: f64,
     /// Targets with readings.
     pub targets: Vec<(String, Vec<Option<AimReading>>)>,
-    /// Bars: end indices, length (mm) if given, σ (mm).
-    pub bars: Vec<([usize; 2], Option<f64>, f64)>,
+    /// Bars.
+    pub bars: Vec<BarData>,
+}
+
+/// A bar (or a length to report) read from an aims file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BarData {
+    /// Indices of the end targets.
+    pub ends: [usize; 2],
+    /// Certified (or nominal) length, mm, if given.
+    pub length_mm: Option<f64>,
+    /// 1σ of the certified length, mm.
+    pub sigma_mm: f64,
+    /// A reference length from elsewhere, mm, if given.
+    pub reference_mm: Option<f64>,
 }
 
 /// The default 1σ of a bar's certified length, mm.
@@ -605,7 +622,16 @@ pub fn parse_aims(text: &str) -> Result<AimsData, FileError> {
             &format!("bars[{bar}].sigma_mm"),
             b.sigma_mm.unwrap_or(DEFAULT_BAR_SIGMA_MM),
         )?;
-        bars.push((ends, length, s));
+        let reference_mm = match b.reference_mm {
+            Some(r) => Some(finite(&format!("bars[{bar}].reference_mm"), r)?),
+            None => None,
+        };
+        bars.push(BarData {
+            ends,
+            length_mm: length,
+            sigma_mm: s,
+            reference_mm,
+        });
     }
     Ok(AimsData {
         stations: file.stations,
@@ -635,17 +661,17 @@ impl AimsData {
             .bars
             .iter()
             .enumerate()
-            .map(|(k, (ends, length, sigma_mm))| {
-                let length_mm = length.ok_or_else(|| {
+            .map(|(k, bar)| {
+                let length_mm = bar.length_mm.ok_or_else(|| {
                     bad(
                         format!("bars[{k}].length_mm"),
                         "a calibration bar needs its certified length",
                     )
                 })?;
                 Ok(Bar {
-                    ends: *ends,
+                    ends: bar.ends,
                     length_mm,
-                    sigma_mm: *sigma_mm,
+                    sigma_mm: bar.sigma_mm,
                 })
             })
             .collect::<Result<_, FileError>>()?;
@@ -684,6 +710,7 @@ pub fn write_aims(stations: &[String], angle_sigma_rad: f64, set: &AimSet) -> St
                 ends: b.ends.map(|k| set.targets[k].name.clone()),
                 length_mm: Some(b.length_mm),
                 sigma_mm: Some(b.sigma_mm),
+                reference_mm: None,
             })
             .collect(),
     };

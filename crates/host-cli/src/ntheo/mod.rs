@@ -4,8 +4,11 @@
 //! points. Lengths in this module are millimetres (every name says `_mm`), angles radians.
 
 pub mod aims;
+pub mod bundle;
+pub mod circle;
 pub mod files;
 pub mod fit;
+pub mod intrinsics;
 pub mod line;
 pub mod pose;
 pub mod propagate;

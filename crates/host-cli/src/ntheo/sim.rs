@@ -21,14 +21,15 @@ pub const PAPER_ANGLE_SIGMA_RAD: f64 = 0.005 * std::f64::consts::PI / 180.0;
 /// The nominal length of the paper's simulated bars, mm.
 pub const PAPER_BAR_MM: f64 = 900.0;
 
-/// A deliberate aiming blunder: `angle_rad` added to the θ of the first station at the first end
-/// of calibration bar `bar` (a mis-aimed target, the gross error [W] Eq. 14 screens for).
+/// A deliberate aiming blunder: every station aimed at a point `offset_mm` beyond the first end
+/// of calibration bar `bar`, along the bar (the laser spots met on the wrong mark: the lines
+/// still intersect, so only the bar's length shows it — the gross error [W] Eq. 14 screens for).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GrossError {
     /// Index of the calibration bar.
     pub bar: usize,
-    /// The blunder, rad.
-    pub angle_rad: f64,
+    /// How far beyond the bar's end the stations aimed, mm.
+    pub offset_mm: f64,
 }
 
 /// What to simulate.
@@ -67,7 +68,7 @@ pub struct SimRun {
     pub truth_poses: Vec<Pose>,
     /// The calibration observations (4 bars).
     pub calibration: AimSet,
-    /// True coordinates of the calibration targets, mm.
+    /// True coordinates of the calibration targets (the points actually aimed at), mm.
     pub calibration_truth_mm: Vec<Vector3<f64>>,
     /// The validation observations (the 9 bars of Table II).
     pub validation: AimSet,
@@ -234,17 +235,20 @@ pub fn simulate(config: &SimConfig) -> Result<SimRun, SimError> {
             .collect::<Result<Vec<_>, SimError>>()?;
         Ok(Target { name, aims })
     };
-    let calibration_truth_mm: Vec<Vector3<f64>> = bars.iter().flatten().copied().collect();
-    let mut calibration_targets = calibration_truth_mm
+    // The certified lengths are the bars'; the aimed points include any blunder.
+    let bars_of_length = |b: &[Vector3<f64>; 2]| (b[0] - b[1]).norm();
+    let certified: Vec<f64> = bars.iter().map(bars_of_length).collect();
+    let mut aimed = bars;
+    for g in &config.gross_errors {
+        let [a, b] = aimed[g.bar];
+        aimed[g.bar][0] = a + (a - b).normalize() * g.offset_mm;
+    }
+    let calibration_truth_mm: Vec<Vector3<f64>> = aimed.iter().flatten().copied().collect();
+    let calibration_targets = calibration_truth_mm
         .iter()
         .enumerate()
         .map(|(k, x)| observe(format!("C{}{}", k / 2 + 1, ["a", "b"][k % 2]), x))
         .collect::<Result<Vec<_>, _>>()?;
-    for g in &config.gross_errors {
-        if let Some(a) = calibration_targets[2 * g.bar].aims[0].as_mut() {
-            a.theta_rad += g.angle_rad;
-        }
-    }
     let validation_truth_mm: Vec<Vector3<f64>> =
         TABLE2_TRUTH_MM.iter().map(|p| Vector3::from(*p)).collect();
     let validation_targets = validation_truth_mm
@@ -252,25 +256,31 @@ pub fn simulate(config: &SimConfig) -> Result<SimRun, SimError> {
         .enumerate()
         .map(|(k, x)| observe(format!("V{}", k + 1), x))
         .collect::<Result<Vec<_>, _>>()?;
-    let bars_of = |truth: &[Vector3<f64>]| -> Vec<Bar> {
-        (0..truth.len() / 2)
-            .map(|b| Bar {
+    let bars_of = |lengths: &[f64]| -> Vec<Bar> {
+        lengths
+            .iter()
+            .enumerate()
+            .map(|(b, length_mm)| Bar {
                 ends: [2 * b, 2 * b + 1],
-                length_mm: (truth[2 * b] - truth[2 * b + 1]).norm(),
+                length_mm: *length_mm,
                 sigma_mm: config.bar_sigma_mm,
             })
             .collect()
     };
+    let validation_lengths: Vec<f64> = validation_truth_mm
+        .chunks(2)
+        .map(|p| (p[0] - p[1]).norm())
+        .collect();
     let station_count = stations.len();
     Ok(SimRun {
         calibration: AimSet {
             station_count,
-            bars: bars_of(&calibration_truth_mm),
+            bars: bars_of(&certified),
             targets: calibration_targets,
         },
         validation: AimSet {
             station_count,
-            bars: bars_of(&validation_truth_mm),
+            bars: bars_of(&validation_lengths),
             targets: validation_targets,
         },
         stations,
@@ -331,7 +341,7 @@ mod tests {
         let bad_bar = SimConfig {
             gross_errors: vec![GrossError {
                 bar: 9,
-                angle_rad: 1e-3,
+                offset_mm: 5.0,
             }],
             ..SimConfig::default()
         };

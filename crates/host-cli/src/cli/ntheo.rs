@@ -1,0 +1,625 @@
+//! `tscal ntheo …` and `tscal simulate ntheo`: the N-theodolite system's intrinsic calibration
+//! from CMM data, extrinsic calibration from scale-bar aims, measurement, and the paper's
+//! simulation. File formats: `docs/ntheo.md`.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use serde_json::json;
+
+use crate::ntheo::aims::AimSet;
+use crate::ntheo::bundle::{BundleOptions, Calibration, calibrate};
+use crate::ntheo::circle::CircleCriterion;
+use crate::ntheo::files::{
+    self, AimsData, ReadingConvention, StationData, SystemData, TruthFile, TruthPoint, TruthPose,
+};
+use crate::ntheo::intrinsics::calibrate_intrinsics;
+use crate::ntheo::sim::{GrossError, SimConfig, simulate};
+use crate::ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
+
+/// The N-theodolite commands.
+#[derive(Debug, clap::Subcommand)]
+pub enum NtheoCommand {
+    /// Fit a station's three axes to CMM data (bead traces and laser spots; points in mm) and
+    /// write a station file with the 18 intrinsics and their covariance.
+    Intrinsics {
+        /// The CMM data (`tscal-ntheo-cmm` JSON).
+        cmm: PathBuf,
+        /// Where to write the station file (`tscal-ntheo-station` JSON).
+        #[arg(long)]
+        out: PathBuf,
+        /// Fit the bead circles by minimum zone (smallest maximum distance, as [W] does)
+        /// instead of least squares (the default). The σ reported are the least-squares ones.
+        #[arg(long)]
+        min_zone: bool,
+        /// Print the report as JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Calibrate the stations' poses relative to the first from targets on scale bars (bundle
+    /// adjustment with gross-error rejection of bars) and write a system file.
+    Calibrate {
+        /// The aims (`tscal-ntheo-aims` JSON): every station's table readings at every target,
+        /// and the bars.
+        aims: PathBuf,
+        /// The station files, in the order of the aims file's `stations` (at least two; the
+        /// first defines the frame).
+        #[arg(long, num_args = 2.., required = true)]
+        stations: Vec<PathBuf>,
+        /// Certified bar length in mm, for every bar (overrides the aims file's `length_mm`).
+        #[arg(long)]
+        bar_mm: Option<f64>,
+        /// 1σ of the certified bar length in mm (overrides the aims file).
+        #[arg(long)]
+        bar_sigma_mm: Option<f64>,
+        /// 1σ of a table reading in degrees (overrides the aims file; its default is 0.005°).
+        #[arg(long)]
+        angle_sigma_deg: Option<f64>,
+        /// Reject a bar whose length, predicted by an adjustment without it, is off by more than
+        /// this many of its predicted σ ([W] Eq. 14's gross-error step, done one bar at a time).
+        #[arg(long, default_value_t = 4.0)]
+        reject_sigma: f64,
+        /// Reject by an absolute threshold in mm instead of `--reject-sigma`.
+        #[arg(long)]
+        reject_mm: Option<f64>,
+        /// Fewest bars that must remain after rejection.
+        #[arg(long, default_value_t = 1)]
+        min_bars: usize,
+        /// Where to write the system file (`tscal-ntheo-system` JSON).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the report as JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Triangulate targets with a calibrated system: coordinates in the first station's frame
+    /// (mm) with miss distance and 1σ ellipsoid, and the lengths of the file's bars.
+    Measure {
+        /// The angles (`tscal-ntheo-aims` JSON; bars are lengths to report, `length_mm` their
+        /// nominal value).
+        angles: PathBuf,
+        /// The system file (`tscal-ntheo-system` JSON).
+        #[arg(long)]
+        system: PathBuf,
+        /// Print the report as JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `tscal simulate ntheo`: the simulation of [W] §V A.
+#[derive(Debug, clap::Args)]
+pub struct SimulateNtheoArgs {
+    /// Directory to write the station, aims and truth files into (created if missing).
+    #[arg(long)]
+    pub out_dir: PathBuf,
+    /// 1σ of every table angle, degrees ([W]'s rotary-table accuracy).
+    #[arg(long, default_value_t = 0.005)]
+    pub sigma_deg: f64,
+    /// 1σ of the bars' certified length, mm.
+    #[arg(long, default_value_t = 0.001)]
+    pub bar_sigma_mm: f64,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Add a third station watching the same targets.
+    #[arg(long)]
+    pub three_stations: bool,
+    /// A gross aiming error: both stations aim at a point this many mm beyond the first end of
+    /// calibration bar `--gross-bar`, along the bar.
+    #[arg(long)]
+    pub gross_mm: Option<f64>,
+    /// The calibration bar (0–3) that gets the gross error.
+    #[arg(long, default_value_t = 0)]
+    pub gross_bar: usize,
+}
+
+/// Runs an N-theodolite command.
+pub fn run(cmd: NtheoCommand) -> anyhow::Result<()> {
+    match cmd {
+        NtheoCommand::Intrinsics {
+            cmm,
+            out,
+            min_zone,
+            json,
+        } => run_intrinsics(&cmm, &out, min_zone, json),
+        NtheoCommand::Calibrate {
+            aims,
+            stations,
+            bar_mm,
+            bar_sigma_mm,
+            angle_sigma_deg,
+            reject_sigma,
+            reject_mm,
+            min_bars,
+            out,
+            json,
+        } => {
+            let options = CalibrateArgs {
+                bar_mm,
+                bar_sigma_mm,
+                angle_sigma_deg,
+                reject_sigma,
+                reject_mm,
+                min_bars,
+            };
+            run_calibrate(&aims, &stations, &options, out.as_deref(), json)
+        }
+        NtheoCommand::Measure {
+            angles,
+            system,
+            json,
+        } => run_measure(&angles, &system, json),
+    }
+}
+
+fn read(path: &Path) -> anyhow::Result<String> {
+    fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+fn print_json(value: &serde_json::Value) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(value)?);
+    Ok(())
+}
+
+fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow::Result<()> {
+    let data = files::parse_cmm(&read(cmm)?).with_context(|| format!("in {}", cmm.display()))?;
+    let criterion = if min_zone {
+        CircleCriterion::MinimumZone
+    } else {
+        CircleCriterion::LeastSquares
+    };
+    let (station, report) = calibrate_intrinsics(&data, criterion)
+        .with_context(|| format!("fitting {}", cmm.display()))?;
+    write(out, &files::write_station(&station))?;
+    let sigma = |c: &nalgebra::Matrix3<f64>| [0, 1, 2].map(|i| c[(i, i)].max(0.0).sqrt());
+    let axes = [
+        ("vertical", &report.vertical),
+        ("horizontal", &report.horizontal),
+    ];
+    if json {
+        let mut value = json!({ "station": station.name, "out": out.display().to_string() });
+        for (name, fit) in axes {
+            value[name] = json!({
+                "point_mm": fit.circle.centre_mm.as_slice(),
+                "point_sigma_mm": sigma(&fit.centre_covariance_mm2),
+                "direction": fit.circle.normal.as_slice(),
+                "direction_sigma": sigma(&fit.normal_covariance),
+                "radius_mm": fit.circle.radius_mm,
+                "radius_sigma_mm": fit.radius_sigma_mm,
+                "rms_mm": fit.rms_mm,
+                "max_mm": fit.max_mm,
+            });
+        }
+        let c = &report.sight.covariance;
+        value["sight"] = json!({
+            "point_mm": report.sight.line.point_mm.as_slice(),
+            "point_sigma_mm": ([0, 1, 2].map(|i| c[(i, i)].max(0.0).sqrt())),
+            "direction": report.sight.line.direction.as_slice(),
+            "direction_sigma": ([3, 4, 5].map(|i| c[(i, i)].max(0.0).sqrt())),
+            "rms_mm": report.sight.rms_mm,
+        });
+        return print_json(&value);
+    }
+    println!("station {} -> {}", station.name, out.display());
+    for (name, fit) in axes {
+        let p = fit.circle.centre_mm;
+        let d = fit.circle.normal;
+        let sp = sigma(&fit.centre_covariance_mm2);
+        let sd = sigma(&fit.normal_covariance);
+        println!(
+            "{name:>10} axis: point ({:.4}, {:.4}, {:.4}) mm ± ({:.4}, {:.4}, {:.4}); \
+             direction ({:.6}, {:.6}, {:.6}) ± ({:.1e}, {:.1e}, {:.1e}); radius {:.4} mm; \
+             rms {:.4} mm, max {:.4} mm",
+            p.x, p.y, p.z, sp[0], sp[1], sp[2], d.x, d.y, d.z, sd[0], sd[1], sd[2],
+            fit.circle.radius_mm, fit.rms_mm, fit.max_mm
+        );
+    }
+    let l = &report.sight.line;
+    println!(
+        "{:>10} axis: point ({:.4}, {:.4}, {:.4}) mm; direction ({:.6}, {:.6}, {:.6}); rms {:.4} mm",
+        "sight", l.point_mm.x, l.point_mm.y, l.point_mm.z, l.direction.x, l.direction.y,
+        l.direction.z, report.sight.rms_mm
+    );
+    Ok(())
+}
+
+/// The calibration's overrides.
+#[derive(Debug, Clone, Copy)]
+struct CalibrateArgs {
+    bar_mm: Option<f64>,
+    bar_sigma_mm: Option<f64>,
+    angle_sigma_deg: Option<f64>,
+    reject_sigma: f64,
+    reject_mm: Option<f64>,
+    min_bars: usize,
+}
+
+fn read_stations(paths: &[PathBuf]) -> anyhow::Result<Vec<StationData>> {
+    paths
+        .iter()
+        .map(|p| files::parse_station(&read(p)?).with_context(|| format!("in {}", p.display())))
+        .collect()
+}
+
+fn run_calibrate(
+    aims_path: &Path,
+    station_paths: &[PathBuf],
+    args: &CalibrateArgs,
+    out: Option<&Path>,
+    json: bool,
+) -> anyhow::Result<()> {
+    let mut aims = files::parse_aims(&read(aims_path)?)
+        .with_context(|| format!("in {}", aims_path.display()))?;
+    let stations = read_stations(station_paths)?;
+    if stations.len() != aims.stations.len() {
+        bail!(
+            "{} names {} stations ({}) but {} station files were given",
+            aims_path.display(),
+            aims.stations.len(),
+            aims.stations.join(", "),
+            stations.len()
+        );
+    }
+    override_bars(&mut aims, args)?;
+    let conventions: Vec<ReadingConvention> = stations.iter().map(|s| s.readings).collect();
+    let set = aims
+        .to_aim_set(&conventions)
+        .with_context(|| format!("in {}", aims_path.display()))?;
+    let options = BundleOptions {
+        angle_sigma_rad: aims.angle_sigma_rad,
+        reject_sigma: args.reject_sigma,
+        reject_mm: args.reject_mm,
+        min_bars: args.min_bars,
+        ..BundleOptions::default()
+    };
+    let intrinsics: Vec<_> = stations.iter().map(|s| s.station).collect();
+    let calibration = calibrate(&intrinsics, &set, &options)?;
+    let system = system_of(&stations, &calibration, aims.angle_sigma_rad);
+    if let Some(out) = out {
+        write(out, &files::write_system(&system))?;
+    }
+    report_calibration(&aims, &set, &calibration, json)
+}
+
+fn override_bars(aims: &mut AimsData, args: &CalibrateArgs) -> anyhow::Result<()> {
+    if let Some(sigma) = args.angle_sigma_deg {
+        if !(sigma > 0.0 && sigma.is_finite()) {
+            bail!("--angle-sigma-deg {sigma} must be positive");
+        }
+        aims.angle_sigma_rad = sigma.to_radians();
+    }
+    for bar in &mut aims.bars {
+        if let Some(l) = args.bar_mm {
+            if !(l > 0.0 && l.is_finite()) {
+                bail!("--bar-mm {l} is not a length");
+            }
+            bar.length_mm = Some(l);
+        }
+        if let Some(s) = args.bar_sigma_mm {
+            if !(s > 0.0 && s.is_finite()) {
+                bail!("--bar-sigma-mm {s} must be positive");
+            }
+            bar.sigma_mm = s;
+        }
+    }
+    Ok(())
+}
+
+fn system_of(stations: &[StationData], calibration: &Calibration, angle_sigma_rad: f64) -> SystemData {
+    SystemData {
+        system: MeasuringSystem {
+            stations: stations
+                .iter()
+                .zip(&calibration.poses)
+                .zip(&calibration.pose_covariances)
+                .enumerate()
+                .map(|(k, ((s, pose), cov))| SystemStation {
+                    name: s.name.clone(),
+                    station: s.station,
+                    intrinsics_covariance: s.covariance,
+                    pose: *pose,
+                    pose_covariance: (k > 0).then_some(*cov),
+                })
+                .collect(),
+            angle_sigma_rad,
+        },
+        readings: stations.iter().map(|s| s.readings).collect(),
+    }
+}
+
+fn report_calibration(
+    aims: &AimsData,
+    set: &AimSet,
+    calibration: &Calibration,
+    json: bool,
+) -> anyhow::Result<()> {
+    let name = |k: usize| set.targets[k].name.clone();
+    let poses: Vec<serde_json::Value> = calibration
+        .poses
+        .iter()
+        .zip(&calibration.pose_covariances)
+        .zip(&aims.stations)
+        .map(|((pose, cov), station)| {
+            let m = pose.first_from_station.matrix();
+            json!({
+                "station": station,
+                "rotation_first_from_station": ([0, 1, 2].map(|i| [0, 1, 2].map(|j| m[(i, j)]))),
+                "rotation_sigma_rad": ([0, 1, 2].map(|i| cov[(i, i)].max(0.0).sqrt())),
+                "translation_mm": pose.translation_mm.as_slice(),
+                "translation_sigma_mm": ([3, 4, 5].map(|i| cov[(i, i)].max(0.0).sqrt())),
+            })
+        })
+        .collect();
+    let targets: Vec<serde_json::Value> = calibration
+        .targets
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            json!({
+                "name": name(k),
+                "x_mm": t.point_mm.as_slice(),
+                "sigma_mm": ([0, 1, 2].map(|i| t.covariance_mm2[(i, i)].max(0.0).sqrt())),
+                "miss_mm": t.miss_mm,
+                "distances_mm": t.distances_mm,
+            })
+        })
+        .collect();
+    let bars: Vec<serde_json::Value> = calibration
+        .bars
+        .iter()
+        .map(|b| {
+            let ends = set.bars[b.index].ends;
+            json!({
+                "ends": [name(ends[0]), name(ends[1])],
+                "certified_mm": b.certified_mm,
+                "length_mm": b.length_mm,
+                "error_mm": b.error_mm,
+                "sigma_mm": b.sigma_mm,
+                "screening_error_mm": b.screening_error_mm,
+                "screening_sigma_mm": b.screening_sigma_mm,
+                "rejected": b.rejected,
+            })
+        })
+        .collect();
+    if json {
+        return print_json(&json!({
+            "poses": poses,
+            "targets": targets,
+            "bars": bars,
+            "variance_factor": calibration.variance_factor,
+            "rms_angle_deg": calibration.rms_angle_rad.to_degrees(),
+            "iterations": calibration.iterations,
+        }));
+    }
+    for (pose, (cov, station)) in calibration
+        .poses
+        .iter()
+        .zip(calibration.pose_covariances.iter().zip(&aims.stations))
+        .skip(1)
+    {
+        let m = pose.first_from_station.matrix();
+        println!("{} -> {} (first_from_station):", station, aims.stations[0]);
+        for i in 0..3 {
+            println!(
+                "  R [{:>11.8} {:>11.8} {:>11.8}]   T {:>12.4} mm ± {:.4}",
+                m[(i, 0)],
+                m[(i, 1)],
+                m[(i, 2)],
+                pose.translation_mm[i],
+                cov[(3 + i, 3 + i)].max(0.0).sqrt()
+            );
+        }
+        println!(
+            "  rotation σ (about x, y, z of the first frame): {:.2e} {:.2e} {:.2e} rad",
+            cov[(0, 0)].max(0.0).sqrt(),
+            cov[(1, 1)].max(0.0).sqrt(),
+            cov[(2, 2)].max(0.0).sqrt()
+        );
+    }
+    println!("targets (first station's frame):");
+    for (k, t) in calibration.targets.iter().enumerate() {
+        println!(
+            "  {:>8} ({:>10.4}, {:>10.4}, {:>10.4}) mm   miss {:.4} mm",
+            name(k),
+            t.point_mm.x,
+            t.point_mm.y,
+            t.point_mm.z,
+            t.miss_mm
+        );
+    }
+    println!("bars:");
+    for b in &calibration.bars {
+        let ends = set.bars[b.index].ends;
+        println!(
+            "  {:>8}–{:<8} {:.4} mm (certified {:.4}): error {:+.4} ± {:.4} mm, left out {}{}",
+            name(ends[0]),
+            name(ends[1]),
+            b.length_mm,
+            b.certified_mm,
+            b.error_mm,
+            b.sigma_mm,
+            match (b.screening_error_mm, b.screening_sigma_mm) {
+                (Some(e), Some(s)) => format!("{e:+.4} ± {s:.4} mm"),
+                _ => "not screened".to_owned(),
+            },
+            if b.rejected { "  REJECTED" } else { "" }
+        );
+    }
+    println!(
+        "variance factor {:.3}, rms angle correction {:.5}°, {} iterations",
+        calibration.variance_factor,
+        calibration.rms_angle_rad.to_degrees(),
+        calibration.iterations
+    );
+    Ok(())
+}
+
+fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<()> {
+    let aims = files::parse_aims(&read(angles)?).with_context(|| format!("in {}", angles.display()))?;
+    let system = files::parse_system(&read(system_path)?)
+        .with_context(|| format!("in {}", system_path.display()))?;
+    let names: Vec<&str> = system.system.stations.iter().map(|s| s.name.as_str()).collect();
+    if aims.stations.iter().map(String::as_str).ne(names.iter().copied()) {
+        bail!(
+            "{} is for stations [{}] but {} has [{}]",
+            angles.display(),
+            aims.stations.join(", "),
+            system_path.display(),
+            names.join(", ")
+        );
+    }
+    let readings = files::AimsData {
+        bars: Vec::new(),
+        ..aims.clone()
+    };
+    let set = readings.to_aim_set(&system.readings)?;
+    let (points, joint) = system.system.measure(&set.aims())?;
+    let lengths: Vec<(usize, usize, f64, f64, Option<f64>, Option<f64>)> = aims
+        .bars
+        .iter()
+        .map(|bar| {
+            let [a, b] = bar.ends;
+            let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
+            let s = length_variance_mm2(&points, &joint, a, b).max(0.0).sqrt();
+            (a, b, l, s, bar.length_mm, bar.reference_mm)
+        })
+        .collect();
+    if json {
+        let pts: Vec<_> = points
+            .iter()
+            .zip(&aims.targets)
+            .map(|(p, (name, _))| {
+                json!({
+                    "name": name,
+                    "x_mm": p.intersection.point_mm.as_slice(),
+                    "miss_mm": p.intersection.miss_mm,
+                    "sigma_mm": ([0, 1, 2].map(|i| p.covariance_mm2[(i, i)].max(0.0).sqrt())),
+                    "ellipsoid_semi_axes_mm": p.ellipsoid.semi_axes_mm,
+                    "ellipsoid_axes": (p.ellipsoid.axes.map(|a| [a.x, a.y, a.z])),
+                })
+            })
+            .collect();
+        let ls: Vec<_> = lengths
+            .iter()
+            .map(|(a, b, l, s, nominal, reference)| {
+                json!({
+                    "ends": [aims.targets[*a].0, aims.targets[*b].0],
+                    "length_mm": l,
+                    "sigma_mm": s,
+                    "nominal_mm": nominal,
+                    "deviation_mm": nominal.map(|n| l - n),
+                    "reference_mm": reference,
+                })
+            })
+            .collect();
+        return print_json(&json!({ "points": pts, "lengths": ls }));
+    }
+    println!("points ({}'s frame, mm):", names[0]);
+    for (p, (name, _)) in points.iter().zip(&aims.targets) {
+        let x = p.intersection.point_mm;
+        let e = p.ellipsoid.semi_axes_mm;
+        println!(
+            "  {name:>8} ({:>10.4}, {:>10.4}, {:>10.4})  miss {:.4}  1σ ellipsoid {:.4} × {:.4} × {:.4}",
+            x.x, x.y, x.z, p.intersection.miss_mm, e[0], e[1], e[2]
+        );
+    }
+    if !lengths.is_empty() {
+        println!("lengths (mm):");
+    }
+    for (a, b, l, s, nominal, reference) in &lengths {
+        let mut dev = nominal.map_or(String::new(), |n| format!("  nominal {n:.3}, deviation {:+.3}", l - n));
+        if let Some(r) = reference {
+            dev.push_str(&format!("  reference {r:.3}"));
+        }
+        println!(
+            "  {:>8}–{:<8} {l:.3} ± {s:.3}{dev}",
+            aims.targets[*a].0, aims.targets[*b].0
+        );
+    }
+    Ok(())
+}
+
+/// Runs `tscal simulate ntheo`: writes `left.json`, `right.json` (and `third.json`),
+/// `calibration-aims.json`, `validation-aims.json` and `truth.json` into the output directory.
+pub fn run_simulate(args: SimulateNtheoArgs) -> anyhow::Result<()> {
+    if !(args.sigma_deg >= 0.0 && args.sigma_deg.is_finite()) {
+        bail!("--sigma-deg {} must be a non-negative number", args.sigma_deg);
+    }
+    let config = SimConfig {
+        angle_sigma_rad: args.sigma_deg.to_radians(),
+        bar_sigma_mm: args.bar_sigma_mm,
+        seed: args.seed,
+        three_stations: args.three_stations,
+        gross_errors: args
+            .gross_mm
+            .map(|g| GrossError {
+                bar: args.gross_bar,
+                offset_mm: g,
+            })
+            .into_iter()
+            .collect(),
+    };
+    let run = simulate(&config)?;
+    fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("creating {}", args.out_dir.display()))?;
+    let names: Vec<String> = ["left", "right", "third"]
+        .iter()
+        .take(run.stations.len())
+        .map(|s| (*s).to_owned())
+        .collect();
+    for (name, station) in names.iter().zip(&run.stations) {
+        let data = StationData {
+            name: name.clone(),
+            station: *station,
+            covariance: None,
+            readings: ReadingConvention::default(),
+        };
+        write(&args.out_dir.join(format!("{name}.json")), &files::write_station(&data))?;
+    }
+    let sigma = config.angle_sigma_rad;
+    write(
+        &args.out_dir.join("calibration-aims.json"),
+        &files::write_aims(&names, sigma, &run.calibration),
+    )?;
+    write(
+        &args.out_dir.join("validation-aims.json"),
+        &files::write_aims(&names, sigma, &run.validation),
+    )?;
+    let truth = TruthFile {
+        format: files::TRUTH_FORMAT.to_owned(),
+        version: files::VERSION,
+        angle_sigma_deg: args.sigma_deg,
+        seed: args.seed,
+        poses: names
+            .iter()
+            .zip(&run.truth_poses)
+            .map(|(n, p)| TruthPose::new(n, p))
+            .collect(),
+        points: run
+            .calibration
+            .targets
+            .iter()
+            .zip(&run.calibration_truth_mm)
+            .chain(run.validation.targets.iter().zip(&run.validation_truth_mm))
+            .map(|(t, x)| TruthPoint {
+                name: t.name.clone(),
+                x_mm: (*x).into(),
+            })
+            .collect(),
+    };
+    write(&args.out_dir.join("truth.json"), &serde_json::to_string_pretty(&truth)?)?;
+    println!(
+        "wrote {} stations, {} calibration and {} validation targets to {}",
+        run.stations.len(),
+        run.calibration.targets.len(),
+        run.validation.targets.len(),
+        args.out_dir.display()
+    );
+    Ok(())
+}
