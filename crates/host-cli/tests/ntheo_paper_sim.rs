@@ -67,7 +67,9 @@ fn run(three_stations: bool) -> Stats {
         let t = cal.poses[1].translation_mm;
         stats.t_samples.push(t);
         let c = cal.pose_covariances[1];
-        stats.t_sigma_sq.push(Vector3::new(c[(3, 3)], c[(4, 4)], c[(5, 5)]));
+        stats
+            .t_sigma_sq
+            .push(Vector3::new(c[(3, 3)], c[(4, 4)], c[(5, 5)]));
         let system = MeasuringSystem {
             stations: run
                 .stations
@@ -90,16 +92,22 @@ fn run(three_stations: bool) -> Stats {
             s.pose_covariance = None;
         }
         let (floor, _) = exact.measure(&run.validation.aims()).unwrap();
-        stats.point_floor_sq.extend(floor.iter().map(|p| p.covariance_mm2.trace()));
+        stats
+            .point_floor_sq
+            .extend(floor.iter().map(|p| p.covariance_mm2.trace()));
         for (p, truth) in points.iter().zip(&run.validation_truth_mm) {
-            stats.point_sq.push((p.intersection.point_mm - truth).norm_squared());
+            stats
+                .point_sq
+                .push((p.intersection.point_mm - truth).norm_squared());
             stats.point_predicted_sq.push(p.covariance_mm2.trace());
         }
         for bar in &run.validation.bars {
             let [a, b] = bar.ends;
             let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
             stats.bar_sq.push((l - bar.length_mm).powi(2));
-            stats.bar_predicted_sq.push(length_variance_mm2(&points, &joint, a, b));
+            stats
+                .bar_predicted_sq
+                .push(length_variance_mm2(&points, &joint, a, b));
         }
     }
     stats
@@ -115,14 +123,18 @@ fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
         .collect();
     let paper_bars: Vec<f64> = (0..9)
         .map(|b| {
-            let l = |pts: &[[f64; 3]; 18]| (Vector3::from(pts[2 * b]) - Vector3::from(pts[2 * b + 1])).norm();
+            let l = |pts: &[[f64; 3]; 18]| {
+                (Vector3::from(pts[2 * b]) - Vector3::from(pts[2 * b + 1])).norm()
+            };
             (l(&TABLE2_MEASURED_MM) - l(&TABLE2_TRUTH_MM)).powi(2)
         })
         .collect();
     let two = run(false);
     let three = run(true);
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max).sqrt();
-    println!("N-theodolite, [W] simulated setup, σ = 0.005°, {SEEDS} seeds, 18 validation points, 9 bars");
+    println!(
+        "N-theodolite, [W] simulated setup, σ = 0.005°, {SEEDS} seeds, 18 validation points, 9 bars"
+    );
     println!(
         "  paper Table II (one run): RMS 3-D {:.3} mm, max {:.3} mm, RMS bar {:.3} mm",
         rms(&paper),
@@ -165,16 +177,30 @@ fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
     assert!(rms(&two.point_floor_sq) > 2.0 * rms(&paper));
     // The reported 1σ matches the empirical spread within 25 %.
     for (what, reported, empirical) in [
-        ("3-D point", rms(&two.point_predicted_sq), rms(&two.point_sq)),
+        (
+            "3-D point",
+            rms(&two.point_predicted_sq),
+            rms(&two.point_sq),
+        ),
         ("bar length", rms(&two.bar_predicted_sq), rms(&two.bar_sq)),
-        ("3-D point, three stations", rms(&three.point_predicted_sq), rms(&three.point_sq)),
+        (
+            "3-D point, three stations",
+            rms(&three.point_predicted_sq),
+            rms(&three.point_sq),
+        ),
     ] {
         let ratio = reported / empirical;
-        assert!((0.75..=1.25).contains(&ratio), "{what}: reported/empirical = {ratio:.3}");
+        assert!(
+            (0.75..=1.25).contains(&ratio),
+            "{what}: reported/empirical = {ratio:.3}"
+        );
     }
     for k in 0..3 {
         let ratio = (reported_t[k] / spread_t[k]).sqrt();
-        assert!((0.75..=1.25).contains(&ratio), "T[{k}]: reported/empirical = {ratio:.3}");
+        assert!(
+            (0.75..=1.25).contains(&ratio),
+            "T[{k}]: reported/empirical = {ratio:.3}"
+        );
     }
     // A third station beats two on the same targets.
     assert!(rms(&three.point_sq) < rms(&two.point_sq));

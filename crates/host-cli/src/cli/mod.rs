@@ -13,6 +13,7 @@ use crate::sensor::dataset::{LoadedRun, run_from_dataset};
 pub mod calibrate_sensor;
 pub mod calibration_export;
 pub mod demo;
+pub mod ntheo;
 pub mod report;
 pub mod verify_sensor;
 
@@ -46,6 +47,20 @@ pub enum Command {
     Report(ReportCommand),
     /// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
     Demo(demo::DemoArgs),
+    /// The N-theodolite system ([W]): intrinsics from CMM data, extrinsics from scale bars,
+    /// measurement.
+    #[command(subcommand)]
+    Ntheo(ntheo::NtheoCommand),
+    /// Write simulated data with its truth.
+    #[command(subcommand)]
+    Simulate(SimulateCommand),
+}
+
+/// `tscal simulate …`
+#[derive(Debug, Subcommand)]
+pub enum SimulateCommand {
+    /// The N-theodolite simulation of [W] §V A.
+    Ntheo(ntheo::SimulateNtheoArgs),
 }
 
 /// `tscal calibrate …`
@@ -84,6 +99,8 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Calibration(CalibrationCommand::Export(args)) => calibration_export::run(args),
         Command::Report(ReportCommand::Sensor(args)) => report::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Ntheo(cmd) => ntheo::run(cmd),
+        Command::Simulate(SimulateCommand::Ntheo(args)) => ntheo::run_simulate(args),
     }
 }
 

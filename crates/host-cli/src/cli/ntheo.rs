@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use serde_json::json;
 
+use super::print_json;
+
 use crate::ntheo::aims::AimSet;
 use crate::ntheo::bundle::{BundleOptions, Calibration, calibrate};
 use crate::ntheo::circle::CircleCriterion;
@@ -116,14 +118,14 @@ pub struct SimulateNtheoArgs {
 }
 
 /// Runs an N-theodolite command.
-pub fn run(cmd: NtheoCommand) -> anyhow::Result<()> {
+pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
     match cmd {
         NtheoCommand::Intrinsics {
             cmm,
             out,
             min_zone,
             json,
-        } => run_intrinsics(&cmm, &out, min_zone, json),
+        } => run_intrinsics(cmm, out, *min_zone, *json),
         NtheoCommand::Calibrate {
             aims,
             stations,
@@ -137,20 +139,20 @@ pub fn run(cmd: NtheoCommand) -> anyhow::Result<()> {
             json,
         } => {
             let options = CalibrateArgs {
-                bar_mm,
-                bar_sigma_mm,
-                angle_sigma_deg,
-                reject_sigma,
-                reject_mm,
-                min_bars,
+                bar_mm: *bar_mm,
+                bar_sigma_mm: *bar_sigma_mm,
+                angle_sigma_deg: *angle_sigma_deg,
+                reject_sigma: *reject_sigma,
+                reject_mm: *reject_mm,
+                min_bars: *min_bars,
             };
-            run_calibrate(&aims, &stations, &options, out.as_deref(), json)
+            run_calibrate(aims, stations, &options, out.as_deref(), *json)
         }
         NtheoCommand::Measure {
             angles,
             system,
             json,
-        } => run_measure(&angles, &system, json),
+        } => run_measure(angles, system, *json),
     }
 }
 
@@ -160,11 +162,6 @@ fn read(path: &Path) -> anyhow::Result<String> {
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
     fs::write(path, text).with_context(|| format!("writing {}", path.display()))
-}
-
-fn print_json(value: &serde_json::Value) -> anyhow::Result<()> {
-    println!("{}", serde_json::to_string_pretty(value)?);
-    Ok(())
 }
 
 fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow::Result<()> {
@@ -216,15 +213,34 @@ fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow:
             "{name:>10} axis: point ({:.4}, {:.4}, {:.4}) mm ± ({:.4}, {:.4}, {:.4}); \
              direction ({:.6}, {:.6}, {:.6}) ± ({:.1e}, {:.1e}, {:.1e}); radius {:.4} mm; \
              rms {:.4} mm, max {:.4} mm",
-            p.x, p.y, p.z, sp[0], sp[1], sp[2], d.x, d.y, d.z, sd[0], sd[1], sd[2],
-            fit.circle.radius_mm, fit.rms_mm, fit.max_mm
+            p.x,
+            p.y,
+            p.z,
+            sp[0],
+            sp[1],
+            sp[2],
+            d.x,
+            d.y,
+            d.z,
+            sd[0],
+            sd[1],
+            sd[2],
+            fit.circle.radius_mm,
+            fit.rms_mm,
+            fit.max_mm
         );
     }
     let l = &report.sight.line;
     println!(
         "{:>10} axis: point ({:.4}, {:.4}, {:.4}) mm; direction ({:.6}, {:.6}, {:.6}); rms {:.4} mm",
-        "sight", l.point_mm.x, l.point_mm.y, l.point_mm.z, l.direction.x, l.direction.y,
-        l.direction.z, report.sight.rms_mm
+        "sight",
+        l.point_mm.x,
+        l.point_mm.y,
+        l.point_mm.z,
+        l.direction.x,
+        l.direction.y,
+        l.direction.z,
+        report.sight.rms_mm
     );
     Ok(())
 }
@@ -311,7 +327,11 @@ fn override_bars(aims: &mut AimsData, args: &CalibrateArgs) -> anyhow::Result<()
     Ok(())
 }
 
-fn system_of(stations: &[StationData], calibration: &Calibration, angle_sigma_rad: f64) -> SystemData {
+fn system_of(
+    stations: &[StationData],
+    calibration: &Calibration,
+    angle_sigma_rad: f64,
+) -> SystemData {
     SystemData {
         system: MeasuringSystem {
             stations: stations
@@ -461,11 +481,22 @@ fn report_calibration(
 }
 
 fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<()> {
-    let aims = files::parse_aims(&read(angles)?).with_context(|| format!("in {}", angles.display()))?;
+    let aims =
+        files::parse_aims(&read(angles)?).with_context(|| format!("in {}", angles.display()))?;
     let system = files::parse_system(&read(system_path)?)
         .with_context(|| format!("in {}", system_path.display()))?;
-    let names: Vec<&str> = system.system.stations.iter().map(|s| s.name.as_str()).collect();
-    if aims.stations.iter().map(String::as_str).ne(names.iter().copied()) {
+    let names: Vec<&str> = system
+        .system
+        .stations
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    if aims
+        .stations
+        .iter()
+        .map(String::as_str)
+        .ne(names.iter().copied())
+    {
         bail!(
             "{} is for stations [{}] but {} has [{}]",
             angles.display(),
@@ -480,14 +511,15 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
     };
     let set = readings.to_aim_set(&system.readings)?;
     let (points, joint) = system.system.measure(&set.aims())?;
-    let lengths: Vec<(usize, usize, f64, f64, Option<f64>, Option<f64>)> = aims
+    // (bar, measured length mm, its 1σ mm)
+    let lengths: Vec<(&files::BarData, f64, f64)> = aims
         .bars
         .iter()
         .map(|bar| {
             let [a, b] = bar.ends;
             let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
             let s = length_variance_mm2(&points, &joint, a, b).max(0.0).sqrt();
-            (a, b, l, s, bar.length_mm, bar.reference_mm)
+            (bar, l, s)
         })
         .collect();
     if json {
@@ -507,14 +539,14 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
             .collect();
         let ls: Vec<_> = lengths
             .iter()
-            .map(|(a, b, l, s, nominal, reference)| {
+            .map(|(bar, l, s)| {
                 json!({
-                    "ends": [aims.targets[*a].0, aims.targets[*b].0],
+                    "ends": (bar.ends.map(|k| aims.targets[k].0.clone())),
                     "length_mm": l,
                     "sigma_mm": s,
-                    "nominal_mm": nominal,
-                    "deviation_mm": nominal.map(|n| l - n),
-                    "reference_mm": reference,
+                    "nominal_mm": bar.length_mm,
+                    "deviation_mm": bar.length_mm.map(|n| l - n),
+                    "reference_mm": bar.reference_mm,
                 })
             })
             .collect();
@@ -532,14 +564,16 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
     if !lengths.is_empty() {
         println!("lengths (mm):");
     }
-    for (a, b, l, s, nominal, reference) in &lengths {
-        let mut dev = nominal.map_or(String::new(), |n| format!("  nominal {n:.3}, deviation {:+.3}", l - n));
-        if let Some(r) = reference {
+    for (bar, l, s) in &lengths {
+        let mut dev = bar.length_mm.map_or(String::new(), |n| {
+            format!("  nominal {n:.3}, deviation {:+.3}", l - n)
+        });
+        if let Some(r) = bar.reference_mm {
             dev.push_str(&format!("  reference {r:.3}"));
         }
         println!(
             "  {:>8}–{:<8} {l:.3} ± {s:.3}{dev}",
-            aims.targets[*a].0, aims.targets[*b].0
+            aims.targets[bar.ends[0]].0, aims.targets[bar.ends[1]].0
         );
     }
     Ok(())
@@ -547,9 +581,12 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
 
 /// Runs `tscal simulate ntheo`: writes `left.json`, `right.json` (and `third.json`),
 /// `calibration-aims.json`, `validation-aims.json` and `truth.json` into the output directory.
-pub fn run_simulate(args: SimulateNtheoArgs) -> anyhow::Result<()> {
+pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
     if !(args.sigma_deg >= 0.0 && args.sigma_deg.is_finite()) {
-        bail!("--sigma-deg {} must be a non-negative number", args.sigma_deg);
+        bail!(
+            "--sigma-deg {} must be a non-negative number",
+            args.sigma_deg
+        );
     }
     let config = SimConfig {
         angle_sigma_rad: args.sigma_deg.to_radians(),
@@ -580,7 +617,10 @@ pub fn run_simulate(args: SimulateNtheoArgs) -> anyhow::Result<()> {
             covariance: None,
             readings: ReadingConvention::default(),
         };
-        write(&args.out_dir.join(format!("{name}.json")), &files::write_station(&data))?;
+        write(
+            &args.out_dir.join(format!("{name}.json")),
+            &files::write_station(&data),
+        )?;
     }
     let sigma = config.angle_sigma_rad;
     write(
@@ -613,7 +653,10 @@ pub fn run_simulate(args: SimulateNtheoArgs) -> anyhow::Result<()> {
             })
             .collect(),
     };
-    write(&args.out_dir.join("truth.json"), &serde_json::to_string_pretty(&truth)?)?;
+    write(
+        &args.out_dir.join("truth.json"),
+        &serde_json::to_string_pretty(&truth)?,
+    )?;
     println!(
         "wrote {} stations, {} calibration and {} validation targets to {}",
         run.stations.len(),

@@ -80,7 +80,9 @@ pub enum CalibrateError {
         count: usize,
     },
     /// Fewer bars than needed to fix the scale (none given, or too few left after rejection).
-    #[error("{remaining} bar(s) left (of {given}; {rejected} rejected), at least {needed} needed to fix the scale")]
+    #[error(
+        "{remaining} bar(s) left (of {given}; {rejected} rejected), at least {needed} needed to fix the scale"
+    )]
     TooFewBars {
         /// Bars given.
         given: usize,
@@ -295,7 +297,10 @@ impl Problem for BundleProblem<'_> {
             let diff = p.points_mm[a] - p.points_mm[b];
             let norm = diff.norm();
             if norm < 1e-9 {
-                return Err(EvalError::at_block(base + k, "both ends of a bar at one point"));
+                return Err(EvalError::at_block(
+                    base + k,
+                    "both ends of a bar at one point",
+                ));
             }
             residuals[base + k] = (norm - length) / sigma;
             if let Some(jac) = jacobian.as_mut() {
@@ -326,7 +331,13 @@ impl Problem for BundleProblem<'_> {
             .points_mm
             .iter()
             .enumerate()
-            .map(|(k, x)| x + Vector3::new(delta[base + 3 * k], delta[base + 3 * k + 1], delta[base + 3 * k + 2]))
+            .map(|(k, x)| {
+                x + Vector3::new(
+                    delta[base + 3 * k],
+                    delta[base + 3 * k + 1],
+                    delta[base + 3 * k + 2],
+                )
+            })
             .collect();
         State { poses, points_mm }
     }
@@ -414,7 +425,9 @@ pub fn calibrate(
     } else {
         adjust(stations, aims, &lines, &names, &kept, full.state, options)?
     };
-    Ok(report(stations, aims, &lines, &kept, &screening, fixed, sigma))
+    Ok(report(
+        stations, aims, &lines, &kept, &screening, fixed, sigma,
+    ))
 }
 
 /// A bar's screening outcome: its length from an adjustment that leaves it out, minus its
@@ -443,7 +456,15 @@ fn screen_bars(
         let mut worst: Option<(usize, f64)> = None;
         for &bar in &kept {
             let others: Vec<usize> = kept.iter().copied().filter(|&k| k != bar).collect();
-            let loo = adjust(stations, aims, lines, names, &others, full.state.clone(), options)?;
+            let loo = adjust(
+                stations,
+                aims,
+                lines,
+                names,
+                &others,
+                full.state.clone(),
+                options,
+            )?;
             let b = &aims.bars[bar];
             let (length, var) = loo.length_mm(b.ends[0], b.ends[1], stations.len());
             let s = Screening {
@@ -492,9 +513,16 @@ fn initial_state(
                 Some((a, c, b.length_mm))
             })
             .collect();
-        poses.push(initial_pose(k, (c0, station_centre(station)), &pairs, &bars)?);
+        poses.push(initial_pose(
+            k,
+            (c0, station_centre(station)),
+            &pairs,
+            &bars,
+        )?);
     }
-    let all_poses: Vec<Pose> = std::iter::once(Pose::identity()).chain(poses.iter().copied()).collect();
+    let all_poses: Vec<Pose> = std::iter::once(Pose::identity())
+        .chain(poses.iter().copied())
+        .collect();
     let points_mm = aims
         .targets
         .iter()
@@ -505,11 +533,11 @@ fn initial_state(
                 .zip(&all_poses)
                 .filter_map(|(line, pose)| line.map(|line| pose.line_to_first(&line)))
                 .collect();
-            triangulate(&in_first)
-                .map(|h| h.point_mm)
-                .map_err(|_| CalibrateError::ParallelSightLines {
+            triangulate(&in_first).map(|h| h.point_mm).map_err(|_| {
+                CalibrateError::ParallelSightLines {
                     name: t.name.clone(),
-                })
+                }
+            })
         })
         .collect::<Result<_, _>>()?;
     Ok(State { poses, points_mm })
@@ -567,15 +595,18 @@ fn adjust(
             let (_, rates) = stations[s].sight_line_with_rates(angles);
             let along = line.station_of(&x_in_station);
             // How the line's crossing with the plane across it at the target moves per radian.
-            let m_theta = -(across.transpose() * (rates.point_dtheta_mm + rates.direction_dtheta * along));
-            let m_phi = -(across.transpose() * (rates.point_dphi_mm + rates.direction_dphi * along));
+            let m_theta =
+                -(across.transpose() * (rates.point_dtheta_mm + rates.direction_dtheta * along));
+            let m_phi =
+                -(across.transpose() * (rates.point_dphi_mm + rates.direction_dphi * along));
             let m = Matrix2::from_columns(&[m_theta, m_phi]) * options.angle_sigma_rad;
-            let whiten = m.try_inverse().filter(|_| m.determinant().abs() > 1e-12 * m.norm_squared()).ok_or_else(|| {
-                CalibrateError::InsensitiveAim {
+            let whiten = m
+                .try_inverse()
+                .filter(|_| m.determinant().abs() > 1e-12 * m.norm_squared())
+                .ok_or_else(|| CalibrateError::InsensitiveAim {
                     name: names[t].clone(),
                     station: s,
-                }
-            })?;
+                })?;
             observations.push(Observation {
                 target: t,
                 station: s,
@@ -644,7 +675,10 @@ fn report(
             TargetReport {
                 point_mm: *x,
                 covariance_mm2: adjusted.point_covariance(t, t, n),
-                distances_mm: in_first.iter().map(|l| l.map(|l| l.distance_to(x))).collect(),
+                distances_mm: in_first
+                    .iter()
+                    .map(|l| l.map(|l| l.distance_to(x)))
+                    .collect(),
                 miss_mm: triangulate(&present).map_or(f64::NAN, |h| h.miss_mm),
             }
         })
@@ -707,16 +741,29 @@ mod tests {
     fn noise_free_aims_recover_the_poses_and_targets_exactly() {
         for three in [false, true] {
             let run = noise_free(three);
-            let cal = calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
+            let cal =
+                calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
             for (est, truth) in cal.poses.iter().zip(&run.truth_poses) {
-                assert!(rotation_error_rad(est, truth) < 1e-10, "{}", rotation_error_rad(est, truth));
+                assert!(
+                    rotation_error_rad(est, truth) < 1e-10,
+                    "{}",
+                    rotation_error_rad(est, truth)
+                );
                 let dt = (est.translation_mm - truth.translation_mm).norm();
                 assert!(dt < 1e-9, "translation off by {dt} mm");
             }
             for (t, x) in cal.targets.iter().zip(&run.calibration_truth_mm) {
-                assert!((t.point_mm - x).norm() < 1e-9, "{}", (t.point_mm - x).norm());
+                assert!(
+                    (t.point_mm - x).norm() < 1e-9,
+                    "{}",
+                    (t.point_mm - x).norm()
+                );
             }
-            assert!(cal.bars.iter().all(|b| !b.rejected && b.error_mm.abs() < 1e-9));
+            assert!(
+                cal.bars
+                    .iter()
+                    .all(|b| !b.rejected && b.error_mm.abs() < 1e-9)
+            );
         }
     }
 
@@ -732,8 +779,17 @@ mod tests {
         })
         .unwrap();
         let cal = calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
-        let rejected: Vec<usize> = cal.bars.iter().filter(|b| b.rejected).map(|b| b.index).collect();
-        let screen: Vec<_> = cal.bars.iter().map(|b| (b.screening_error_mm, b.screening_sigma_mm)).collect();
+        let rejected: Vec<usize> = cal
+            .bars
+            .iter()
+            .filter(|b| b.rejected)
+            .map(|b| b.index)
+            .collect();
+        let screen: Vec<_> = cal
+            .bars
+            .iter()
+            .map(|b| (b.screening_error_mm, b.screening_sigma_mm))
+            .collect();
         assert_eq!(rejected, vec![2], "{screen:?}");
     }
 
@@ -756,7 +812,10 @@ mod tests {
             Err(CalibrateError::TooFewBars { remaining: 0, .. })
         ));
         // Fewer bars than asked for.
-        let strict = BundleOptions { min_bars: 5, ..BundleOptions::default() };
+        let strict = BundleOptions {
+            min_bars: 5,
+            ..BundleOptions::default()
+        };
         assert!(matches!(
             calibrate(&run.stations, &run.calibration, &strict),
             Err(CalibrateError::TooFewBars { needed: 5, .. })
@@ -767,7 +826,10 @@ mod tests {
         few.bars.truncate(3);
         assert!(matches!(
             calibrate(&run.stations, &few, &options),
-            Err(CalibrateError::Start(RelativeError::TooFewCommonTargets { found: 6, .. }))
+            Err(CalibrateError::Start(RelativeError::TooFewCommonTargets {
+                found: 6,
+                ..
+            }))
         ));
         // Station files that do not match the aims.
         assert!(matches!(

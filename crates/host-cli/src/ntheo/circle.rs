@@ -6,7 +6,9 @@
 use faer::MatMut;
 use nalgebra::{Matrix3, Unit, Vector3};
 
-use super::fit::{Circle, FitError, fit_circle_closed_form, orient_by_rotation_sense, tangent_basis};
+use super::fit::{
+    Circle, FitError, fit_circle_closed_form, orient_by_rotation_sense, tangent_basis,
+};
 use crate::lm::{self, EvalError, Options, Problem};
 
 /// Which criterion the circle fit minimises.
@@ -82,9 +84,16 @@ impl Problem for CircleProblem<'_> {
     }
 
     fn param_names(&self) -> Vec<String> {
-        ["centre.x_mm", "centre.y_mm", "centre.z_mm", "normal.a", "normal.b", "radius_mm"]
-            .map(String::from)
-            .to_vec()
+        [
+            "centre.x_mm",
+            "centre.y_mm",
+            "centre.z_mm",
+            "normal.a",
+            "normal.b",
+            "radius_mm",
+        ]
+        .map(String::from)
+        .to_vec()
     }
 
     fn evaluate(
@@ -108,12 +117,23 @@ impl Problem for CircleProblem<'_> {
             // ∂u/∂(centre, normal a, normal b, radius), 2 × 6.
             let du = [
                 [-n.x, -n.y, -n.z, rel.dot(&a), rel.dot(&b), 0.0],
-                [-e.x, -e.y, -e.z, -height * e.dot(&a), -height * e.dot(&b), -1.0],
+                [
+                    -e.x,
+                    -e.y,
+                    -e.z,
+                    -height * e.dot(&a),
+                    -height * e.dot(&b),
+                    -1.0,
+                ],
             ];
             // Residual w·u with w = (d/s)^((p−2)/2): Σ‖w u‖² = Σ d^p / s^(p−2).
             let d2 = u[0] * u[0] + u[1] * u[1];
             let half = 0.5 * (self.power - 2.0);
-            let w = if half == 0.0 { 1.0 } else { (d2.sqrt() / self.scale_mm).powf(half) };
+            let w = if half == 0.0 {
+                1.0
+            } else {
+                (d2.sqrt() / self.scale_mm).powf(half)
+            };
             residuals[2 * k] = w * u[0];
             residuals[2 * k + 1] = w * u[1];
             if let Some(jac) = jacobian.as_mut() {
@@ -141,8 +161,8 @@ impl Problem for CircleProblem<'_> {
     }
 
     fn tangent_magnitudes(&self, c: &Circle, magnitudes: &mut [f64]) {
-        for j in 0..3 {
-            magnitudes[j] = c.centre_mm[j].abs().max(1.0);
+        for (m, x) in magnitudes.iter_mut().zip(c.centre_mm.iter()) {
+            *m = x.abs().max(1.0);
         }
         magnitudes[3] = 1.0;
         magnitudes[4] = 1.0;
@@ -150,12 +170,17 @@ impl Problem for CircleProblem<'_> {
     }
 }
 
-fn run(problem: &CircleProblem<'_>, start: Circle, covariance: bool) -> Result<lm::Solution<Circle>, CircleError> {
+fn run(
+    problem: &CircleProblem<'_>,
+    start: Circle,
+    covariance: bool,
+) -> Result<lm::Solution<Circle>, CircleError> {
     let options = Options {
         covariance,
         ..Options::default()
     };
-    let solution = lm::solve(problem, start, &options).map_err(|e| CircleError::Solver(e.to_string()))?;
+    let solution =
+        lm::solve(problem, start, &options).map_err(|e| CircleError::Solver(e.to_string()))?;
     if let lm::Termination::EvaluationFailed(e) = &solution.termination {
         return Err(CircleError::Solver(e.to_string()));
     }
@@ -182,7 +207,9 @@ pub fn fit_circle(
         scale_mm: 1.0,
     };
     let ls = run(&least_squares, start, true)?;
-    let cov = ls.covariance.map_err(|e| CircleError::Solver(e.to_string()))?;
+    let cov = ls
+        .covariance
+        .map_err(|e| CircleError::Solver(e.to_string()))?;
     let mut circle = ls.params;
     if criterion == CircleCriterion::MinimumZone {
         for power in [4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0] {
@@ -254,7 +281,11 @@ mod tests {
         let mut points = trace(&truth, &angles);
         for (k, p) in points.iter_mut().enumerate() {
             let out = (*p - truth.centre_mm).normalize();
-            let bump = if k % 5 == 0 { 3e-3 } else { 1e-3 * (k as f64 * 1.7).sin() };
+            let bump = if k % 5 == 0 {
+                3e-3
+            } else {
+                1e-3 * (k as f64 * 1.7).sin()
+            };
             *p += out * bump;
         }
         let ls = fit_circle(&points, &angles, CircleCriterion::LeastSquares).unwrap();

@@ -988,7 +988,12 @@ mod tests {
         let data = parse_aims(AIMS).unwrap();
         assert_eq!(
             data.bars,
-            vec![([0, 1], Some(900.081), DEFAULT_BAR_SIGMA_MM)]
+            vec![BarData {
+                ends: [0, 1],
+                length_mm: Some(900.081),
+                sigma_mm: DEFAULT_BAR_SIGMA_MM,
+                reference_mm: None
+            }]
         );
         assert!(data.targets[1].1[1].is_none());
         let missing = AIMS.replace("[\"1\", \"2\"]", "[\"1\", \"3\"]");

@@ -43,7 +43,8 @@ pub fn calibrate_intrinsics(
     criterion: CircleCriterion,
 ) -> Result<(StationData, IntrinsicsReport), IntrinsicsError> {
     let circle = |axis: &'static str, (points, angles): &(Vec<_>, Vec<f64>)| {
-        fit_circle(points, angles, criterion).map_err(|source| IntrinsicsError::Circle { axis, source })
+        fit_circle(points, angles, criterion)
+            .map_err(|source| IntrinsicsError::Circle { axis, source })
     };
     let vertical = circle("vertical", &cmm.vertical_trace)?;
     let horizontal = circle("horizontal", &cmm.horizontal_trace)?;
@@ -56,7 +57,10 @@ pub fn calibrate_intrinsics(
     let mut covariance = IntrinsicsCovariance::zeros();
     for (k, (point, direction)) in [
         (vertical.centre_covariance_mm2, vertical.normal_covariance),
-        (horizontal.centre_covariance_mm2, horizontal.normal_covariance),
+        (
+            horizontal.centre_covariance_mm2,
+            horizontal.normal_covariance,
+        ),
         (
             sight.covariance.fixed_view::<3, 3>(0, 0).into_owned(),
             sight.covariance.fixed_view::<3, 3>(3, 3).into_owned(),
@@ -65,8 +69,12 @@ pub fn calibrate_intrinsics(
     .iter()
     .enumerate()
     {
-        covariance.fixed_view_mut::<3, 3>(6 * k, 6 * k).copy_from(point);
-        covariance.fixed_view_mut::<3, 3>(6 * k + 3, 6 * k + 3).copy_from(direction);
+        covariance
+            .fixed_view_mut::<3, 3>(6 * k, 6 * k)
+            .copy_from(point);
+        covariance
+            .fixed_view_mut::<3, 3>(6 * k + 3, 6 * k + 3)
+            .copy_from(direction);
     }
     Ok((
         StationData {
