@@ -90,3 +90,57 @@ pub fn calibrate_intrinsics(
         },
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::line::Line;
+    use super::super::sim::table1_left;
+    use super::*;
+    use nalgebra::Vector3;
+
+    /// A bead at `bead_mm` probed as the table turns about `axis` through `angles_rad`.
+    fn bead_trace(axis: &Line, bead_mm: Vector3<f64>, angles_rad: &[f64]) -> Vec<Vector3<f64>> {
+        let bead = Line::new(bead_mm, Vector3::x_axis());
+        angles_rad
+            .iter()
+            .map(|a| bead.rotated_about(axis, *a).point_mm)
+            .collect()
+    }
+
+    #[test]
+    fn noise_free_cmm_data_give_back_the_station() {
+        let truth = table1_left();
+        let angles: Vec<f64> = (0..24).map(|k| f64::from(k) * 15f64.to_radians()).collect();
+        let pitch: Vec<f64> = (0..13)
+            .map(|k| f64::from(k - 6) * 5f64.to_radians())
+            .collect();
+        let vertical = bead_trace(&truth.vertical, Vector3::new(120.0, -300.0, 40.0), &angles);
+        let horizontal = bead_trace(
+            &truth.horizontal,
+            Vector3::new(-260.0, -800.0, 60.0),
+            &pitch,
+        );
+        let beam_spots = (0..8)
+            .map(|k| {
+                truth.sight.point_mm + truth.sight.direction.into_inner() * (100.0 * f64::from(k))
+            })
+            .collect();
+        let cmm = CmmData {
+            station: "left".into(),
+            vertical_trace: (vertical, angles),
+            horizontal_trace: (horizontal, pitch),
+            beam_spots,
+        };
+        let (data, report) = calibrate_intrinsics(&cmm, CircleCriterion::LeastSquares).unwrap();
+        for (fit, want) in [
+            (data.station.vertical, truth.vertical),
+            (data.station.horizontal, truth.horizontal),
+            (data.station.sight, truth.sight),
+        ] {
+            assert!((fit.direction.into_inner() - want.direction.into_inner()).norm() < 1e-10);
+            assert!(fit.distance_to(&want.point_mm) < 1e-8);
+        }
+        assert!(report.vertical.max_mm < 1e-9 && report.sight.rms_mm < 1e-9);
+        assert!(data.covariance.is_some());
+    }
+}
