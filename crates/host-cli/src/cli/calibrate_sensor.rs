@@ -8,7 +8,9 @@ use crate::sensor::calibrate::{CalibrationOptions, Outliers, calibrate};
 use crate::sensor::file::CalibrationFile;
 use crate::sensor::report::CalibrationReport;
 
-/// Calibrate the attitude sensor: the imaging model by Levenberg–Marquardt ([G] Eqs. 11–14),
+/// Calibrate the attitude sensor from a dataset ([G] §3).
+///
+/// Fits the imaging model by Levenberg–Marquardt ([G] Eqs. 11–14),
 /// the inclinometer by Procrustes ([G] Eqs. 15–20), c_from_i by [G] Eq. 21. Writes the
 /// calibration file and prints every parameter with its σ, the residuals and the verdict. Fails
 /// (exit 1, no file written) when the fit is inconsistent with the dataset's stated noise.
@@ -27,6 +29,10 @@ pub struct CalibrateSensorArgs {
     /// whose residual exceeds 5·√2 σ of the stated spot noise, and the rest is refitted.
     #[arg(long)]
     pub keep_outliers: bool,
+    /// Also write the imaging least-squares problem (observations as the LM sees them, the
+    /// closed-form start, the solution) to this file, for external solvers (`bench/`).
+    #[arg(long, value_name = "PROBLEM.json")]
+    pub write_problem: Option<PathBuf>,
     /// Print the report as JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -56,6 +62,11 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
             "{}: the fit is bad, no calibration written: {problem}",
             args.dataset.display()
         );
+    }
+    if let Some(path) = &args.write_problem {
+        let problem = crate::sensor::problem_file::problem_file(&loaded.run, &calibration)?;
+        std::fs::write(path, tscal_dataset::to_pretty_json(&problem))
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     let file = CalibrationFile::new(
         &calibration,

@@ -6,7 +6,9 @@ use anyhow::Context;
 
 use crate::sensor::file::CalibrationFile;
 
-/// Convert a calibration file to the sensor's flash blob (tscal-core `calibration`, format
+/// Convert a calibration file to the sensor's flash blob.
+///
+/// The blob is tscal-core's calibration record (tscal-core `calibration`, format
 /// version 1: 160 bytes, little-endian, CRC-32 protected).
 #[derive(Debug, Clone, clap::Args)]
 pub struct ExportArgs {

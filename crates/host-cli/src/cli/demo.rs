@@ -14,9 +14,11 @@ use crate::sensor::report::{CalibrationReport, VerificationReport};
 use crate::sensor::truth::{TruthLine, parameter_errors};
 use crate::sensor::verify::verify_variants;
 
-/// Simulate the bench of [G] §4 at the paper's noise (208 imaging, 25 inclinometer and 27
-/// verification positions; spot 0.164 px, inclinometer 0.0025°, table and station 1″), calibrate
-/// it, verify it, and print both reports with the paper's Table 1 and Figs. 7–8 figures and the
+/// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
+///
+/// Simulates the bench of [G] §4 at the paper's noise (208 imaging, 25 inclinometer and 27
+/// verification positions; spot 0.164 px, inclinometer 0.0025°, table and station 1″), calibrates
+/// it, verifies it, and prints both reports with the paper's Table 1 and Figs. 7–8 figures and the
 /// error of every parameter against the simulation's truth, in units of its own σ.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DemoArgs {

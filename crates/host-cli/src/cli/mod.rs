@@ -15,15 +15,16 @@ pub mod calibration_export;
 pub mod demo;
 pub mod ntheo;
 pub mod report;
+pub mod simulate_sensor;
 pub mod verify_sensor;
 
 /// tscal: calibration and verification of the total-station attitude sensor (Gao et al. 2017)
 /// and of the N-theodolite system (Wu et al. 2016).
 ///
-/// Angles are degrees and lengths metres in every option and output unless the option's name
-/// says otherwise (`--spot-sigma-px`).
+/// Units are in the names of the options (`--distance-m`, `--spot-sigma-px`) and of every field
+/// of the files and of the `--json` output; text reports state them beside each figure.
 #[derive(Debug, Parser)]
-#[command(name = "tscal", version, about, long_about = None, propagate_version = true)]
+#[command(name = "tscal", version, propagate_version = true)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -33,6 +34,9 @@ pub struct Cli {
 /// The top-level commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Simulate a bench run with known truth.
+    #[command(subcommand)]
+    Simulate(SimulateCommand),
     /// Compute a calibration from a rotary-table run.
     #[command(subcommand)]
     Calibrate(CalibrateCommand),
@@ -45,7 +49,6 @@ pub enum Command {
     /// Write reports and plots.
     #[command(subcommand)]
     Report(ReportCommand),
-    /// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
     Demo(demo::DemoArgs),
     /// The N-theodolite system ([W]): intrinsics from CMM data, extrinsics from scale bars,
     /// measurement.
@@ -63,37 +66,43 @@ pub enum SimulateCommand {
     Ntheo(ntheo::SimulateNtheoArgs),
 }
 
+// The subcommands' help (short and long) is the doc comment of their argument structs.
+
+/// `tscal simulate …`
+#[derive(Debug, Subcommand)]
+pub enum SimulateCommand {
+    /// Simulate the sensor's rotary-table runs of [G] §4 and write a dataset (and its truth).
+    Sensor(Box<simulate_sensor::SimulateSensorArgs>),
+}
+
 /// `tscal calibrate …`
 #[derive(Debug, Subcommand)]
 pub enum CalibrateCommand {
-    /// Calibrate the attitude sensor from a dataset ([G] §3).
     Sensor(calibrate_sensor::CalibrateSensorArgs),
 }
 
 /// `tscal verify …`
 #[derive(Debug, Subcommand)]
 pub enum VerifyCommand {
-    /// Verify a sensor calibration at the dataset's verification positions ([G] §4).
     Sensor(verify_sensor::VerifySensorArgs),
 }
 
 /// `tscal calibration …`
 #[derive(Debug, Subcommand)]
 pub enum CalibrationCommand {
-    /// Convert a calibration file to the sensor's flash blob.
     Export(calibration_export::ExportArgs),
 }
 
 /// `tscal report …`
 #[derive(Debug, Subcommand)]
 pub enum ReportCommand {
-    /// Calibration and verification report of the sensor, with plots.
     Sensor(report::ReportSensorArgs),
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: &Cli) -> anyhow::Result<()> {
     match &cli.command {
+        Command::Simulate(SimulateCommand::Sensor(args)) => simulate_sensor::run(args),
         Command::Calibrate(CalibrateCommand::Sensor(args)) => calibrate_sensor::run(args),
         Command::Verify(VerifyCommand::Sensor(args)) => verify_sensor::run(args),
         Command::Calibration(CalibrationCommand::Export(args)) => calibration_export::run(args),

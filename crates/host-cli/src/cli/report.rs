@@ -10,8 +10,10 @@ use crate::sensor::file::CalibrationFile;
 use crate::sensor::report::{CalibrationReport, VerificationReport};
 use crate::sensor::verify::verify_variants;
 
-/// Calibrate the dataset (as `tscal calibrate sensor` does, without writing a calibration
-/// file), verify it at the dataset's verification positions, print both reports and write the
+/// Calibration and verification reports of a dataset, with figures.
+///
+/// Calibrates the dataset (as `tscal calibrate sensor` does, without writing a calibration
+/// file), verifies it at the dataset's verification positions, prints both reports and writes the
 /// figures as SVG: spot residual vectors over the image, residual per position, and the yaw,
 /// pitch, roll deviations per verification position for the calibration and for the ideal
 /// parameters ([G] Figs. 7–8).

@@ -7,7 +7,9 @@ use anyhow::Context;
 use crate::sensor::file::CalibrationFile;
 use crate::sensor::verify::verify_variants;
 
-/// Verify a calibration: at every verification position of the dataset, the attitude from beam
+/// Verify a sensor calibration against the table ([G] §4).
+///
+/// At every verification position of the dataset, the attitude from beam
 /// and gravity (Wahba, [G] Eqs. 5–9) mapped back to table angles with the calibration's own
 /// link (θ₀ = φ̂ − Hz₀, DESIGN §5), compared with the table's readings. Prints mean |dev|, RMS
 /// and max of yaw, pitch and roll (degrees) for the calibration and, labelled, for the ideal

@@ -10,6 +10,7 @@
 //! - [`calibrate`]: the whole calibration and its verdict ([G] §3, Eq. 21);
 //! - [`dataset`]: a `tscal-dataset` file to a run;
 //! - [`file`]: the calibration file and its conversion to the core's flash record;
+//! - [`problem_file`]: the imaging problem written out for external solvers (bench/);
 //! - [`verify`]: attitude against the table ([G] §4, DESIGN §5);
 //! - [`report`]: the reports, as records and as text;
 //! - [`rotation`]: rotation vectors of small rotations, robust to rounding;
@@ -23,6 +24,7 @@ pub mod imaging;
 pub mod imaging_problem;
 pub mod inclinometer;
 pub mod initial;
+pub mod problem_file;
 pub mod procrustes;
 pub mod report;
 pub mod rotation;
