@@ -49,21 +49,12 @@ pub enum Command {
     /// Write reports and plots.
     #[command(subcommand)]
     Report(ReportCommand),
+    /// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
     Demo(demo::DemoArgs),
     /// The N-theodolite system ([W]): intrinsics from CMM data, extrinsics from scale bars,
     /// measurement.
     #[command(subcommand)]
     Ntheo(ntheo::NtheoCommand),
-    /// Write simulated data with its truth.
-    #[command(subcommand)]
-    Simulate(SimulateCommand),
-}
-
-/// `tscal simulate …`
-#[derive(Debug, Subcommand)]
-pub enum SimulateCommand {
-    /// The N-theodolite simulation of [W] §V A.
-    Ntheo(ntheo::SimulateNtheoArgs),
 }
 
 // The subcommands' help (short and long) is the doc comment of their argument structs.
@@ -73,6 +64,8 @@ pub enum SimulateCommand {
 pub enum SimulateCommand {
     /// Simulate the sensor's rotary-table runs of [G] §4 and write a dataset (and its truth).
     Sensor(Box<simulate_sensor::SimulateSensorArgs>),
+    /// The N-theodolite simulation of [W] §V A.
+    Ntheo(ntheo::SimulateNtheoArgs),
 }
 
 /// `tscal calibrate …`
