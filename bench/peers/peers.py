@@ -184,9 +184,10 @@ def main():
     for r in rows:
         print("| " + " | ".join(r) + " |")
     print()
-    print("Spreads (tscal, ns per item min/median/max):")
+    print("Spreads (tscal, wall ns per item min/median/max; CPU ns per item, 10 ms tick resolution):")
     for name, r in ours.items():
-        print(f"- {name}: {r['ns_per_item_min']:.1f} / {r['ns_per_item_median']:.1f} / {r['ns_per_item_max']:.1f}")
+        print(f"- {name}: {r['ns_per_item_min']:.1f} / {r['ns_per_item_median']:.1f} / {r['ns_per_item_max']:.1f};"
+              f" CPU {r['cpu_ns_per_item']:.1f}")
 
 
 if __name__ == "__main__":
