@@ -6,3 +6,4 @@ pub mod lm;
 pub mod ntheo;
 pub mod report;
 pub mod sensor;
+pub mod acquire;
