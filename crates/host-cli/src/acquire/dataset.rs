@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use tscal_dataset::{DatasetError, SensorDataset};
 
 use super::plan::RunKind;
-use super::recording::{Recovered, RecordingError, read_recording};
+use super::recording::{RecordingError, Recovered, read_recording};
 
 /// The first bytes of every MCAP file.
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -22,7 +22,9 @@ pub enum LoadError {
     #[error(transparent)]
     Recording(#[from] RecordingError),
     /// The recording has no default-pose record: it was cut off before its first position.
-    #[error("{path}: the recording holds no position (it stopped before the default pose was measured)")]
+    #[error(
+        "{path}: the recording holds no position (it stopped before the default pose was measured)"
+    )]
     NoDefaultPose {
         /// The file.
         path: PathBuf,
@@ -41,7 +43,10 @@ pub enum LoadError {
 /// The dataset a recording holds: the plan's sensor design and accuracies and every
 /// completed position in its run. A cut-off recording gives the positions before the cut; it
 /// is validated like a JSON dataset (`docs/dataset.md`).
-pub fn dataset_of_recording(recovered: &Recovered, path: &Path) -> Result<SensorDataset, LoadError> {
+pub fn dataset_of_recording(
+    recovered: &Recovered,
+    path: &Path,
+) -> Result<SensorDataset, LoadError> {
     let mut positions = recovered.positions.iter();
     let default_pose = positions
         .find(|p| p.run == RunKind::Default)

@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 
 use tscal_core::link::{Command, RawWindow, SensorMessage, StatusCode};
 use tscal_drivers::geocom::rpc::{
-    DoMeasure, FineAdjust, GetFullMeas, GetInstrumentName, GetInstrumentNo, GetSwVersion,
-    IncMode, LockIn, LockStatus, MeasurePrg, ReadLockStatus, SetUserAtrState, SetUserLockState,
+    DoMeasure, FineAdjust, GetFullMeas, GetInstrumentName, GetInstrumentNo, GetSwVersion, IncMode,
+    LockIn, LockStatus, MeasurePrg, ReadLockStatus, SetUserAtrState, SetUserLockState,
 };
 use tscal_drivers::geocom::{GeoComClient, GeoComError};
 use tscal_drivers::sensor_link::{SensorLink, SensorLinkError, SensorLinkFailure};
@@ -45,7 +45,11 @@ pub struct ExchangeFailure {
 
 impl std::fmt::Display for ExchangeFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {} (request `{}`, ", self.instrument, self.reason, self.request)?;
+        write!(
+            f,
+            "{}: {} (request `{}`, ",
+            self.instrument, self.reason, self.request
+        )?;
         if self.reply.is_empty() {
             write!(f, "no reply)")
         } else {
@@ -70,7 +74,10 @@ impl ExchangeFailure {
 }
 
 fn transport_is_transient(e: &TransportError) -> bool {
-    matches!(e, TransportError::TimedOut { .. } | TransportError::Overlong { .. })
+    matches!(
+        e,
+        TransportError::TimedOut { .. } | TransportError::Overlong { .. }
+    )
 }
 
 impl From<&GeoComError> for ExchangeFailure {
@@ -193,10 +200,13 @@ impl<P: Port> Station for GeoComClient<P> {
                 inc_mode: IncMode::Auto,
             })
             .map_err(|e| ExchangeFailure::from(&e))?;
-        Ok(reply.value.slope_distance_m.map(|slope_distance_m| StationSample {
-            angles: reply.value.angles,
-            slope_distance_m,
-        }))
+        Ok(reply
+            .value
+            .slope_distance_m
+            .map(|slope_distance_m| StationSample {
+                angles: reply.value.angles,
+                slope_distance_m,
+            }))
     }
 }
 
@@ -267,7 +277,12 @@ impl<P: Port> Sensor for SensorLink<P> {
     fn raw_window(&mut self) -> Result<Option<RawWindow>, ExchangeFailure> {
         match self.request_raw_window() {
             Ok(window) => Ok(Some(window)),
-            Err(e) if matches!(e.kind, SensorLinkFailure::Refused(StatusCode::RawWindowUnavailable)) => {
+            Err(e)
+                if matches!(
+                    e.kind,
+                    SensorLinkFailure::Refused(StatusCode::RawWindowUnavailable)
+                ) =>
+            {
                 Ok(None)
             }
             Err(e) => Err(ExchangeFailure::from(&e)),

@@ -32,6 +32,20 @@ pub use recording::{Recovered, read_recording};
 pub use sequencer::{AcquireError, Instruments, Outcome, Progress};
 
 use instruments::{Inclinometer, RotaryTable, Sensor, Station};
+use serialport::TTYPort;
+use tscal_drivers::geocom::GeoComClient;
+use tscal_drivers::inclinometer::modbus::ModbusInclinometer;
+use tscal_drivers::sensor_link::SensorLink;
+use tscal_drivers::table::zaber::ZaberTable;
+
+/// The drivers of a bench on serial ports (or pty pairs): GeoCOM, Zaber ASCII, Modbus RTU and
+/// the sensor link.
+pub type SerialInstruments = Instruments<
+    GeoComClient<TTYPort>,
+    ZaberTable<TTYPort>,
+    ModbusInclinometer<TTYPort>,
+    SensorLink<TTYPort>,
+>;
 use recording::{RecordingError, RecordingWriter};
 
 /// Where a run writes, and what it continues.
@@ -67,7 +81,7 @@ where
         .identity()
         .map_err(|failure| AcquireError::Instrument {
             position: "setup".into(),
-            failure,
+            failure: Box::new(failure),
             attempts: 1,
         })?;
     let mut identities = descriptions.clone();

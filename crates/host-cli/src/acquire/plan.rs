@@ -117,7 +117,9 @@ pub enum PlanError {
         source: serde_json::Error,
     },
     /// `format` or `version` is not this crate's.
-    #[error("{path}: format `{format}` version {version}, expected `{PLAN_FORMAT}` version {PLAN_VERSION}")]
+    #[error(
+        "{path}: format `{format}` version {version}, expected `{PLAN_FORMAT}` version {PLAN_VERSION}"
+    )]
     Header {
         /// The file.
         path: String,
@@ -279,7 +281,11 @@ mod tests {
         let plan = Plan::paper().unwrap();
         let runs = &plan.runs;
         assert_eq!(
-            (runs.imaging.len(), runs.inclinometer.len(), runs.verification.len()),
+            (
+                runs.imaging.len(),
+                runs.inclinometer.len(),
+                runs.verification.len()
+            ),
             (208, 25, 27)
         );
         assert_eq!(plan.positions().len(), 1 + 208 + 25 + 27);
@@ -291,7 +297,10 @@ mod tests {
         let mut plan = Plan::paper().unwrap();
         plan.runs.inclinometer[4].beta_deg = f64::NAN;
         let e = plan.check("p.json").unwrap_err();
-        assert!(e.to_string().contains("runs.inclinometer[4].beta_deg"), "{e}");
+        assert!(
+            e.to_string().contains("runs.inclinometer[4].beta_deg"),
+            "{e}"
+        );
         let mut plan = Plan::paper().unwrap();
         plan.samples_per_position = 0;
         let e = Plan::parse(&plan.to_json(), "p.json").unwrap_err();

@@ -44,7 +44,7 @@ pub enum RecordingError {
         path: PathBuf,
         /// The writer's error.
         #[source]
-        source: mcap::McapError,
+        source: Box<mcap::McapError>,
     },
     /// Not an MCAP file at all (no magic, or the header is unreadable).
     #[error("{path}: not an MCAP recording: {source}")]
@@ -53,11 +53,13 @@ pub enum RecordingError {
         path: PathBuf,
         /// The reader's error.
         #[source]
-        source: mcap::McapError,
+        source: Box<mcap::McapError>,
     },
     /// The readable part holds no plan: the file was cut off before its metadata, or was not
     /// written by `tscal acquire`.
-    #[error("{path}: no `{PLAN_METADATA}` metadata: not a tscal recording, or cut off at its start")]
+    #[error(
+        "{path}: no `{PLAN_METADATA}` metadata: not a tscal recording, or cut off at its start"
+    )]
     NoPlan {
         /// The file.
         path: PathBuf,
@@ -69,7 +71,7 @@ pub enum RecordingError {
         path: PathBuf,
         /// What is wrong with it.
         #[source]
-        source: PlanError,
+        source: Box<PlanError>,
     },
     /// A `/position` message is not a position record.
     #[error("{path}: message #{index} on /position: {source}")]
@@ -121,7 +123,7 @@ impl RecordingWriter {
         })?;
         let mcap_error = |source| RecordingError::Mcap {
             path: path.to_owned(),
-            source,
+            source: Box::new(source),
         };
         let mut writer = mcap::WriteOptions::new()
             .compression(None)
@@ -164,7 +166,7 @@ impl RecordingWriter {
     fn mcap_error(&self, source: mcap::McapError) -> RecordingError {
         RecordingError::Mcap {
             path: self.path.clone(),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -288,11 +290,12 @@ pub fn read_recording(path: &Path) -> Result<Recovered, RecordingError> {
 
 /// [`read_recording`] over bytes in memory; `path` only names the file in errors.
 pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, RecordingError> {
-    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|source| RecordingError::NotMcap {
+    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into()).map_err(
+        |source| RecordingError::NotMcap {
             path: path.to_owned(),
-            source,
-        })?;
+            source: Box::new(source),
+        },
+    )?;
     let mut topics: BTreeMap<u16, Topic> = BTreeMap::new();
     let mut plan_json = None;
     let mut instruments = BTreeMap::new();
@@ -305,7 +308,7 @@ pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, Recording
             Err(e) if index == 0 => {
                 return Err(RecordingError::NotMcap {
                     path: path.to_owned(),
-                    source: e,
+                    source: Box::new(e),
                 });
             }
             Err(e) => {
@@ -347,7 +350,7 @@ pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, Recording
     let plan = Plan::parse(&plan_json, &path.display().to_string()).map_err(|source| {
         RecordingError::Plan {
             path: path.to_owned(),
-            source,
+            source: Box::new(source),
         }
     })?;
     let last_done = messages

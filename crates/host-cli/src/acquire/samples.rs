@@ -60,7 +60,7 @@ mod tests {
     fn identical_readings_average_to_themselves_with_no_spread() {
         let a = average(&[1.234_567_890_123, 1.234_567_890_123, 1.234_567_890_123]).unwrap();
         assert_eq!(a.mean.to_bits(), 1.234_567_890_123f64.to_bits());
-        assert_eq!(a.std, 0.0);
+        assert_eq!(a.std.to_bits(), 0f64.to_bits());
         assert!(average(&[]).is_none());
     }
 

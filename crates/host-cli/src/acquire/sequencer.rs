@@ -13,9 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
 use tscal_core::link::RawWindow;
-use tscal_dataset::{
-    InclinometerReading, Position, Spot, StationReading, TableAnglesDeg,
-};
+use tscal_dataset::{InclinometerReading, Position, Spot, StationReading, TableAnglesDeg};
 
 use super::instruments::{
     ExchangeFailure, Inclinometer, RotaryTable, Sensor, SensorSample, Station, StationSample,
@@ -46,12 +44,14 @@ pub struct Instruments<S, T, I, C> {
 pub enum AcquireError {
     /// An instrument failed and retrying did not help (or could not: the port closed, the
     /// command was refused, the prism cannot be found).
-    #[error("{position}: {failure} — after {attempts} attempt(s); the positions before it are recorded")]
+    #[error(
+        "{position}: {failure} — after {attempts} attempt(s); the positions before it are recorded"
+    )]
     Instrument {
         /// The position (`imaging #17 (α 5°, β −12°, γ 0°)`), or `setup` before the first.
         position: String,
         /// The last failure.
-        failure: ExchangeFailure,
+        failure: Box<ExchangeFailure>,
         /// How many times the exchange was tried.
         attempts: u32,
     },
@@ -208,10 +208,7 @@ where
 {
     let positions = plan.positions();
     progress.start(positions.len(), already_done.min(positions.len()));
-    let mut sequencer = Sequencer {
-        instruments,
-        plan,
-    };
+    let mut sequencer = Sequencer { instruments, plan };
     sequencer.retry("setup", |i| i.station.prepare())?;
     sequencer.retry("setup", |i| i.sensor.ping())?;
     let mut recorded = 0;
@@ -266,7 +263,7 @@ where
                 Err(failure) => {
                     return Err(AcquireError::Instrument {
                         position: position.to_owned(),
-                        failure,
+                        failure: Box::new(failure),
                         attempts,
                     });
                 }
@@ -439,13 +436,13 @@ where
                 None => {
                     return Err(AcquireError::Instrument {
                         position: label.to_owned(),
-                        failure: ExchangeFailure {
+                        failure: Box::new(ExchangeFailure {
                             instrument: "total station".into(),
                             request: "TMC_GetFullMeas".into(),
                             reply: "angles only (TMC_ANGLE_OK)".into(),
                             reason: format!("the prism lock was lost {relocks} times"),
                             transient: false,
-                        },
+                        }),
                         attempts: relocks,
                     });
                 }
@@ -496,10 +493,7 @@ fn average_tilts(
         mean: 0.0,
         std: 0.0,
     };
-    let (eta, mu) = (
-        average(&eta).unwrap_or(none),
-        average(&mu).unwrap_or(none),
-    );
+    let (eta, mu) = (average(&eta).unwrap_or(none), average(&mu).unwrap_or(none));
     let saturate = |x: f64| {
         if out_of_range {
             x.clamp(-range_deg, range_deg)

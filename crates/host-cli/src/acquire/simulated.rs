@@ -2,20 +2,15 @@
 //! of `tscal-sim` over pseudo-terminal pairs, driven by the simulator's noisy bench
 //! ([`tscal_sim::Bench`]) for a seed, and the real drivers opened on their host ends.
 //!
-//! The bench measures once per table arrival, in the order the table arrives, so a simulated
-//! acquisition of [`Plan::of_simulation`] records the very readings `tscal simulate sensor`
-//! writes for the same seed (to the instruments' resolutions: the table's 1e-12 rad steps, the
-//! inclinometer's 1e-6° registers). Repeated samples at one position read the same values:
-//! the bench's noise is per position, so the recorded spread is 0.
+//! The instruments read the bench through its `BenchPhysics` implementation: every reading
+//! draws fresh noise, so the recorded spread is the simulated instruments' noise, and a
+//! simulated acquisition of [`Plan::of_simulation`](super::plan::Plan::of_simulation) is a
+//! statistically equivalent run of the dataset `tscal simulate sensor` writes for the same
+//! seed (same scene — mountings, intrinsics, positions — and same noise levels, other draws).
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use serialport::TTYPort;
-use tscal_core::camera::Pixel;
-use tscal_core::inclinometer::Tilt;
-use tscal_core::table::TableAngles;
-use tscal_dataset::Position;
 use tscal_drivers::geocom::{GeoComClient, GeoComConfig};
 use tscal_drivers::inclinometer::modbus::{
     AngleRegister, ModbusInclinometer, ModbusInclinometerConfig, RegisterFormat, RegisterMap,
@@ -23,18 +18,16 @@ use tscal_drivers::inclinometer::modbus::{
 };
 use tscal_drivers::modbus::ReadFunction;
 use tscal_drivers::sensor_link::{SensorLink, SensorLinkConfig};
+use tscal_drivers::table::TableTiming;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
 use tscal_drivers::transport::Transport;
 use tscal_sim::instruments::inclinometer::VirtualInclinometer;
 use tscal_sim::instruments::sensor::VirtualSensor;
 use tscal_sim::instruments::table::{VirtualTable, VirtualTableConfig};
 use tscal_sim::instruments::ts15::{Ts15, Ts15Identity};
-use tscal_sim::instruments::{
-    BenchPhysics, SharedPhysics, SpawnError, StationView, VirtualInstrument,
-};
+use tscal_sim::instruments::{SharedPhysics, SpawnError, VirtualInstrument};
 use tscal_sim::{Bench, SimConfig};
 
-use super::plan::PlannedPosition;
 use super::sequencer::Instruments;
 
 /// The simulated table controller's resolution, steps per radian.
@@ -47,12 +40,7 @@ const INCLINOMETER_DEG_PER_UNIT: f64 = 1e-6;
 const EXPOSURE_PERIOD: Duration = Duration::from_millis(5);
 
 /// The drivers of a simulated bench, each on the host end of its pty.
-pub type SimulatedInstruments = Instruments<
-    GeoComClient<TTYPort>,
-    ZaberTable<TTYPort>,
-    ModbusInclinometer<TTYPort>,
-    SensorLink<TTYPort>,
->;
+pub type SimulatedInstruments = super::SerialInstruments;
 
 /// The running virtual instruments (their threads stop when this is dropped) and their fault
 /// switches.
@@ -82,66 +70,6 @@ pub enum SimulatedError {
     RegisterMap,
 }
 
-/// The simulator's bench as the virtual instruments observe it: one noisy measurement per
-/// table arrival, read by every instrument until the next.
-struct RecordedBench {
-    bench: Bench,
-    next_id: u32,
-    range_deg: f64,
-    last: Option<Position>,
-}
-
-impl RecordedBench {
-    fn arrive(&mut self, commanded: &TableAngles) -> Option<Position> {
-        let id = self.next_id;
-        self.next_id += 1;
-        self.bench
-            .measure(id, commanded, "")
-            .ok()
-            .map(|m| m.position)
-    }
-}
-
-impl BenchPhysics for RecordedBench {
-    fn move_table(&mut self, commanded: &TableAngles) -> TableAngles {
-        self.last = self.arrive(commanded);
-        self.last
-            .as_ref()
-            .map_or(*commanded, |p| p.read.to_radians())
-    }
-
-    fn station_reading(&mut self) -> Option<StationView> {
-        let station = self.last.as_ref()?.station;
-        Some(StationView {
-            angles: station.angles(),
-            slope_distance_m: station.slope_distance_m,
-        })
-    }
-
-    fn tilt(&mut self) -> Tilt {
-        let Some(reading) = self.last.as_ref().map(|p| p.inclinometer) else {
-            return Tilt { eta: 0.0, mu: 0.0 };
-        };
-        // The simulator reports a saturated axis at exactly the limit; the virtual device
-        // flags only readings beyond it, so a saturated axis is reported just past it.
-        let past = |deg: f64| {
-            if reading.out_of_range && deg.abs() >= self.range_deg {
-                deg * (1.0 + 1e-6)
-            } else {
-                deg
-            }
-        };
-        Tilt {
-            eta: past(reading.eta_deg).to_radians(),
-            mu: past(reading.mu_deg).to_radians(),
-        }
-    }
-
-    fn spot(&mut self) -> Option<Pixel> {
-        self.last.as_ref()?.spot.centroid()
-    }
-}
-
 /// The inclinometer register map of the simulated bench (also the serial default): slave 1,
 /// η and μ as big-endian 32-bit holding registers at 0x20 and 0x22 in 1e-6°, status at 0x24.
 pub fn register_map(range_deg: f64) -> RegisterMap {
@@ -161,32 +89,21 @@ pub fn register_map(range_deg: f64) -> RegisterMap {
 }
 
 /// Starts the virtual instruments for `config` and `seed` and opens the drivers on them, with
-/// `timeout` per exchange. `already_measured` are the positions a resumed run has recorded:
-/// the bench measures them first (unseen), so the noise of the remaining positions is what an
-/// uninterrupted run would have read.
+/// `timeout` per exchange. `session` numbers the runs on one recording (0 for a new one, the
+/// count of recorded positions when resuming): the scene is the seed's, the readings' noise
+/// stream is drawn for the session so a resumed run does not repeat the first one's noise.
 pub fn start(
     config: &SimConfig,
     seed: u64,
+    session: u64,
     timeout: Duration,
-    already_measured: &[PlannedPosition],
 ) -> Result<(SimulatedBench, SimulatedInstruments), SimulatedError> {
     let scene = tscal_sim::simulate::build_scene(config, seed)?;
-    let mut recorded = RecordedBench {
-        bench: Bench::new(scene, config, seed),
-        next_id: 0,
-        range_deg: config.inclinometer.range_deg,
-        last: None,
-    };
-    for position in already_measured {
-        recorded.arrive(&position.commanded.to_radians());
-    }
-    let physics: SharedPhysics = Arc::new(Mutex::new(recorded));
+    let readings_seed = seed.wrapping_add(session.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let physics: SharedPhysics = Arc::new(Mutex::new(Bench::new(scene, config, readings_seed)));
 
-    let mut station = VirtualInstrument::spawn(
-        "TS15",
-        Ts15::new(Ts15Identity::default()),
-        physics.clone(),
-    )?;
+    let mut station =
+        VirtualInstrument::spawn("TS15", Ts15::new(Ts15Identity::default()), physics.clone())?;
     let axis = |device, axis| ZaberAxis {
         device,
         axis,
@@ -196,9 +113,11 @@ pub fn start(
         instrument: "virtual table".into(),
         axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
         checksum: true,
-        timeout,
-        poll_interval: Duration::from_millis(2),
-        settle_dwell: Duration::ZERO,
+        timing: TableTiming {
+            timeout,
+            poll_interval: Duration::from_millis(2),
+            settle_dwell: Duration::ZERO,
+        },
         commands: ZaberCommands::default(),
     };
     let mut table = VirtualInstrument::spawn(
@@ -223,7 +142,9 @@ pub fn start(
 
     let port = |device: &mut VirtualInstrument| {
         // `spawn` just created the host end; it is taken once, here.
-        device.take_port().expect("a fresh virtual instrument has its port")
+        device
+            .take_port()
+            .expect("a fresh virtual instrument has its port")
     };
     let mut station_config = GeoComConfig::new("virtual TS15");
     station_config.timeout = timeout;

@@ -72,10 +72,7 @@ impl Topic {
     /// The JSON schema of the topic's messages.
     pub fn schema(self) -> String {
         let properties = match self {
-            Topic::Table => vec![
-                ("commanded", ANGLES),
-                ("read", ANGLES),
-            ],
+            Topic::Table => vec![("commanded", ANGLES), ("read", ANGLES)],
             Topic::Station => vec![
                 ("samples", INTEGER),
                 ("relocks", INTEGER),
@@ -107,16 +104,21 @@ impl Topic {
                     r#"{{"title":"foxglove.RawImage","type":"object","properties":{{"timestamp":{TIME},"frame_id":{STRING},"width":{INTEGER},"height":{INTEGER},"encoding":{STRING},"step":{INTEGER},"data":{{"type":"string","contentEncoding":"base64"}}}}}}"#
                 );
             }
-            Topic::Position => vec![
-                ("position", r#"{"type":"object","description":"a dataset position, docs/dataset.md"}"#),
-            ],
+            Topic::Position => vec![(
+                "position",
+                r#"{"type":"object","description":"a dataset position, docs/dataset.md"}"#,
+            )],
         };
         let mut fields = vec![
             format!(r#""timestamp":{TIME}"#),
             format!(r#""run":{STRING}"#),
             format!(r#""id":{INTEGER}"#),
         ];
-        fields.extend(properties.iter().map(|(name, ty)| format!(r#""{name}":{ty}"#)));
+        fields.extend(
+            properties
+                .iter()
+                .map(|(name, ty)| format!(r#""{name}":{ty}"#)),
+        );
         format!(
             r#"{{"title":"{}","type":"object","properties":{{{}}}}}"#,
             self.schema_name(),

@@ -14,11 +14,14 @@ use serialport::TTYPort;
 use tscal_drivers::geocom::{GeoComClient, GeoComConfig};
 use tscal_drivers::inclinometer::modbus::{ModbusInclinometer, ModbusInclinometerConfig};
 use tscal_drivers::sensor_link::{SensorLink, SensorLinkConfig};
+use tscal_drivers::table::TableTiming;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
 use tscal_drivers::transport::Transport;
 
 use crate::acquire::sequencer::{Outcome, PositionSummary, Progress};
-use crate::acquire::{Plan, Recovered, Target, read_recording, record, simulated};
+use crate::acquire::{
+    Instruments, Plan, Recovered, SerialInstruments, Target, read_recording, record, simulated,
+};
 
 /// `tscal acquire` options.
 #[derive(Debug, Args)]
@@ -112,19 +115,17 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
     }
     let bar = ProgressBar::new(0);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} positions, {eta} left  {wide_msg}",
-        )
-        .context("progress template")?,
+        ProgressStyle::with_template("{bar:30} {pos}/{len} positions, {eta} left  {wide_msg}")
+            .context("progress template")?,
     );
     let mut progress = Bar(bar.clone());
-    if let Some(r) = &recovered {
-        if let Some(damage) = &r.damage {
-            bar.println(format!(
-                "resuming after {} recorded position(s); the old file ended: {damage}",
-                r.positions.len()
-            ));
-        }
+    if let Some(r) = &recovered
+        && let Some(damage) = &r.damage
+    {
+        bar.println(format!(
+            "resuming after {} recorded position(s); the old file ended: {damage}",
+            r.positions.len()
+        ));
     }
     let target = Target {
         out: &out,
@@ -132,33 +133,73 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
     };
     let outcome = if args.simulated {
         let done = recovered.as_ref().map_or(0, |r| r.positions.len());
-        let positions = plan.positions();
         let (_bench, mut instruments) = simulated::start(
             &tscal_sim::SimConfig::default(),
             args.seed,
+            done as u64,
             timeout,
-            &positions[..done.min(positions.len())],
         )?;
         let descriptions = BTreeMap::from([
-            ("table".to_owned(), "virtual Zaber table (tscal-sim)".to_owned()),
-            ("inclinometer".to_owned(), "virtual Modbus inclinometer (tscal-sim)".to_owned()),
-            ("sensor".to_owned(), "virtual attitude sensor (tscal-sim)".to_owned()),
-            ("simulation".to_owned(), format!("tscal-sim default bench, seed {}", args.seed)),
+            (
+                "table".to_owned(),
+                "virtual Zaber table (tscal-sim)".to_owned(),
+            ),
+            (
+                "inclinometer".to_owned(),
+                "virtual Modbus inclinometer (tscal-sim)".to_owned(),
+            ),
+            (
+                "sensor".to_owned(),
+                "virtual attitude sensor (tscal-sim)".to_owned(),
+            ),
+            (
+                "simulation".to_owned(),
+                format!("tscal-sim default bench, seed {}", args.seed),
+            ),
         ]);
-        record(&mut instruments, &plan, &target, &descriptions, &stop, &mut progress)
+        record(
+            &mut instruments,
+            &plan,
+            &target,
+            &descriptions,
+            &stop,
+            &mut progress,
+        )
     } else {
         let mut instruments = open_serial(args, timeout, &plan)?;
         let descriptions = BTreeMap::from([
-            ("table".to_owned(), format!("Zaber ASCII on {}", args.table.as_deref().unwrap_or(""))),
-            ("inclinometer".to_owned(), format!("Modbus RTU on {}", args.inclinometer.as_deref().unwrap_or(""))),
-            ("sensor".to_owned(), format!("tscal link on {}", args.sensor.as_deref().unwrap_or(""))),
+            (
+                "table".to_owned(),
+                format!("Zaber ASCII on {}", args.table.as_deref().unwrap_or("")),
+            ),
+            (
+                "inclinometer".to_owned(),
+                format!(
+                    "Modbus RTU on {}",
+                    args.inclinometer.as_deref().unwrap_or("")
+                ),
+            ),
+            (
+                "sensor".to_owned(),
+                format!("tscal link on {}", args.sensor.as_deref().unwrap_or("")),
+            ),
         ]);
-        record(&mut instruments, &plan, &target, &descriptions, &stop, &mut progress)
+        record(
+            &mut instruments,
+            &plan,
+            &target,
+            &descriptions,
+            &stop,
+            &mut progress,
+        )
     };
     bar.finish();
     match outcome? {
         Outcome::Completed { recorded } => {
-            println!("{}: complete, {recorded} position(s) recorded in this run", out.display());
+            println!(
+                "{}: complete, {recorded} position(s) recorded in this run",
+                out.display()
+            );
         }
         Outcome::Interrupted { recorded } => {
             println!(
@@ -183,20 +224,10 @@ fn open_serial(
     args: &AcquireArgs,
     timeout: Duration,
     plan: &Plan,
-) -> anyhow::Result<
-    crate::acquire::Instruments<
-        GeoComClient<TTYPort>,
-        ZaberTable<TTYPort>,
-        ModbusInclinometer<TTYPort>,
-        SensorLink<TTYPort>,
-    >,
-> {
-    let (Some(station), Some(table), Some(inclinometer), Some(sensor)) = (
-        &args.station,
-        &args.table,
-        &args.inclinometer,
-        &args.sensor,
-    ) else {
+) -> anyhow::Result<SerialInstruments> {
+    let (Some(station), Some(table), Some(inclinometer), Some(sensor)) =
+        (&args.station, &args.table, &args.inclinometer, &args.sensor)
+    else {
         bail!("--station, --table, --inclinometer and --sensor are required without --simulated");
     };
     if !(args.table_steps_per_deg.is_finite() && args.table_steps_per_deg > 0.0) {
@@ -214,14 +245,16 @@ fn open_serial(
         instrument: format!("rotary table on {table}"),
         axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
         checksum: false,
-        timeout,
-        poll_interval: Duration::from_millis(50),
-        settle_dwell: Duration::from_millis(500),
+        timing: TableTiming {
+            timeout,
+            poll_interval: Duration::from_millis(50),
+            settle_dwell: Duration::from_millis(500),
+        },
         commands: ZaberCommands::default(),
     };
     let mut sensor_config = SensorLinkConfig::new(format!("sensor on {sensor}"));
     sensor_config.timeout = timeout;
-    Ok(crate::acquire::Instruments {
+    Ok(Instruments {
         station: GeoComClient::new(Transport::new(open_port(station, 19_200)?), station_config),
         table: ZaberTable::new(Transport::new(open_port(table, 115_200)?), table_config),
         inclinometer: ModbusInclinometer::new(

@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 use crate::sensor::dataset::{LoadedRun, run_from_dataset};
 
+pub mod acquire;
 pub mod calibrate_sensor;
 pub mod calibration_export;
 pub mod demo;
@@ -55,6 +56,8 @@ pub enum Command {
     /// measurement.
     #[command(subcommand)]
     Ntheo(ntheo::NtheoCommand),
+    /// Run the calibration positions on the bench (or the simulated bench), recorded to MCAP.
+    Acquire(Box<acquire::AcquireArgs>),
 }
 
 // The subcommands' help (short and long) is the doc comment of their argument structs.
@@ -103,12 +106,14 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(args),
         Command::Ntheo(cmd) => ntheo::run(cmd),
         Command::Simulate(SimulateCommand::Ntheo(args)) => ntheo::run_simulate(args),
+        Command::Acquire(args) => acquire::run(args),
     }
 }
 
-/// Loads and converts a sensor dataset, naming the file in every error.
+/// Loads and converts a sensor dataset or an acquisition recording (MCAP), naming the file in
+/// every error.
 pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
-    let dataset = tscal_dataset::load_sensor_dataset(path)?;
+    let dataset = crate::acquire::load_any(path)?;
     run_from_dataset(&dataset, path)
         .with_context(|| format!("{}: cannot calibrate", path.display()))
 }
