@@ -17,6 +17,6 @@ echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -
 cargo build --release --quiet -p tscal-core --example peers --manifest-path "$repo/Cargo.toml"
 "$venv/bin/python" "$repo/bench/peers/peers.py" "$out" "$repo/target/release/examples/peers"
 # The calibration and N-theodolite rows have their own scripts beside this one.
-for extra in "$repo"/bench/calibration_vs_scipy.sh "$repo"/bench/ntheo_vs_scipy.sh; do
+for extra in "$repo"/bench/run_calibration_vs_scipy.sh "$repo"/bench/run_ntheo_vs_scipy.sh; do
     if [[ -f "$extra" ]]; then bash "$extra"; fi
 done
