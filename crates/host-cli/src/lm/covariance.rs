@@ -95,11 +95,6 @@ pub(crate) fn analyze(
     singular_tolerance: f64,
 ) -> Result<Covariance, CovarianceError> {
     let (m, n) = factor.a.shape();
-    factor
-        .singular_values()
-        .map_err(|_| CovarianceError::Decomposition)?;
-    let raw_sigma: Vec<f64> = (0..n).map(|i| factor.sigma[i]).collect();
-    let condition = ratio_max_min(&raw_sigma);
 
     let mut scale = vec![1.0; n];
     for (j, scale) in scale.iter_mut().enumerate() {
@@ -114,6 +109,12 @@ pub(crate) fn analyze(
         .factor()
         .map_err(|_| CovarianceError::Decomposition)?;
     let sigma: Vec<f64> = (0..n).map(|i| factor.sigma[i]).collect();
+    // J's own singular values, from R·D of the same factorisation.
+    let mut raw_sigma = vec![0.0; n];
+    factor
+        .rescaled_singular_values(&scale, &mut raw_sigma)
+        .map_err(|_| CovarianceError::Decomposition)?;
+    let condition = ratio_max_min(&raw_sigma);
     let scaled_condition = ratio_max_min(&sigma);
     let sigma_max = sigma.iter().fold(0.0, |a: f64, &s| a.max(s));
 

@@ -1,21 +1,35 @@
-//! The thin SVD of an m × n Jacobian (n ≤ m) in buffers allocated once per solve.
+//! The SVD of an m × n Jacobian (n ≤ m) through a Householder QR, in buffers allocated once per
+//! solve.
+//!
+//! `A = Q R` by Householder reflections (Golub & Van Loan, *Matrix Computations*, 4th ed.,
+//! Alg. 5.2.1), applied on the fly to a right-hand side so `Q` is never formed; then the n × n
+//! `R = U Σ Vᵀ` by faer's SVD. Hence `A = (Q U) Σ Vᵀ` and `(Q U)ᵀ rhs = Uᵀ (Qᵀ rhs)[..n]`. For the
+//! tall, narrow Jacobians here (416 × 10) this is ≈ 4× faster than faer's general QR/SVD of the
+//! m × n matrix, whose blocking does not pay at n = 10.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::svd::{ComputeSvdVectors, SvdError, svd, svd_scratch};
 use faer::{Col, Mat, Par};
 
-/// Buffers for `A = U Σ Vᵀ`: the caller fills [`Factor::a`], then calls [`Factor::factor`] (or
-/// [`Factor::singular_values`]) and reads `sigma`, `u`, `v`. `faer` computes it by a QR of the
-/// tall `A` followed by the SVD of the n × n triangle.
+/// Buffers for the factorisation: the caller fills [`Factor::a`] and [`Factor::rhs`], calls
+/// [`Factor::factor`], and reads `sigma`, `v` and [`Factor::projected_rhs`].
 pub(crate) struct Factor {
-    /// The matrix to decompose (m × n), left intact.
+    /// The matrix to decompose (m × n); overwritten by the QR.
     pub a: Mat<f64>,
-    /// Left singular vectors, m × n.
-    pub u: Mat<f64>,
-    /// Right singular vectors, n × n (V, not Vᵀ).
+    /// A right-hand side (length m); overwritten by `Qᵀ rhs`.
+    pub rhs: Vec<f64>,
+    /// The triangle R (n × n), and scratch for a rescaled copy of it and its singular values.
+    r: Mat<f64>,
+    scaled_r: Mat<f64>,
+    scaled_sigma: Col<f64>,
+    /// Left singular vectors of R, n × n.
+    u: Mat<f64>,
+    /// Right singular vectors of `a`, n × n (V, not Vᵀ).
     pub v: Mat<f64>,
-    /// Singular values, non-increasing.
+    /// Singular values of `a`, non-increasing.
     pub sigma: Col<f64>,
+    /// One Householder vector (length m).
+    reflector: Vec<f64>,
     memory: MemBuffer,
 }
 
@@ -23,7 +37,7 @@ impl std::fmt::Debug for Factor {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         // The scratch memory has no meaningful contents to show.
         f.debug_struct("Factor")
-            .field("a", &self.a)
+            .field("r", &self.r)
             .field("sigma", &self.sigma)
             .finish_non_exhaustive()
     }
@@ -32,21 +46,27 @@ impl std::fmt::Debug for Factor {
 impl Factor {
     pub fn new(m: usize, n: usize) -> Self {
         let req =
-            |vectors| svd_scratch::<f64>(m, n, vectors, vectors, Par::Seq, Default::default());
-        let memory = MemBuffer::new(req(ComputeSvdVectors::Thin).or(req(ComputeSvdVectors::No)));
+            |vectors| svd_scratch::<f64>(n, n, vectors, vectors, Par::Seq, Default::default());
+        let memory = MemBuffer::new(req(ComputeSvdVectors::Full).or(req(ComputeSvdVectors::No)));
         Self {
             a: Mat::zeros(m, n),
-            u: Mat::zeros(m, n),
+            rhs: vec![0.0; m],
+            r: Mat::zeros(n, n),
+            scaled_r: Mat::zeros(n, n),
+            scaled_sigma: Col::zeros(n),
+            u: Mat::zeros(n, n),
             v: Mat::zeros(n, n),
             sigma: Col::zeros(n),
+            reflector: vec![0.0; m],
             memory,
         }
     }
 
-    /// Full thin SVD of `a` into `sigma`, `u`, `v`.
+    /// QR of `a` (applying `Qᵀ` to `rhs`), then the SVD of R into `sigma`, `v`.
     pub fn factor(&mut self) -> Result<(), SvdError> {
+        self.householder_qr();
         svd(
-            self.a.as_ref(),
+            self.r.as_ref(),
             self.sigma.as_diagonal_mut(),
             Some(self.u.as_mut()),
             Some(self.v.as_mut()),
@@ -56,16 +76,78 @@ impl Factor {
         )
     }
 
-    /// Singular values of `a` only, into `sigma`.
-    pub fn singular_values(&mut self) -> Result<(), SvdError> {
+    /// `b = (Q U)ᵀ rhs` for the `rhs` given before [`Factor::factor`] (length n).
+    pub fn projected_rhs(&self, b: &mut [f64]) {
+        let n = self.r.ncols();
+        for (i, b) in b.iter_mut().enumerate() {
+            *b = (0..n).map(|k| self.u[(k, i)] * self.rhs[k]).sum();
+        }
+    }
+
+    /// Singular values of `a · diag(scale)` for the `a` last factored (from `R · diag(scale)`).
+    pub fn rescaled_singular_values(
+        &mut self,
+        scale: &[f64],
+        sigma: &mut [f64],
+    ) -> Result<(), SvdError> {
+        let n = self.r.ncols();
+        for (j, &scale) in scale.iter().enumerate() {
+            for i in 0..n {
+                self.scaled_r[(i, j)] = self.r[(i, j)] * scale;
+            }
+        }
         svd(
-            self.a.as_ref(),
-            self.sigma.as_diagonal_mut(),
+            self.scaled_r.as_ref(),
+            self.scaled_sigma.as_diagonal_mut(),
             None,
             None,
             Par::Seq,
             MemStack::new(&mut self.memory),
             Default::default(),
-        )
+        )?;
+        for (i, s) in sigma.iter_mut().enumerate() {
+            *s = self.scaled_sigma[i];
+        }
+        Ok(())
+    }
+
+    /// Householder QR of `a` in place; `rhs ← Qᵀ rhs`; the triangle copied into `r`.
+    fn householder_qr(&mut self) {
+        let (m, n) = self.a.shape();
+        for k in 0..n {
+            let column = &self.a.col_as_slice(k)[k..];
+            let norm = column.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm <= 0.0 {
+                // Zero column below the diagonal: nothing to eliminate (R_kk = 0).
+                continue;
+            }
+            // R_kk = −sign(a_kk)·‖a_k‖ avoids cancellation in v = a_k − R_kk e_k.
+            let diagonal = if column[0] > 0.0 { -norm } else { norm };
+            let v = &mut self.reflector[k..m];
+            v.copy_from_slice(column);
+            v[0] -= diagonal;
+            let v_norm2: f64 = v.iter().map(|x| x * x).sum();
+            {
+                let column = self.a.col_as_slice_mut(k);
+                column[k] = diagonal;
+                column[k + 1..].fill(0.0);
+            }
+            let reflect = |target: &mut [f64]| {
+                let dot: f64 = v.iter().zip(target.iter()).map(|(v, t)| v * t).sum();
+                let factor = 2.0 * dot / v_norm2;
+                for (t, v) in target.iter_mut().zip(v.iter()) {
+                    *t -= factor * v;
+                }
+            };
+            for j in k + 1..n {
+                reflect(&mut self.a.col_as_slice_mut(j)[k..]);
+            }
+            reflect(&mut self.rhs[k..]);
+        }
+        for j in 0..n {
+            for i in 0..n {
+                self.r[(i, j)] = if i <= j { self.a[(i, j)] } else { 0.0 };
+            }
+        }
     }
 }

@@ -10,7 +10,8 @@
 //! - the Levenberg parameter λ is chosen so that `|‖D δ‖ − Δ| ≤ 0.1 Δ`, by Moré's safeguarded
 //!   Newton iteration on the secular equation ([`step`]); the damped system
 //!   `min ‖J δ + r‖² + λ ‖D δ‖²` is solved exactly for each λ from one SVD of `J D⁻¹` per
-//!   Jacobian, which never forms `JᵀJ` and so never squares the condition number;
+//!   Jacobian (a Householder QR, then the SVD of the n × n triangle), which never forms `JᵀJ`
+//!   and so never squares the condition number;
 //! - Δ follows the gain ratio ρ (actual / predicted reduction); a step is accepted iff ρ ≥ 1e-4;
 //! - the stopping tests (gradient, step, cost reduction, caps, no progress) are distinct and
 //!   reported as a [`Termination`].

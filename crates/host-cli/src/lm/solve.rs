@@ -376,7 +376,7 @@ struct Workspace {
     scaling: Vec<f64>,
     magnitudes: Vec<f64>,
     /// SVD of `√w J D⁻¹`; `factor.a` holds the weighted Jacobian between `load_weighted` and
-    /// `factor_scaled`.
+    /// `factor_scaled` (which overwrites it).
     factor: Factor,
     sigma: Vec<f64>,
     /// `Uᵀ (√w ⊙ r)`.
@@ -490,17 +490,11 @@ impl Workspace {
                 .iter_mut()
                 .for_each(|a| *a /= d);
         }
+        self.factor.rhs.copy_from_slice(&self.weighted_residuals);
         self.factor.factor()?;
-        for (i, (sigma, b)) in self.sigma.iter_mut().zip(&mut self.b).enumerate() {
+        self.factor.projected_rhs(&mut self.b);
+        for (i, sigma) in self.sigma.iter_mut().enumerate() {
             *sigma = self.factor.sigma[i];
-            *b = self
-                .factor
-                .u
-                .col_as_slice(i)
-                .iter()
-                .zip(&self.weighted_residuals)
-                .map(|(u, r)| u * r)
-                .sum();
         }
         Ok(())
     }
