@@ -22,8 +22,9 @@ use super::run::PositionId;
 
 /// Step of the coarse φ grid, rad (5°: the score is smooth on a much wider scale).
 const PHI_GRID_STEP: f64 = 5.0 * core::f64::consts::PI / 180.0;
-/// Golden-section iterations: the bracket shrinks by 0.618 each, 5° → below 1e-9 rad.
-const GOLDEN_ITERATIONS: usize = 50;
+/// Golden-section iterations: the bracket shrinks by 0.618 each, 10° → 1e-6 rad, well inside
+/// the LM's basin (it refines φ with everything else).
+const GOLDEN_ITERATIONS: usize = 25;
 /// An improper fit this much better (in loss) than the best proper one means a mirror.
 const MIRROR_LOSS_RATIO: f64 = 0.01;
 /// Largest angle between a start's `c_from_r` and the design's nominal mounting, rad (30°:
@@ -125,20 +126,38 @@ impl PhiCorrelation {
     }
 }
 
-/// Maximises `score(φ)` over the circle: coarse grid, then golden section around the best
-/// admissible grid point (`score` is `None` where φ is not admissible). `None` when no grid
-/// point is admissible.
-fn maximise_over_phi(score: impl Fn(f64) -> Option<f64>) -> Option<f64> {
+/// The coarse φ grid over the whole circle with the Procrustes fit at each point (`None` where
+/// the SVD fails).
+fn phi_grid(sums: &PhiCorrelation) -> Vec<(f64, Option<ProcrustesFit>)> {
     let steps = libm::round(core::f64::consts::TAU / PHI_GRID_STEP) as usize;
-    let best = (0..steps)
+    (0..steps)
         .map(|k| -core::f64::consts::PI + k as f64 * PHI_GRID_STEP)
-        .filter_map(|phi| score(phi).map(|s| (phi, s)))
+        .map(|phi| (phi, fit_rotation(&sums.at(phi)).ok()))
+        .collect()
+}
+
+/// Maximises `score` over the grid (`score` is `None` where a fit is not admissible), then
+/// refines by golden-section search within one grid step of the best admissible point.
+/// `None` when no grid point is admissible.
+fn maximise_over_phi(
+    grid: &[(f64, Option<ProcrustesFit>)],
+    sums: &PhiCorrelation,
+    score: impl Fn(&ProcrustesFit) -> Option<f64>,
+) -> Option<f64> {
+    let best = grid
+        .iter()
+        .filter_map(|(phi, fit)| fit.as_ref().and_then(&score).map(|s| (*phi, s)))
         .fold(None, |best: Option<(f64, f64)>, (phi, s)| match best {
             Some((_, b)) if b >= s => best,
             _ => Some((phi, s)),
         })?
         .0;
-    let f = |phi: f64| score(phi).unwrap_or(f64::NEG_INFINITY);
+    let f = |phi: f64| {
+        fit_rotation(&sums.at(phi))
+            .ok()
+            .and_then(|fit| score(&fit))
+            .unwrap_or(f64::NEG_INFINITY)
+    };
     let inv_golden = 0.5 * (libm::sqrt(5.0) - 1.0);
     let (mut lo, mut hi) = (best - PHI_GRID_STEP, best + PHI_GRID_STEP);
     let mut x1 = hi - inv_golden * (hi - lo);
@@ -179,23 +198,16 @@ pub fn closed_form_start(
         .collect::<Result<Vec<_>, _>>()?;
     let sums = PhiCorrelation::new(points, &beams_in_cam);
     // A failed SVD is not admissible in the search; the final fit below reports the error.
-    let near_nominal = |phi: f64| {
-        fit_rotation(&sums.at(phi))
-            .ok()
-            .and_then(|fit: ProcrustesFit| {
-                (so3::angle_between(&fit.a_from_b, nominal_c_from_r) < START_MOUNTING_TOLERANCE_RAD)
-                    .then(|| fit.proper_score())
-            })
+    let grid = phi_grid(&sums);
+    let near_nominal = |fit: &ProcrustesFit| {
+        (so3::angle_between(&fit.a_from_b, nominal_c_from_r) < START_MOUNTING_TOLERANCE_RAD)
+            .then(|| fit.proper_score())
     };
-    let any_orthogonal = |phi: f64| {
-        fit_rotation(&sums.at(phi))
-            .ok()
-            .map(|fit| fit.orthogonal_score())
-    };
-    let improper_rms = maximise_over_phi(any_orthogonal)
-        .and_then(any_orthogonal)
-        .map_or(f64::INFINITY, |score| sums.rms_angle(score));
-    let Some(phi) = maximise_over_phi(near_nominal) else {
+    let any_orthogonal = |fit: &ProcrustesFit| Some(fit.orthogonal_score());
+    let improper_rms = maximise_over_phi(&grid, &sums, any_orthogonal)
+        .and_then(|phi| fit_rotation(&sums.at(phi)).ok())
+        .map_or(f64::INFINITY, |fit| sums.rms_angle(fit.orthogonal_score()));
+    let Some(phi) = maximise_over_phi(&grid, &sums, near_nominal) else {
         return Err(StartError::NoMountingNearNominal {
             tolerance_deg: START_MOUNTING_TOLERANCE_RAD.to_degrees(),
             improper_rms_deg: improper_rms.to_degrees(),
