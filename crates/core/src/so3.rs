@@ -14,9 +14,46 @@ pub fn exp(rotation_vector: &Vector3<f64>) -> Matrix3<f64> {
 
 /// The rotation vector of a rotation matrix, angle in [0, π]: the inverse of [`exp`].
 ///
-/// The matrix must be a rotation; project it with [`project_to_so3`] first if unsure.
+/// The angle comes from `atan2(|w|/2, (tr − 1)/2)` with `w` the skew part, so it is accurate at
+/// every angle and never NaN for a matrix that is a rotation to rounding (an `acos` of
+/// `(tr − 1)/2` is NaN when rounding pushes it past 1, e.g. for the product of two rotations
+/// that agree). Near π the axis is taken from the symmetric part. The matrix must be a
+/// rotation; project it with [`project_to_so3`] first if unsure.
 pub fn log(rotation: &Matrix3<f64>) -> Vector3<f64> {
-    Rotation3::from_matrix_unchecked(*rotation).scaled_axis()
+    let m = rotation;
+    let w = Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    );
+    let sin_2 = w.norm(); // 2 sin θ
+    let cos = 0.5 * (m.trace() - 1.0);
+    let angle = libm::atan2(0.5 * sin_2, cos);
+    if angle < 1e-4 {
+        // θ / (2 sin θ) = ½ (1 + θ²/6 + …): exact to rounding below 1e-4 rad.
+        return w * (0.5 * (1.0 + angle * angle / 6.0));
+    }
+    if angle < core::f64::consts::PI - 1e-4 {
+        return w * (angle / sin_2);
+    }
+    // Near π: (M + Mᵀ)/2 − cos θ I = (1 − cos θ) a aᵀ; take its largest column for the axis
+    // and the sign from w = 2 sin θ a.
+    let sym = 0.5 * (m + m.transpose()) - Matrix3::identity() * cos;
+    let k = (0..3).fold(0, |best, i| {
+        if sym[(i, i)] > sym[(best, best)] {
+            i
+        } else {
+            best
+        }
+    });
+    let column = sym.column(k).into_owned();
+    let Some(mut axis) = column.try_normalize(f64::MIN_POSITIVE) else {
+        return Vector3::zeros();
+    };
+    if axis.dot(&w) < 0.0 {
+        axis = -axis;
+    }
+    axis * angle
 }
 
 /// The angle of the rotation taking `a` to `b` (the geodesic distance on SO(3)), rad.

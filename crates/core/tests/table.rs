@@ -77,6 +77,30 @@ proptest! {
     }
 }
 
+/// Regression: the product of two rotations that agree to rounding has (tr − 1)/2 slightly
+/// above 1, where an acos-based log returned NaN (found by the calibration developer).
+#[test]
+fn log_of_a_near_identity_product_is_finite_and_tiny() {
+    for k in 0..200 {
+        let w = Vector3::new((k as f64 * 0.37).sin(), (k as f64 * 1.3).cos(), 0.5)
+            * (0.1 + k as f64 * 0.015);
+        let r = so3::exp(&w);
+        let delta = so3::log(&(r.transpose() * r));
+        assert!(
+            delta.iter().all(|c| c.is_finite()) && delta.norm() < 1e-14,
+            "{delta:?}"
+        );
+    }
+    let near_pi = Vector3::new(0.3, -0.5, 0.8).normalize() * (PI - 1e-7);
+    assert!((so3::log(&so3::exp(&near_pi)) - near_pi).norm() < 1e-8);
+    let pi = Vector3::new(0.0, 0.6, 0.8) * PI;
+    let back = so3::log(&so3::exp(&pi));
+    assert!(
+        (back - pi).norm() < 1e-8 || (back + pi).norm() < 1e-8,
+        "{back:?}"
+    );
+}
+
 #[test]
 fn elementary_rotations_are_eq10() {
     let a = 0.3f64;

@@ -466,9 +466,11 @@ fn rotation_fit(
 }
 
 proptest::proptest! {
-    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
-    /// Noise-free vector pairs: from a start up to ~2.5 rad away, the geodesic retract converges to
-    /// the true rotation and scale.
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+    /// Noise-free vector pairs: from a start up to 2 rad away, the geodesic retract converges to
+    /// the true rotation and scale. (Starts near π away can reach the fit's other stationary
+    /// point, a half turn off with the scale absorbing the rest: a random-seed run found one at
+    /// ‖ΔR‖ = 2.83, so the domain is stated, not left to chance.)
     #[test]
     fn rotation_fit_recovers_truth_on_noise_free_data(
         axis in proptest::array::uniform3(-1.0..1.0f64),
@@ -476,6 +478,7 @@ proptest::proptest! {
         scale in 0.5..2.0f64,
         seed in 0u64..1000,
     ) {
+        proptest::prop_assume!(Vector3::from(start_axis).norm() <= 2.0);
         let truth = RotationState { a_from_b: Rotation3::from_scaled_axis(Vector3::from(axis) * 1.5), scale };
         let problem = rotation_fit(&truth, 6, &mut Gaussian(seed), 0.0);
         let start = RotationState {
