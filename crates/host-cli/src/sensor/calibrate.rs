@@ -528,8 +528,12 @@ mod tests {
             ..Default::default()
         };
         let cal = calibrate(&run, &options).unwrap();
-        // The χ² test of the verdict, not a fixed ratio: how far the RMS rises depends on the
-        // lever arm (the e2e tests print it for the simulator's bench).
+        assert_bad_fit(&cal);
+    }
+
+    /// The χ² test of the verdict, not a fixed ratio: how far the RMS rises depends on the
+    /// lever arm (the e2e tests print it for the simulator's bench).
+    fn assert_bad_fit(cal: &Calibration) {
         assert!(
             cal.imaging.rms_px > cal.imaging.expected_rms_px,
             "rms {}",
@@ -548,14 +552,7 @@ mod tests {
             o.station.hz = 2.0 * hz0 - o.station.hz;
         }
         let cal = calibrate(&run, &CalibrationOptions::default()).unwrap();
-        // The χ² test of the verdict, not a fixed ratio: how far the RMS rises depends on the
-        // lever arm (the e2e tests print it for the simulator's bench).
-        assert!(
-            cal.imaging.rms_px > cal.imaging.expected_rms_px,
-            "rms {}",
-            cal.imaging.rms_px
-        );
-        assert!(!cal.quality.good, "rms {}", cal.imaging.rms_px);
+        assert_bad_fit(&cal);
     }
 
     /// A flipped sign of α (the table's yaw read the other way) mirrors the spots: refused.
