@@ -17,6 +17,9 @@ fn simulate_calibrate_measure_round_trip() {
         three_stations: false,
         gross_mm: None,
         gross_bar: 0,
+        blunder_deg: None,
+        blunder_target: 0,
+        blunder_station: 0,
     })
     .unwrap();
     let system_path = dir.join("system.json");
@@ -30,6 +33,7 @@ fn simulate_calibrate_measure_round_trip() {
         reject_mm: None,
         min_bars: 1,
         out: Some(system_path.clone()),
+        write_problem: None,
         json: true,
     })
     .unwrap();

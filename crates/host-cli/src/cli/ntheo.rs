@@ -11,13 +11,14 @@ use serde_json::json;
 use super::print_json;
 
 use crate::ntheo::aims::AimSet;
-use crate::ntheo::bundle::{BundleOptions, Calibration, calibrate};
+use crate::ntheo::bundle::{BundleOptions, Calibration, calibrate, first_adjustment};
 use crate::ntheo::circle::CircleCriterion;
 use crate::ntheo::files::{
     self, AimsData, ReadingConvention, StationData, SystemData, TruthFile, TruthPoint, TruthPose,
 };
 use crate::ntheo::intrinsics::calibrate_intrinsics;
-use crate::ntheo::sim::{GrossError, SimConfig, simulate};
+use crate::ntheo::problem_file::problem_file;
+use crate::ntheo::sim::{AngleBlunder, GrossError, SimConfig, simulate};
 use crate::ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
 
 /// The N-theodolite commands.
@@ -71,6 +72,11 @@ pub enum NtheoCommand {
         /// Where to write the system file (`tscal-ntheo-system` JSON).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write the first bundle adjustment (every aim and bar, from the closed-form
+        /// start) as a least-squares problem with the tool's solution, for external solvers
+        /// (`tscal-ntheo-bundle-problem` JSON; `bench/`).
+        #[arg(long)]
+        write_problem: Option<PathBuf>,
         /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -115,6 +121,16 @@ pub struct SimulateNtheoArgs {
     /// The calibration bar (0–3) that gets the gross error.
     #[arg(long, default_value_t = 0)]
     pub gross_bar: usize,
+    /// A single-angle blunder: add this many degrees to one station's horizontal reading of
+    /// calibration target `--blunder-target` (0–7), by station `--blunder-station`.
+    #[arg(long)]
+    pub blunder_deg: Option<f64>,
+    /// The calibration target (0–7: bar · 2 + end) whose aim gets the blunder.
+    #[arg(long, default_value_t = 0)]
+    pub blunder_target: usize,
+    /// The station (0 = left) whose aim gets the blunder.
+    #[arg(long, default_value_t = 0)]
+    pub blunder_station: usize,
 }
 
 /// Runs an N-theodolite command.
@@ -136,6 +152,7 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
             reject_mm,
             min_bars,
             out,
+            write_problem,
             json,
         } => {
             let options = CalibrateArgs {
@@ -146,7 +163,12 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
                 reject_mm: *reject_mm,
                 min_bars: *min_bars,
             };
-            run_calibrate(aims, stations, &options, out.as_deref(), *json)
+            let outputs = CalibrateOutputs {
+                system: out.as_deref(),
+                problem: write_problem.as_deref(),
+                json: *json,
+            };
+            run_calibrate(aims, stations, &options, &outputs)
         }
         NtheoCommand::Measure {
             angles,
@@ -263,12 +285,19 @@ fn read_stations(paths: &[PathBuf]) -> anyhow::Result<Vec<StationData>> {
         .collect()
 }
 
+/// Where the calibration's results go.
+#[derive(Debug, Clone, Copy)]
+struct CalibrateOutputs<'a> {
+    system: Option<&'a Path>,
+    problem: Option<&'a Path>,
+    json: bool,
+}
+
 fn run_calibrate(
     aims_path: &Path,
     station_paths: &[PathBuf],
     args: &CalibrateArgs,
-    out: Option<&Path>,
-    json: bool,
+    outputs: &CalibrateOutputs<'_>,
 ) -> anyhow::Result<()> {
     let mut aims = files::parse_aims(&read(aims_path)?)
         .with_context(|| format!("in {}", aims_path.display()))?;
@@ -297,10 +326,16 @@ fn run_calibrate(
     let intrinsics: Vec<_> = stations.iter().map(|s| s.station).collect();
     let calibration = calibrate(&intrinsics, &set, &options)?;
     let system = system_of(&stations, &calibration, aims.angle_sigma_rad);
-    if let Some(out) = out {
+    if let Some(out) = outputs.system {
         write(out, &files::write_system(&system))?;
     }
-    report_calibration(&aims, &set, &calibration, json)
+    if let Some(path) = outputs.problem {
+        let adjustment = first_adjustment(&intrinsics, &set, &options)?;
+        let solution = adjustment.solve(&options.lm)?;
+        let problem = problem_file(&adjustment, &solution);
+        write(path, &serde_json::to_string_pretty(&problem)?)?;
+    }
+    report_calibration(&aims, &set, &calibration, outputs.json)
 }
 
 fn override_bars(aims: &mut AimsData, args: &CalibrateArgs) -> anyhow::Result<()> {
@@ -387,6 +422,7 @@ fn report_calibration(
                 "sigma_mm": ([0, 1, 2].map(|i| t.covariance_mm2[(i, i)].max(0.0).sqrt())),
                 "miss_mm": t.miss_mm,
                 "distances_mm": t.distances_mm,
+                "rejected": t.rejected,
             })
         })
         .collect();
@@ -407,11 +443,27 @@ fn report_calibration(
             })
         })
         .collect();
+    let station_name = |s: Option<usize>| s.map(|s| aims.stations[s].clone());
+    let rejected_aims: Vec<serde_json::Value> = calibration
+        .rejected_aims
+        .iter()
+        .map(|a| {
+            json!({
+                "target": name(a.target),
+                "station": station_name(a.station),
+                "chi2": a.chi2,
+                "dof": a.dof,
+                "critical": a.critical,
+                "residual_deg": a.residual_rad.map(f64::to_degrees),
+            })
+        })
+        .collect();
     if json {
         return print_json(&json!({
             "poses": poses,
             "targets": targets,
             "bars": bars,
+            "rejected_aims": rejected_aims,
             "variance_factor": calibration.variance_factor,
             "rms_angle_deg": calibration.rms_angle_rad.to_degrees(),
             "iterations": calibration.iterations,
@@ -445,12 +497,28 @@ fn report_calibration(
     println!("targets (first station's frame):");
     for (k, t) in calibration.targets.iter().enumerate() {
         println!(
-            "  {:>8} ({:>10.4}, {:>10.4}, {:>10.4}) mm   miss {:.4} mm",
+            "  {:>8} ({:>10.4}, {:>10.4}, {:>10.4}) mm   miss {:.4} mm{}",
             name(k),
             t.point_mm.x,
             t.point_mm.y,
             t.point_mm.z,
-            t.miss_mm
+            t.miss_mm,
+            if t.rejected { "  REJECTED" } else { "" }
+        );
+    }
+    for a in &calibration.rejected_aims {
+        let by = match a.station {
+            Some(s) => format!("station {}'s aim", aims.stations[s]),
+            None => "both aims (two stations: the faulty one cannot be told)".to_owned(),
+        };
+        println!(
+            "rejected: target {}, {by}: χ² {:.1} > {:.1} ({} dof), angle corrections ({:+.4}°, {:+.4}°)",
+            name(a.target),
+            a.chi2,
+            a.critical,
+            a.dof,
+            a.residual_rad[0].to_degrees(),
+            a.residual_rad[1].to_degrees()
         );
     }
     println!("bars:");
@@ -598,6 +666,16 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
             .map(|g| GrossError {
                 bar: args.gross_bar,
                 offset_mm: g,
+            })
+            .into_iter()
+            .collect(),
+        angle_blunders: args
+            .blunder_deg
+            .map(|deg| AngleBlunder {
+                target: args.blunder_target,
+                station: args.blunder_station,
+                theta_rad: deg.to_radians(),
+                phi_rad: 0.0,
             })
             .into_iter()
             .collect(),

@@ -1,32 +1,31 @@
-//! The extrinsic calibration ([W] §IV, Eqs. 10–14) as a bundle adjustment: every station's pose
-//! relative to the first and every target point, estimated jointly.
+//! The extrinsic calibration ([W] §IV, Eqs. 10–14) as a bundle adjustment
+//! ([`super::adjustment`]): every station's pose relative to the first and every target point,
+//! estimated jointly, with [W]'s gross-error step done statistically.
 //!
-//! - Observations: for each target, each station's sight line at its table angles. The residual
-//!   of one is the target's perpendicular offset from the line (the coplanarity of [W] Eq. 11
-//!   made metric), expressed as the pair of angle corrections `(δθ, δφ)` that would move the line
-//!   onto the target, divided by the angle σ: whitened, so the adjustment weighs near and far
-//!   targets as the tables' noise does and its covariance is the a-priori one.
-//! - Bars: the length residual `(|X_a − X_b| − L)/σ_L` (the scale bar as an observed parameter,
-//!   not a hard constraint; [W] Eq. 14 with its misprinted signs corrected to `+`).
-//! - Start: closed form ([`super::relative`]), no hand-typed guess.
-//! - [W]'s gross-error step: a first adjustment without the bars (the beams' lever arms fix the
-//!   scale only weakly), then each bar's length is compared with its certified length after a
-//!   common (median) scale; bars off by more than the threshold are rejected and the adjustment
-//!   is re-solved with the remaining bars.
-//!
-//! Rotations are estimated on SO(3) (`R ← Exp(δω) R`), not as nine numbers with [W]'s
-//! orthogonality penalties (Eqs. 12–13).
+//! 1. Start: closed form ([`super::relative`]), no hand-typed guess; targets triangulated.
+//! 2. The adjustment with every aim and bar.
+//! 3. Aim blunders: each aim's residual is tested against its own predicted spread (Baarda's
+//!    data snooping on the residual covariance `I − J (JᵀJ)⁻¹ Jᵀ`); the worst beyond the
+//!    threshold is rejected and the adjustment re-solved, until none is. A target seen by three
+//!    or more stations loses only the faulty aim; a target seen by two has a single redundancy
+//!    (its two lines either meet or not), so which station mis-aimed cannot be told and the whole
+//!    target is left out (and any bar it ends).
+//! 4. Bar blunders ([W] Eq. 14's step): each bar is left out in turn, the others fix the scale,
+//!    and its length error is compared with its predicted σ; the worst beyond the threshold is
+//!    rejected and the screen repeated.
+//! 5. The final adjustment and the report.
 
-use faer::MatMut;
-use nalgebra::{Matrix2, Matrix3, Matrix3x2, Matrix6, Vector3};
+use faer::Mat;
+use nalgebra::{Matrix2, Matrix3, Matrix6, SymmetricEigen, Vector3};
 
+use super::adjustment::{Adjusted, Adjustment, State};
 use super::aims::AimSet;
 use super::line::Line;
 use super::pose::Pose;
 use super::relative::{RelativeError, initial_pose, station_centre};
 use super::station::Station;
 use super::triangulate::triangulate;
-use crate::lm::{self, EvalError, Options, Problem};
+use crate::lm::{self, Options, Problem};
 
 /// Settings of the calibration.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +40,10 @@ pub struct BundleOptions {
     pub reject_mm: Option<f64>,
     /// Fewest bars that must remain after rejection.
     pub min_bars: usize,
+    /// Reject an aim whose residual, normalised by its own predicted spread (data snooping on
+    /// the residual covariance), is beyond this many σ (the χ² of a two-dimensional residual is
+    /// compared with the quantile of the same tail probability).
+    pub reject_aim_sigma: f64,
     /// The solver's options.
     pub lm: Options,
 }
@@ -52,6 +55,7 @@ impl Default for BundleOptions {
             reject_sigma: 4.0,
             reject_mm: None,
             min_bars: 1,
+            reject_aim_sigma: 4.0,
             lm: Options::default(),
         }
     }
@@ -141,25 +145,46 @@ pub struct BarReport {
     pub sigma_mm: f64,
     /// The gross-error screen's length error, mm: the length from an adjustment that leaves
     /// this bar out, minus the certified length (`None` for a lone bar, which cannot be
-    /// screened).
+    /// screened, and for a bar that lost an end to a rejected target).
     pub screening_error_mm: Option<f64>,
     /// 1σ of `screening_error_mm`, mm.
     pub screening_sigma_mm: Option<f64>,
-    /// Rejected as a gross error.
+    /// Not used in the final adjustment: rejected as a gross error, or an end target rejected.
     pub rejected: bool,
 }
 
 /// One target's outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TargetReport {
-    /// Adjusted position in the first station's frame, mm.
+    /// Adjusted position in the first station's frame, mm (for a rejected target: its
+    /// triangulation with the adjusted poses).
     pub point_mm: Vector3<f64>,
-    /// Its covariance, mm².
+    /// Its covariance, mm² (zero for a rejected target, which the adjustment does not estimate).
     pub covariance_mm2: Matrix3<f64>,
     /// Perpendicular distance from each station's adjusted sight line (`None` if not aimed), mm.
     pub distances_mm: Vec<Option<f64>>,
     /// Miss distance of the triangulation with the adjusted poses, mm.
     pub miss_mm: f64,
+    /// Left out of the adjustment as a gross error.
+    pub rejected: bool,
+}
+
+/// An aim rejected as a blunder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RejectedAim {
+    /// The target.
+    pub target: usize,
+    /// The station whose aim was rejected, or `None` when the target was aimed at by only two
+    /// stations: its two aims then explain the misclosure equally, so the target was left out.
+    pub station: Option<usize>,
+    /// The aim's test statistic `rᵀ Q⁺ r` (χ² with `dof` degrees of freedom if the aim is good).
+    pub chi2: f64,
+    /// Its degrees of freedom (the rank of the aim's residual covariance `Q`, 1 or 2).
+    pub dof: usize,
+    /// The critical value it exceeded.
+    pub critical: f64,
+    /// The aim's angle corrections `(δθ, δφ)` at the adjustment that rejected it, rad.
+    pub residual_rad: [f64; 2],
 }
 
 /// The result of an extrinsic calibration.
@@ -174,6 +199,8 @@ pub struct Calibration {
     pub targets: Vec<TargetReport>,
     /// Bars.
     pub bars: Vec<BarReport>,
+    /// Aims rejected as blunders, in the order they were found.
+    pub rejected_aims: Vec<RejectedAim>,
     /// The a-posteriori variance factor s² of the whitened residuals (≈ 1 when the angle σ is
     /// right).
     pub variance_factor: f64,
@@ -183,187 +210,15 @@ pub struct Calibration {
     pub iterations: usize,
 }
 
-/// The estimated state: poses of stations 1.. and the target points.
-#[derive(Debug, Clone, PartialEq)]
-struct State {
-    poses: Vec<Pose>,
-    points_mm: Vec<Vector3<f64>>,
-}
+/// The measured sight line of every aim, `[target][station]`, in its station's frame.
+type SightLines = Vec<Vec<Option<Line>>>;
 
-/// One observation's fixed data: the measured line in its station's frame, the basis across it
-/// and the whitening that maps an offset to angle corrections in units of σ.
-#[derive(Debug, Clone, Copy)]
-struct Observation {
-    target: usize,
-    station: usize,
-    line: Line,
-    across: Matrix3x2<f64>,
-    whiten: Matrix2<f64>,
-}
-
-#[derive(Debug)]
-struct BundleProblem<'a> {
-    observations: Vec<Observation>,
-    bars: Vec<(usize, usize, f64, f64)>,
-    station_count: usize,
-    target_names: &'a [String],
-}
-
-impl BundleProblem<'_> {
-    fn pose_columns(&self, station: usize) -> Option<usize> {
-        (station > 0).then(|| 6 * (station - 1))
-    }
-
-    fn point_column(&self, target: usize) -> usize {
-        6 * (self.station_count - 1) + 3 * target
-    }
-}
-
-fn pose_of(state: &State, station: usize) -> Pose {
-    if station == 0 {
-        Pose::identity()
-    } else {
-        state.poses[station - 1]
-    }
-}
-
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    v.cross_matrix()
-}
-
-impl Problem for BundleProblem<'_> {
-    type Params = State;
-
-    fn residual_count(&self) -> usize {
-        2 * self.observations.len() + self.bars.len()
-    }
-
-    fn tangent_dim(&self) -> usize {
-        6 * (self.station_count - 1) + 3 * self.target_names.len()
-    }
-
-    fn param_names(&self) -> Vec<String> {
-        let mut names = Vec::with_capacity(self.tangent_dim());
-        for s in 1..self.station_count {
-            for c in ["rx_rad", "ry_rad", "rz_rad", "tx_mm", "ty_mm", "tz_mm"] {
-                names.push(format!("station{s}.{c}"));
-            }
-        }
-        for t in self.target_names {
-            for c in ["x_mm", "y_mm", "z_mm"] {
-                names.push(format!("{t}.{c}"));
-            }
-        }
-        names
-    }
-
-    fn evaluate(
-        &self,
-        p: &State,
-        residuals: &mut [f64],
-        mut jacobian: Option<MatMut<'_, f64>>,
-    ) -> Result<(), EvalError> {
-        for (k, obs) in self.observations.iter().enumerate() {
-            let pose = pose_of(p, obs.station);
-            let x = p.points_mm[obs.target];
-            let r_t = pose.first_from_station.inverse();
-            let x_in_station = r_t * (x - pose.translation_mm);
-            let offset = obs.across.transpose() * (x_in_station - obs.line.point_mm);
-            let r = obs.whiten * offset;
-            residuals[2 * k] = r.x;
-            residuals[2 * k + 1] = r.y;
-            if let Some(jac) = jacobian.as_mut() {
-                let a = obs.whiten * obs.across.transpose() * r_t.matrix();
-                let col = self.point_column(obs.target);
-                for i in 0..2 {
-                    for j in 0..3 {
-                        jac[(2 * k + i, col + j)] = a[(i, j)];
-                    }
-                }
-                if let Some(pc) = self.pose_columns(obs.station) {
-                    // x_s = Rᵀ (x − T); R ← Exp(δω) R gives ∂x_s/∂δω = Rᵀ [x − T]×.
-                    let d_omega = a * skew(&(x - pose.translation_mm));
-                    for i in 0..2 {
-                        for j in 0..3 {
-                            jac[(2 * k + i, pc + j)] = d_omega[(i, j)];
-                            jac[(2 * k + i, pc + 3 + j)] = -a[(i, j)];
-                        }
-                    }
-                }
-            }
-        }
-        let base = 2 * self.observations.len();
-        for (k, &(a, b, length, sigma)) in self.bars.iter().enumerate() {
-            let diff = p.points_mm[a] - p.points_mm[b];
-            let norm = diff.norm();
-            if norm < 1e-9 {
-                return Err(EvalError::at_block(
-                    base + k,
-                    "both ends of a bar at one point",
-                ));
-            }
-            residuals[base + k] = (norm - length) / sigma;
-            if let Some(jac) = jacobian.as_mut() {
-                let u = diff / (norm * sigma);
-                let (ca, cb) = (self.point_column(a), self.point_column(b));
-                for j in 0..3 {
-                    jac[(base + k, ca + j)] = u[j];
-                    jac[(base + k, cb + j)] = -u[j];
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn retract(&self, p: &State, delta: &[f64]) -> State {
-        let poses = p
-            .poses
-            .iter()
-            .enumerate()
-            .map(|(k, pose)| {
-                let mut d = [0.0; 6];
-                d.copy_from_slice(&delta[6 * k..6 * k + 6]);
-                pose.retracted(&d)
-            })
-            .collect();
-        let base = 6 * p.poses.len();
-        let points_mm = p
-            .points_mm
-            .iter()
-            .enumerate()
-            .map(|(k, x)| {
-                x + Vector3::new(
-                    delta[base + 3 * k],
-                    delta[base + 3 * k + 1],
-                    delta[base + 3 * k + 2],
-                )
-            })
-            .collect();
-        State { poses, points_mm }
-    }
-
-    fn tangent_magnitudes(&self, p: &State, magnitudes: &mut [f64]) {
-        for (k, pose) in p.poses.iter().enumerate() {
-            magnitudes[6 * k..6 * k + 3].fill(1.0);
-            for j in 0..3 {
-                magnitudes[6 * k + 3 + j] = pose.translation_mm[j].abs().max(1.0);
-            }
-        }
-        let base = 6 * p.poses.len();
-        for (k, x) in p.points_mm.iter().enumerate() {
-            for j in 0..3 {
-                magnitudes[base + 3 * k + j] = x[j].abs().max(1.0);
-            }
-        }
-    }
-}
-
-/// Calibrates the poses of `stations[1..]` relative to `stations[0]` from `aims`.
-pub fn calibrate(
+/// Checks the inputs and computes every aim's sight line.
+fn checked_lines(
     stations: &[Station],
     aims: &AimSet,
     options: &BundleOptions,
-) -> Result<Calibration, CalibrateError> {
+) -> Result<SightLines, CalibrateError> {
     let sigma = options.angle_sigma_rad;
     if !(sigma > 0.0 && sigma.is_finite()) {
         return Err(CalibrateError::BadSigma(sigma));
@@ -377,9 +232,7 @@ pub fn calibrate(
     if stations.len() < 2 {
         return Err(CalibrateError::OneStation);
     }
-    let names: Vec<String> = aims.targets.iter().map(|t| t.name.clone()).collect();
-    // Measured sight lines in each station's own frame.
-    let lines: Vec<Vec<Option<Line>>> = aims
+    let lines: SightLines = aims
         .targets
         .iter()
         .map(|t| {
@@ -399,35 +252,192 @@ pub fn calibrate(
             });
         }
     }
-    if aims.bars.len() < options.min_bars.max(1) {
-        return Err(CalibrateError::TooFewBars {
-            given: aims.bars.len(),
-            rejected: 0,
-            remaining: aims.bars.len(),
-            needed: options.min_bars.max(1),
-        });
-    }
-    let start = initial_state(stations, aims, &lines)?;
+    check_bar_count(aims.bars.len(), aims.bars.len(), options)?;
+    Ok(lines)
+}
 
-    let all: Vec<usize> = (0..aims.bars.len()).collect();
-    let full = adjust(stations, aims, &lines, &names, &all, start, options)?;
-    let (kept, screening) = screen_bars(stations, aims, &lines, &names, &full, options)?;
-    if kept.len() < options.min_bars.max(1) {
+fn check_bar_count(
+    given: usize,
+    kept: usize,
+    options: &BundleOptions,
+) -> Result<(), CalibrateError> {
+    let needed = options.min_bars.max(1);
+    if kept < needed {
         return Err(CalibrateError::TooFewBars {
-            given: aims.bars.len(),
-            rejected: aims.bars.len() - kept.len(),
-            remaining: kept.len(),
-            needed: options.min_bars.max(1),
+            given,
+            rejected: given - kept,
+            remaining: kept,
+            needed,
         });
     }
-    let fixed = if kept.len() == all.len() {
-        full
-    } else {
-        adjust(stations, aims, &lines, &names, &kept, full.state, options)?
-    };
+    Ok(())
+}
+
+/// The first adjustment of a calibration: every aim and every bar, from the closed-form start.
+/// This is the bundle adjustment proper; [`calibrate`] solves it and then screens for blunders.
+pub fn first_adjustment(
+    stations: &[Station],
+    aims: &AimSet,
+    options: &BundleOptions,
+) -> Result<Adjustment, CalibrateError> {
+    let lines = checked_lines(stations, aims, options)?;
+    first_adjustment_of(stations, aims, &lines, options)
+}
+
+fn first_adjustment_of(
+    stations: &[Station],
+    aims: &AimSet,
+    lines: &SightLines,
+    options: &BundleOptions,
+) -> Result<Adjustment, CalibrateError> {
+    let start = initial_state(stations, aims, lines)?;
+    let all: Vec<usize> = (0..aims.bars.len()).collect();
+    Adjustment::new(stations, aims, lines, &all, start, options.angle_sigma_rad)
+}
+
+/// Calibrates the poses of `stations[1..]` relative to `stations[0]` from `aims`.
+pub fn calibrate(
+    stations: &[Station],
+    aims: &AimSet,
+    options: &BundleOptions,
+) -> Result<Calibration, CalibrateError> {
+    let mut lines = checked_lines(stations, aims, options)?;
+    let mut adjustment = first_adjustment_of(stations, aims, &lines, options)?;
+    let mut adjusted = adjustment.solve(&options.lm)?;
+
+    let mut rejected_aims = Vec::new();
+    let mut kept: Vec<usize> = (0..aims.bars.len()).collect();
+    while let Some(blunder) = worst_aim(&adjustment, &adjusted, options)? {
+        let row = &mut lines[blunder.target];
+        match blunder.station {
+            Some(s) => row[s] = None,
+            None => row.iter_mut().for_each(|l| *l = None),
+        }
+        rejected_aims.push(blunder);
+        kept.retain(|&b| {
+            aims.bars[b]
+                .ends
+                .iter()
+                .all(|&t| lines[t].iter().any(Option::is_some))
+        });
+        check_bar_count(aims.bars.len(), kept.len(), options)?;
+        (adjustment, adjusted) = adjust(stations, aims, &lines, &kept, &adjusted.state, options)?;
+    }
+
+    let screened = kept.clone();
+    let screening = screen_bars(stations, aims, &lines, &mut kept, &adjusted.state, options)?;
+    check_bar_count(aims.bars.len(), kept.len(), options)?;
+    if kept.len() != screened.len() {
+        (adjustment, adjusted) = adjust(stations, aims, &lines, &kept, &adjusted.state, options)?;
+    }
     Ok(report(
-        stations, aims, &lines, &kept, &screening, fixed, sigma,
+        stations,
+        aims,
+        &checked_lines(stations, aims, options)?,
+        &kept,
+        &screening,
+        rejected_aims,
+        &adjustment,
+        adjusted,
+        options.angle_sigma_rad,
     ))
+}
+
+/// The adjustment of the aims left in `lines` and the bars `bars` from `start`, solved.
+fn adjust(
+    stations: &[Station],
+    aims: &AimSet,
+    lines: &SightLines,
+    bars: &[usize],
+    start: &State,
+    options: &BundleOptions,
+) -> Result<(Adjustment, Adjusted), CalibrateError> {
+    let adjustment = Adjustment::new(
+        stations,
+        aims,
+        lines,
+        bars,
+        start.clone(),
+        options.angle_sigma_rad,
+    )?;
+    let adjusted = adjustment.solve(&options.lm)?;
+    Ok((adjustment, adjusted))
+}
+
+/// The aim whose residual is the most significant blunder beyond the threshold, if any: each
+/// aim's test statistic `T = rᵀ Q⁺ r`, with `Q = I − J_i (JᵀJ)⁻¹ J_iᵀ` the covariance of its
+/// whitened residual, is χ² with rank(Q) degrees of freedom for a good aim (Baarda's data
+/// snooping); the one with the largest `T / critical` is returned.
+fn worst_aim(
+    adjustment: &Adjustment,
+    adjusted: &Adjusted,
+    options: &BundleOptions,
+) -> Result<Option<RejectedAim>, CalibrateError> {
+    let m = adjustment.residual_count();
+    let n = adjustment.tangent_dim();
+    let mut residuals = vec![0.0; m];
+    let mut jacobian = Mat::zeros(m, n);
+    adjustment
+        .evaluate(&adjusted.state, &mut residuals, Some(jacobian.as_mut()))
+        .map_err(|e| CalibrateError::Solver(lm::SolveError::InitialEvaluation(e)))?;
+    let cov = &adjusted.covariance.unscaled;
+    let k = options.reject_aim_sigma;
+    // The two-sided tail probability of a k σ normal deviate, and the χ² quantiles with it.
+    let alpha = libm::erfc(k / std::f64::consts::SQRT_2);
+    let critical = |dof: usize| if dof == 1 { k * k } else { -2.0 * alpha.ln() };
+    let mut worst: Option<(f64, RejectedAim)> = None;
+    for (i, obs) in adjustment.observations.iter().enumerate() {
+        let rows = [2 * i, 2 * i + 1];
+        // S = J_i C J_iᵀ, the part of the residual's unit covariance the adjustment absorbs.
+        let s = Matrix2::from_fn(|a, b| {
+            let mut sum = 0.0;
+            for p in 0..n {
+                let ja = jacobian[(rows[a], p)];
+                if ja == 0.0 {
+                    continue;
+                }
+                for q in 0..n {
+                    sum += ja * cov[(p, q)] * jacobian[(rows[b], q)];
+                }
+            }
+            sum
+        });
+        let q = Matrix2::identity() - s;
+        let eigen = SymmetricEigen::new(0.5 * (q + q.transpose()));
+        let r = nalgebra::Vector2::new(residuals[rows[0]], residuals[rows[1]]);
+        let mut chi2 = 0.0;
+        let mut dof = 0;
+        for j in 0..2 {
+            let lambda = eigen.eigenvalues[j];
+            if lambda > 1e-6 {
+                chi2 += eigen.eigenvectors.column(j).dot(&r).powi(2) / lambda;
+                dof += 1;
+            }
+        }
+        if dof == 0 {
+            continue;
+        }
+        let excess = chi2 / critical(dof);
+        if excess > 1.0 && worst.as_ref().is_none_or(|(e, _)| excess > *e) {
+            let aimed = adjustment
+                .observations
+                .iter()
+                .filter(|o| o.target == obs.target)
+                .count();
+            worst = Some((
+                excess,
+                RejectedAim {
+                    target: obs.target,
+                    station: (aimed > 2).then_some(obs.station),
+                    chi2,
+                    dof,
+                    critical: critical(dof),
+                    residual_rad: [r.x, r.y].map(|v| v * options.angle_sigma_rad),
+                },
+            ));
+        }
+    }
+    Ok(worst.map(|(_, aim)| aim))
 }
 
 /// A bar's screening outcome: its length from an adjustment that leaves it out, minus its
@@ -438,35 +448,27 @@ struct Screening {
     sigma_mm: f64,
 }
 
-/// [W]'s gross-error step (Eq. 14) made statistical: each bar in turn is left out, the others
-/// fix the scale, and its length error is compared with its predicted σ (Baarda-style data
-/// snooping); the worst bar beyond the threshold is rejected and the screen repeated, until none
-/// is beyond it. A single bar cannot be screened (nothing else fixes the scale).
+/// [W]'s gross-error step (Eq. 14) made statistical: each bar of `kept` in turn is left out,
+/// the others fix the scale, and its length error is compared with its predicted σ
+/// (Baarda-style data snooping); the worst bar beyond the threshold is removed from `kept` and
+/// the screen repeated, until none is beyond it. A single bar cannot be screened (nothing else
+/// fixes the scale).
 fn screen_bars(
     stations: &[Station],
     aims: &AimSet,
-    lines: &[Vec<Option<Line>>],
-    names: &[String],
-    full: &Adjusted,
+    lines: &SightLines,
+    kept: &mut Vec<usize>,
+    start: &State,
     options: &BundleOptions,
-) -> Result<(Vec<usize>, Vec<Option<Screening>>), CalibrateError> {
-    let mut kept: Vec<usize> = (0..aims.bars.len()).collect();
+) -> Result<Vec<Option<Screening>>, CalibrateError> {
     let mut screening = vec![None; aims.bars.len()];
     while kept.len() >= 2 {
         let mut worst: Option<(usize, f64)> = None;
-        for &bar in &kept {
+        for &bar in kept.iter() {
             let others: Vec<usize> = kept.iter().copied().filter(|&k| k != bar).collect();
-            let loo = adjust(
-                stations,
-                aims,
-                lines,
-                names,
-                &others,
-                full.state.clone(),
-                options,
-            )?;
+            let (adjustment, loo) = adjust(stations, aims, lines, &others, start, options)?;
             let b = &aims.bars[bar];
-            let (length, var) = loo.length_mm(b.ends[0], b.ends[1], stations.len());
+            let (length, var) = loo.length_mm(&adjustment, b.ends[0], b.ends[1]);
             let s = Screening {
                 error_mm: length - b.length_mm,
                 sigma_mm: (var + b.sigma_mm.powi(2)).sqrt(),
@@ -485,14 +487,14 @@ fn screen_bars(
             None => break,
         }
     }
-    Ok((kept, screening))
+    Ok(screening)
 }
 
 /// The closed-form start: each station against the first, then the targets triangulated.
 fn initial_state(
     stations: &[Station],
     aims: &AimSet,
-    lines: &[Vec<Option<Line>>],
+    lines: &SightLines,
 ) -> Result<State, CalibrateError> {
     let c0 = station_centre(&stations[0]);
     let mut poses = Vec::with_capacity(stations.len() - 1);
@@ -528,158 +530,64 @@ fn initial_state(
         .iter()
         .zip(lines)
         .map(|(t, l)| {
-            let in_first: Vec<Line> = l
-                .iter()
-                .zip(&all_poses)
-                .filter_map(|(line, pose)| line.map(|line| pose.line_to_first(&line)))
-                .collect();
-            triangulate(&in_first).map(|h| h.point_mm).map_err(|_| {
-                CalibrateError::ParallelSightLines {
+            triangulate(&lines_in_first(l, &all_poses))
+                .map(|h| h.point_mm)
+                .map_err(|_| CalibrateError::ParallelSightLines {
                     name: t.name.clone(),
-                }
-            })
+                })
         })
         .collect::<Result<_, _>>()?;
     Ok(State { poses, points_mm })
 }
 
-#[derive(Debug)]
-struct Adjusted {
-    state: State,
-    solution_cov: lm::Covariance,
-    iterations: usize,
-    residuals: Vec<f64>,
-    observation_count: usize,
+/// A target's sight lines that are present, in the first station's frame.
+fn lines_in_first(row: &[Option<Line>], poses: &[Pose]) -> Vec<Line> {
+    row.iter()
+        .zip(poses)
+        .filter_map(|(line, pose)| line.map(|line| pose.line_to_first(&line)))
+        .collect()
 }
 
-impl Adjusted {
-    /// The covariance block of targets `a` and `b`, mm².
-    fn point_covariance(&self, a: usize, b: usize, station_count: usize) -> Matrix3<f64> {
-        let base = 6 * (station_count - 1);
-        let cov = &self.solution_cov.unscaled;
-        Matrix3::from_fn(|i, j| cov[(base + 3 * a + i, base + 3 * b + j)])
-    }
-
-    /// The distance between targets `a` and `b` (mm) and its variance (mm²).
-    fn length_mm(&self, a: usize, b: usize, station_count: usize) -> (f64, f64) {
-        let diff = self.state.points_mm[a] - self.state.points_mm[b];
-        let length = diff.norm();
-        let u = diff / length.max(f64::MIN_POSITIVE);
-        let c = |i, j| self.point_covariance(i, j, station_count);
-        let var = (u.transpose() * (c(a, a) + c(b, b) - c(a, b) - c(b, a)) * u)[(0, 0)];
-        (length, var.max(0.0))
-    }
-}
-
-/// One adjustment with the bars `bar_indices`, whitening fixed from `start`.
-fn adjust(
-    stations: &[Station],
-    aims: &AimSet,
-    lines: &[Vec<Option<Line>>],
-    names: &[String],
-    bar_indices: &[usize],
-    start: State,
-    options: &BundleOptions,
-) -> Result<Adjusted, CalibrateError> {
-    let mut observations = Vec::new();
-    for (t, row) in lines.iter().enumerate() {
-        for (s, line) in row.iter().enumerate() {
-            let (Some(line), Some(angles)) = (line, aims.targets[t].aims[s]) else {
-                continue;
-            };
-            let pose = pose_of(&start, s);
-            let x_in_station = pose.point_from_first(&start.points_mm[t]);
-            let d = line.direction.into_inner();
-            let (e1, e2) = super::fit::tangent_basis(&d);
-            let across = Matrix3x2::from_columns(&[e1, e2]);
-            let (_, rates) = stations[s].sight_line_with_rates(angles);
-            let along = line.station_of(&x_in_station);
-            // How the line's crossing with the plane across it at the target moves per radian.
-            let m_theta =
-                -(across.transpose() * (rates.point_dtheta_mm + rates.direction_dtheta * along));
-            let m_phi =
-                -(across.transpose() * (rates.point_dphi_mm + rates.direction_dphi * along));
-            let m = Matrix2::from_columns(&[m_theta, m_phi]) * options.angle_sigma_rad;
-            let whiten = m
-                .try_inverse()
-                .filter(|_| m.determinant().abs() > 1e-12 * m.norm_squared())
-                .ok_or_else(|| CalibrateError::InsensitiveAim {
-                    name: names[t].clone(),
-                    station: s,
-                })?;
-            observations.push(Observation {
-                target: t,
-                station: s,
-                line: *line,
-                across,
-                whiten,
-            });
-        }
-    }
-    let bars = bar_indices
-        .iter()
-        .map(|&k| {
-            let b = &aims.bars[k];
-            (b.ends[0], b.ends[1], b.length_mm, b.sigma_mm.max(1e-9))
-        })
-        .collect();
-    let problem = BundleProblem {
-        observations,
-        bars,
-        station_count: stations.len(),
-        target_names: names,
-    };
-    let solution = lm::solve(&problem, start, &options.lm)?;
-    if !solution.termination.converged() {
-        return Err(CalibrateError::NoConvergence(solution.termination));
-    }
-    let solution_cov = solution.covariance?;
-    Ok(Adjusted {
-        state: solution.params,
-        solution_cov,
-        iterations: solution.iterations,
-        observation_count: problem.observations.len(),
-        residuals: solution.residuals,
-    })
-}
-
+#[allow(clippy::too_many_arguments)]
 fn report(
     stations: &[Station],
     aims: &AimSet,
-    lines: &[Vec<Option<Line>>],
+    all_lines: &SightLines,
     kept: &[usize],
     screening: &[Option<Screening>],
+    rejected_aims: Vec<RejectedAim>,
+    adjustment: &Adjustment,
     adjusted: Adjusted,
     angle_sigma_rad: f64,
 ) -> Calibration {
-    let cov = &adjusted.solution_cov.unscaled;
-    let n = stations.len();
+    let cov = &adjusted.covariance.unscaled;
     let mut poses = vec![Pose::identity()];
     poses.extend(adjusted.state.poses.iter().copied());
     let mut pose_covariances = vec![Matrix6::zeros()];
     for k in 0..stations.len() - 1 {
         pose_covariances.push(Matrix6::from_fn(|i, j| cov[(6 * k + i, 6 * k + j)]));
     }
-    let targets = adjusted
-        .state
-        .points_mm
+    let targets = all_lines
         .iter()
         .enumerate()
-        .map(|(t, x)| {
-            let in_first: Vec<Option<Line>> = lines[t]
-                .iter()
-                .zip(&poses)
-                .map(|(l, p)| l.map(|l| p.line_to_first(&l)))
-                .collect();
-            let present: Vec<Line> = in_first.iter().flatten().copied().collect();
+        .map(|(t, row)| {
+            let present = lines_in_first(row, &poses);
+            let rejected = adjustment.point_column(t).is_none();
+            let triangulated = triangulate(&present);
+            let point_mm = match (&triangulated, rejected) {
+                (Ok(hit), true) => hit.point_mm,
+                _ => adjusted.state.points_mm[t],
+            };
             TargetReport {
-                point_mm: *x,
-                covariance_mm2: adjusted.point_covariance(t, t, n),
-                distances_mm: in_first
+                point_mm,
+                covariance_mm2: adjusted.point_covariance(adjustment, t, t),
+                distances_mm: row
                     .iter()
-                    .map(|l| l.map(|l| l.distance_to(x)))
+                    .zip(&poses)
+                    .map(|(l, p)| l.map(|l| p.line_to_first(&l).distance_to(&point_mm)))
                     .collect(),
-                miss_mm: triangulate(&present).map_or(f64::NAN, |h| h.miss_mm),
+                miss_mm: triangulated.map_or(f64::NAN, |h| h.miss_mm),
+                rejected,
             }
         })
         .collect();
@@ -688,7 +596,7 @@ fn report(
         .iter()
         .enumerate()
         .map(|(index, b)| {
-            let (length_mm, var) = adjusted.length_mm(b.ends[0], b.ends[1], n);
+            let (length_mm, var) = adjusted.length_mm(adjustment, b.ends[0], b.ends[1]);
             BarReport {
                 index,
                 certified_mm: b.length_mm,
@@ -701,7 +609,8 @@ fn report(
             }
         })
         .collect();
-    let angle_sq: f64 = adjusted.residuals[..2 * adjusted.observation_count]
+    let observation_count = adjustment.observations.len();
+    let angle_sq: f64 = adjusted.residuals[..2 * observation_count]
         .iter()
         .map(|r| r * r)
         .sum();
@@ -710,16 +619,16 @@ fn report(
         pose_covariances,
         targets,
         bars,
-        variance_factor: adjusted.solution_cov.s2,
-        rms_angle_rad: (angle_sq / (2 * adjusted.observation_count).max(1) as f64).sqrt()
-            * angle_sigma_rad,
+        rejected_aims,
+        variance_factor: adjusted.covariance.s2,
+        rms_angle_rad: (angle_sq / (2 * observation_count).max(1) as f64).sqrt() * angle_sigma_rad,
         iterations: adjusted.iterations,
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::sim::{GrossError, SimConfig, SimRun, simulate};
+    use super::super::sim::{AngleBlunder, GrossError, SimConfig, SimRun, simulate};
     use super::*;
 
     fn noise_free(three_stations: bool) -> SimRun {
@@ -791,6 +700,95 @@ mod tests {
             .map(|b| (b.screening_error_mm, b.screening_sigma_mm))
             .collect();
         assert_eq!(rejected, vec![2], "{screen:?}");
+    }
+
+    /// Calibrates a run with a 0.2° θ blunder on one aim; returns the run, the calibration and
+    /// the rejected aims as (target, station).
+    fn calibrate_with_blunder(
+        three_stations: bool,
+        target: usize,
+        station: usize,
+    ) -> (SimRun, Calibration, Vec<(usize, Option<usize>)>) {
+        let run = simulate(&SimConfig {
+            seed: 11,
+            three_stations,
+            angle_blunders: vec![AngleBlunder {
+                target,
+                station,
+                theta_rad: 0.2f64.to_radians(),
+                phi_rad: 0.0,
+            }],
+            ..SimConfig::default()
+        })
+        .unwrap();
+        let cal = calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
+        let rejected = cal
+            .rejected_aims
+            .iter()
+            .map(|a| (a.target, a.station))
+            .collect();
+        (run, cal, rejected)
+    }
+
+    #[test]
+    fn a_single_angle_blunder_seen_by_three_stations_loses_only_that_aim() {
+        let (run, cal, rejected) = calibrate_with_blunder(true, 3, 2);
+        assert_eq!(rejected, vec![(3, Some(2))], "{:?}", cal.rejected_aims);
+        let blunder = &cal.rejected_aims[0];
+        assert!(blunder.chi2 > 10.0 * blunder.critical, "{blunder:?}");
+        assert!(cal.bars.iter().all(|b| !b.rejected));
+        assert!(!cal.targets[3].rejected);
+        // The rejected line is still reported, far from the adjusted target.
+        assert!(cal.targets[3].distances_mm[2].unwrap() > 5.0);
+        // As good as without the blunder: the poses agree with a clean run's to its noise.
+        let clean = calibrate(&run.stations, &noisy(true, 11), &BundleOptions::default()).unwrap();
+        for (a, b) in cal.poses.iter().zip(&clean.poses) {
+            assert!((a.translation_mm - b.translation_mm).norm() < 2.0);
+        }
+    }
+
+    #[test]
+    fn a_single_angle_blunder_seen_by_two_stations_loses_the_target_and_its_bar() {
+        let (_, cal, rejected) = calibrate_with_blunder(false, 3, 1);
+        assert_eq!(rejected, vec![(3, None)], "{:?}", cal.rejected_aims);
+        assert!(cal.targets[3].rejected);
+        assert!(cal.targets[3].miss_mm > 5.0, "{}", cal.targets[3].miss_mm);
+        let rejected_bars: Vec<usize> = cal
+            .bars
+            .iter()
+            .filter(|b| b.rejected)
+            .map(|b| b.index)
+            .collect();
+        assert_eq!(rejected_bars, vec![1]);
+    }
+
+    #[test]
+    fn clean_aims_are_not_rejected() {
+        for seed in 1..=5 {
+            for three in [false, true] {
+                let cal = calibrate(
+                    &noise_free(three).stations,
+                    &noisy(three, seed),
+                    &BundleOptions::default(),
+                )
+                .unwrap();
+                assert!(
+                    cal.rejected_aims.is_empty(),
+                    "seed {seed}: {:?}",
+                    cal.rejected_aims
+                );
+            }
+        }
+    }
+
+    fn noisy(three_stations: bool, seed: u64) -> AimSet {
+        simulate(&SimConfig {
+            seed,
+            three_stations,
+            ..SimConfig::default()
+        })
+        .unwrap()
+        .calibration
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! calibrated intrinsically on a CMM and extrinsically with scale bars, then used to triangulate
 //! points. Lengths in this module are millimetres (every name says `_mm`), angles radians.
 
+pub mod adjustment;
 pub mod aims;
 pub mod bundle;
 pub mod circle;
@@ -11,6 +12,7 @@ pub mod fit;
 pub mod intrinsics;
 pub mod line;
 pub mod pose;
+pub mod problem_file;
 pub mod propagate;
 pub mod relative;
 pub mod sim;

@@ -32,6 +32,21 @@ pub struct GrossError {
     pub offset_mm: f64,
 }
 
+/// A single-angle blunder: one station's reading of one calibration target is off by this much
+/// (a mis-read or mis-typed angle, a table that slipped; the other stations' aims are right, so
+/// the sight lines no longer meet).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngleBlunder {
+    /// Index of the calibration target (`2 · bar + end`).
+    pub target: usize,
+    /// Index of the station.
+    pub station: usize,
+    /// Added to θ, rad.
+    pub theta_rad: f64,
+    /// Added to φ, rad.
+    pub phi_rad: f64,
+}
+
 /// What to simulate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
@@ -45,6 +60,8 @@ pub struct SimConfig {
     pub three_stations: bool,
     /// Blunders to add.
     pub gross_errors: Vec<GrossError>,
+    /// Single-angle blunders to add to the calibration aims.
+    pub angle_blunders: Vec<AngleBlunder>,
 }
 
 impl Default for SimConfig {
@@ -55,6 +72,7 @@ impl Default for SimConfig {
             seed: 1,
             three_stations: false,
             gross_errors: Vec::new(),
+            angle_blunders: Vec::new(),
         }
     }
 }
@@ -92,6 +110,14 @@ pub enum SimError {
     /// The angle σ is negative or not finite.
     #[error("angle sigma {0} rad is not a non-negative number")]
     BadSigma(f64),
+    /// An angle blunder names a calibration target or a station that does not exist.
+    #[error("angle blunder on target {target}, station {station}: no such calibration aim")]
+    NoSuchAim {
+        /// The target asked for.
+        target: usize,
+        /// The station asked for.
+        station: usize,
+    },
     /// A gross error names a calibration bar that does not exist.
     #[error("gross error on bar {bar}, but there are {count} calibration bars")]
     NoSuchBar {
@@ -244,11 +270,23 @@ pub fn simulate(config: &SimConfig) -> Result<SimRun, SimError> {
         aimed[g.bar][0] = a + (a - b).normalize() * g.offset_mm;
     }
     let calibration_truth_mm: Vec<Vector3<f64>> = aimed.iter().flatten().copied().collect();
-    let calibration_targets = calibration_truth_mm
+    let mut calibration_targets = calibration_truth_mm
         .iter()
         .enumerate()
         .map(|(k, x)| observe(format!("C{}{}", k / 2 + 1, ["a", "b"][k % 2]), x))
         .collect::<Result<Vec<_>, _>>()?;
+    for b in &config.angle_blunders {
+        let aim = calibration_targets
+            .get_mut(b.target)
+            .and_then(|t| t.aims.get_mut(b.station))
+            .and_then(Option::as_mut)
+            .ok_or(SimError::NoSuchAim {
+                target: b.target,
+                station: b.station,
+            })?;
+        aim.theta_rad += b.theta_rad;
+        aim.phi_rad += b.phi_rad;
+    }
     let validation_truth_mm: Vec<Vector3<f64>> =
         TABLE2_TRUTH_MM.iter().map(|p| Vector3::from(*p)).collect();
     let validation_targets = validation_truth_mm
