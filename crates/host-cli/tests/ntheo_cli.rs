@@ -30,6 +30,7 @@ fn simulate_calibrate_measure_round_trip() {
         bar_sigma_mm: None,
         angle_sigma_deg: Some(0.005),
         reject_sigma: 4.0,
+        reject_aim_sigma: 4.0,
         reject_mm: None,
         min_bars: 1,
         out: Some(system_path.clone()),

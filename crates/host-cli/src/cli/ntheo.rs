@@ -63,6 +63,10 @@ pub enum NtheoCommand {
         /// this many of its predicted σ ([W] Eq. 14's gross-error step, done one bar at a time).
         #[arg(long, default_value_t = 4.0)]
         reject_sigma: f64,
+        /// Reject an aim whose residual, tested against its own predicted spread, is beyond
+        /// this many σ (a target seen by two stations is then left out whole).
+        #[arg(long, default_value_t = 4.0)]
+        reject_aim_sigma: f64,
         /// Reject by an absolute threshold in mm instead of `--reject-sigma`.
         #[arg(long)]
         reject_mm: Option<f64>,
@@ -149,6 +153,7 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
             bar_sigma_mm,
             angle_sigma_deg,
             reject_sigma,
+            reject_aim_sigma,
             reject_mm,
             min_bars,
             out,
@@ -160,6 +165,7 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
                 bar_sigma_mm: *bar_sigma_mm,
                 angle_sigma_deg: *angle_sigma_deg,
                 reject_sigma: *reject_sigma,
+                reject_aim_sigma: *reject_aim_sigma,
                 reject_mm: *reject_mm,
                 min_bars: *min_bars,
             };
@@ -274,6 +280,7 @@ struct CalibrateArgs {
     bar_sigma_mm: Option<f64>,
     angle_sigma_deg: Option<f64>,
     reject_sigma: f64,
+    reject_aim_sigma: f64,
     reject_mm: Option<f64>,
     min_bars: usize,
 }
@@ -319,6 +326,7 @@ fn run_calibrate(
     let options = BundleOptions {
         angle_sigma_rad: aims.angle_sigma_rad,
         reject_sigma: args.reject_sigma,
+        reject_aim_sigma: args.reject_aim_sigma,
         reject_mm: args.reject_mm,
         min_bars: args.min_bars,
         ..BundleOptions::default()
