@@ -1,14 +1,20 @@
-//! `tscal acquire --simulated` end to end over pty pairs: the recording reads back as the
-//! simulator's dataset of the same seed would (same scene and positions, readings within the
-//! instruments' noise of the truth), and every injected fault either is recovered from or
-//! stops the run with the expected error, leaving a recording that resumes to a complete run.
+//! `tscal acquire --simulated` over pty pairs: the recording reads back as the simulator's
+//! dataset of the same seed would (same scene and positions, readings within the instruments'
+//! noise of the truth); every injected fault either is recovered from or stops the run with the
+//! expected error, leaving a recording that resumes to a complete run which calibrates; a file
+//! cut off anywhere keeps every position completed before the cut; and since each position's
+//! noise is its own (`tscal_sim::instruments::VirtualBench`), a resumed run records exactly the
+//! numbers of an uninterrupted one.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use tscal::acquire::plan::Plan;
+use tscal::acquire::recording::parse_recording;
 use tscal::acquire::sequencer::{AcquireError, Outcome, PositionSummary, Progress};
 use tscal::acquire::simulated::{self, SimulatedBench};
 use tscal::acquire::{Target, load_any, read_recording, record};
@@ -16,8 +22,10 @@ use tscal_dataset::{Position, SensorDataset};
 use tscal_sim::SimConfig;
 
 const SEED: u64 = 7;
-/// Per-exchange timeout: generous for a loaded 2-core machine, short enough for drop tests.
-const TIMEOUT: Duration = Duration::from_millis(400);
+/// Per-exchange timeout: generous for a loaded 2-core machine (a healthy reply that timed out
+/// would be retried and draw new noise, so the run would no longer match the reference), short
+/// enough for the drop tests.
+const TIMEOUT: Duration = Duration::from_secs(1);
 const ARCSEC: f64 = 1.0 / 3600.0;
 
 fn out_path(name: &str) -> PathBuf {
@@ -75,9 +83,9 @@ fn run(
 ) -> Result<Outcome, AcquireError> {
     let recovered = resume.then(|| read_recording(out).unwrap());
     let plan = recovered.as_ref().map_or(plan, |r| &r.plan).clone();
-    let session = recovered.as_ref().map_or(0, |r| r.positions.len() as u64);
+    let first_position = recovered.as_ref().map_or(0, |r| r.positions.len() as u64);
     let (bench, mut instruments) =
-        simulated::start(&SimConfig::default(), SEED, session, TIMEOUT).unwrap();
+        simulated::start(&SimConfig::default(), SEED, first_position, TIMEOUT).unwrap();
     let mut hook = Hook {
         bench: &bench,
         done: 0,
@@ -200,113 +208,358 @@ fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
     assert_matches_simulation(&dataset, &plan);
 }
 
-#[test]
-fn a_dropped_or_corrupted_reply_is_retried_and_a_lost_lock_relocked() {
-    let plan = reduced_plan(16);
-    let out = out_path("recovers.mcap");
-    let outcome = run(&plan, &out, false, &never(), |done, bench| match done {
-        2 => bench.station.faults().drop_replies(1),
-        3 => bench.inclinometer.faults().corrupt_replies(1),
-        4 => bench.table.faults().garbage_before(1),
-        5 => bench.station.faults().lose_lock(),
-        6 => bench.sensor.faults().drop_replies(1),
-        _ => {}
-    })
-    .unwrap();
-    assert_eq!(
-        outcome,
-        Outcome::Completed {
-            recorded: plan.positions().len()
-        }
-    );
-    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+/// The plan of the fault and resume tests: every 4th position of each run of the seed's plan,
+/// 52 imaging, 7 inclinometer and 7 verification positions — enough to calibrate.
+fn calibratable_plan() -> Plan {
+    reduced_plan(4)
 }
 
-/// Stops the run on a fault, then checks the file and resumes it to the end.
-fn stops_then_resumes(name: &str, fault: fn(&SimulatedBench), instrument: &str) {
-    let plan = reduced_plan(16);
-    let out = out_path(name);
-    let e = run(&plan, &out, false, &never(), |done, bench| {
-        if done == 4 {
+/// The dataset of an uninterrupted, fault-free run of [`calibratable_plan`], recorded once for
+/// every test here.
+fn reference() -> &'static SensorDataset {
+    static REFERENCE: OnceLock<SensorDataset> = OnceLock::new();
+    REFERENCE.get_or_init(|| {
+        let out = out_path("reference.mcap");
+        run(&calibratable_plan(), &out, false, &never(), |_, _| {}).unwrap();
+        load_any(&out).unwrap()
+    })
+}
+
+/// Every position of `dataset`, in measuring order.
+fn positions(dataset: &SensorDataset) -> Vec<&Position> {
+    let runs = &dataset.runs;
+    std::iter::once(&dataset.default_pose)
+        .chain(&runs.imaging)
+        .chain(&runs.inclinometer)
+        .chain(&runs.verification)
+        .collect()
+}
+
+/// `dataset` records exactly the reference's numbers at every position but those in `except`
+/// (plan indices of positions where a fault made an instrument repeat an exchange, which draws
+/// new noise).
+fn assert_reference_numbers(dataset: &SensorDataset, except: &[usize]) {
+    let (recorded, reference) = (positions(dataset), positions(reference()));
+    assert_eq!(recorded.len(), reference.len());
+    for (index, (p, r)) in recorded.iter().zip(&reference).enumerate() {
+        if !except.contains(&index) {
+            assert_eq!(p, r, "position {index}");
+        }
+    }
+}
+
+/// `tscal calibrate sensor` on a recording: the fit is good (residuals consistent with the
+/// stated noise) and the verification's mean |deviations| are within twice the single-reading
+/// noise floor of the paper's bench (DESIGN §5: 0.0033°, 0.0017°, 0.0020°). The readings are
+/// averages of 3, but the plan has a quarter of the positions and 7 verification positions,
+/// over which a mean |deviation| scatters by ≈ 29 %; what the bound must catch is a recording
+/// stitched wrongly (positions shifted, lost or repeated), which calibrates with errors of a
+/// hundredth of a degree and more, or not at all.
+fn assert_calibrates(recording: &Path) {
+    let cal = recording.with_extension("cal.json");
+    let tscal = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_tscal"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let (recording, cal) = (recording.to_str().unwrap(), cal.to_str().unwrap());
+    let report = tscal(&["calibrate", "sensor", recording, "--out", cal, "--json"]);
+    assert_eq!(report["quality"]["good"], true, "{report}");
+    let verification = tscal(&[
+        "verify",
+        "sensor",
+        recording,
+        "--calibration",
+        cal,
+        "--json",
+    ]);
+    let calibrated = &verification["variants"][0];
+    for (angle, floor_deg) in [("yaw", 0.0033), ("pitch", 0.0017), ("roll", 0.0020)] {
+        let mean_abs = calibrated[angle]["mean_abs_deg"].as_f64().unwrap();
+        assert!(mean_abs < 2.0 * floor_deg, "{angle} mean |dev| {mean_abs}°");
+    }
+}
+
+/// What an injected fault must do to the run.
+#[derive(Debug, Clone, Copy)]
+enum Expected {
+    /// The run recovers and completes.
+    Recovers,
+    /// The run stops at the faulted position with an error naming this instrument and
+    /// containing `reason`.
+    Stops {
+        instrument: &'static str,
+        reason: &'static str,
+    },
+}
+
+/// The position after which faults are switched on, and the plan index of the position they
+/// hit.
+const FAULT_AFTER: usize = 4;
+
+/// Runs the calibratable plan with `fault` switched on after position [`FAULT_AFTER`] (and
+/// `clear` after the next one), checks the outcome, resumes a stopped run, and checks that the
+/// complete recording has the reference's numbers (all of them after a stop; all but the
+/// faulted position's after a recovery) and calibrates.
+fn fault_drill(
+    name: &str,
+    fault: fn(&SimulatedBench),
+    clear: fn(&SimulatedBench),
+    expected: Expected,
+) {
+    let plan = calibratable_plan();
+    let out = out_path(&format!("{name}.mcap"));
+    let result = run(&plan, &out, false, &never(), |done, bench| {
+        if done == FAULT_AFTER {
             fault(bench);
+        } else if done == FAULT_AFTER + 1 {
+            clear(bench);
         }
-    })
-    .unwrap_err();
-    let message = e.to_string();
-    assert!(
-        matches!(&e, AcquireError::Instrument { failure, .. } if failure.instrument.contains(instrument)),
-        "{message}"
-    );
-    // The message names the position the run stopped at.
-    let fifth = tscal::acquire::sequencer::label(&plan.positions()[4]);
-    assert!(message.contains(&fifth), "{message}");
-    let recovered = read_recording(&out).unwrap();
-    assert_eq!(
-        recovered.positions.len(),
-        4,
-        "the positions before the fault are recorded"
-    );
-    assert_eq!(recovered.damage, None, "a stopped run finishes its file");
-
-    let outcome = run(&plan, &out, true, &never(), |_, _| {}).unwrap();
-    assert_eq!(
-        outcome,
-        Outcome::Completed {
-            recorded: plan.positions().len() - 4
+    });
+    let total = plan.positions().len();
+    match expected {
+        Expected::Recovers => {
+            assert_eq!(result.unwrap(), Outcome::Completed { recorded: total });
+            let dataset = load_any(&out).unwrap();
+            assert_reference_numbers(&dataset, &[FAULT_AFTER]);
         }
-    );
+        Expected::Stops { instrument, reason } => {
+            let e = result.unwrap_err();
+            let message = e.to_string();
+            assert!(
+                matches!(&e, AcquireError::Instrument { failure, .. }
+                    if failure.instrument.contains(instrument)),
+                "{message}"
+            );
+            assert!(message.contains(reason), "{message}");
+            let faulted = tscal::acquire::sequencer::label(&plan.positions()[FAULT_AFTER]);
+            assert!(message.contains(&faulted), "{message}");
+            let recovered = read_recording(&out).unwrap();
+            assert_eq!(recovered.damage, None, "a stopped run finishes its file");
+            assert_eq!(recovered.positions.len(), FAULT_AFTER);
+            let outcome = run(&plan, &out, true, &never(), |_, _| {}).unwrap();
+            assert_eq!(
+                outcome,
+                Outcome::Completed {
+                    recorded: total - FAULT_AFTER
+                }
+            );
+            assert_reference_numbers(&load_any(&out).unwrap(), &[]);
+        }
+    }
     assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+    assert_calibrates(&out);
 }
 
+fn nothing(_: &SimulatedBench) {}
+
 #[test]
-fn a_vanished_table_stops_the_run_and_the_recording_resumes() {
-    stops_then_resumes(
-        "vanished.mcap",
-        |b| b.table.faults().vanish_after(1),
-        "table",
+fn a_slow_station_is_waited_for() {
+    fault_drill(
+        "slow",
+        |b| b.station.faults().set_reply_delay(TIMEOUT / 4),
+        |b| b.station.faults().set_reply_delay(Duration::ZERO),
+        Expected::Recovers,
     );
 }
 
 #[test]
-fn a_station_that_keeps_timing_out_stops_the_run_and_the_recording_resumes() {
-    stops_then_resumes(
-        "timeouts.mcap",
+fn an_inclinometer_slower_than_the_timeout_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "too-slow",
+        |b| b.inclinometer.faults().set_reply_delay(TIMEOUT * 2),
+        nothing,
+        Expected::Stops {
+            instrument: "inclinometer",
+            reason: "3 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_dropped_station_reply_is_retried() {
+    fault_drill(
+        "dropped",
+        |b| b.station.faults().drop_replies(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn a_station_that_keeps_dropping_replies_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "timeouts",
         |b| b.station.faults().drop_replies(100),
-        "TS15",
+        nothing,
+        Expected::Stops {
+            instrument: "TS15",
+            reason: "3 attempt(s)",
+        },
     );
 }
 
 #[test]
-fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes() {
+fn a_dropped_sensor_frame_is_retried() {
+    fault_drill(
+        "sensor-dropped",
+        |b| b.sensor.faults().drop_replies(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn garbage_before_a_table_reply_is_skipped() {
+    fault_drill(
+        "garbage",
+        |b| b.table.faults().garbage_before(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn a_corrupted_inclinometer_reply_is_retried() {
+    fault_drill(
+        "crc",
+        |b| b.inclinometer.faults().corrupt_replies(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn an_inclinometer_line_that_keeps_corrupting_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "crc-persistent",
+        |b| b.inclinometer.faults().corrupt_replies(100),
+        nothing,
+        Expected::Stops {
+            instrument: "inclinometer",
+            reason: "3 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_lost_lock_is_relocked() {
+    fault_drill(
+        "lost-lock",
+        |b| b.station.faults().lose_lock(),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn a_vanished_table_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "vanished-table",
+        |b| b.table.faults().vanish_after(1),
+        nothing,
+        Expected::Stops {
+            instrument: "table",
+            reason: "1 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_vanished_sensor_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "vanished-sensor",
+        |b| b.sensor.faults().vanish_after(0),
+        nothing,
+        Expected::Stops {
+            instrument: "sensor",
+            reason: "1 attempt(s)",
+        },
+    );
+}
+
+/// The byte ranges of the chunks holding messages in a finished recording — one per
+/// position (the first chunk, with the schemas and channels, holds no message).
+fn position_chunks(bytes: &[u8]) -> Vec<std::ops::Range<usize>> {
+    let summary = mcap::Summary::read(bytes)
+        .unwrap()
+        .expect("a finished file has a summary");
+    let mut chunks: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| !c.message_index_offsets.is_empty())
+        .map(|c| {
+            let start = usize::try_from(c.chunk_start_offset).unwrap();
+            start..start + usize::try_from(c.chunk_length).unwrap()
+        })
+        .collect();
+    chunks.sort_unstable_by_key(|c| c.start);
+    chunks
+}
+
+#[test]
+fn a_file_cut_anywhere_keeps_every_position_completed_before_the_cut() {
+    let out = out_path("cut.mcap");
     let plan = reduced_plan(16);
+    run(&plan, &out, false, &never(), |_, _| {}).unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    let chunks = position_chunks(&bytes);
+    assert_eq!(
+        chunks.len(),
+        plan.positions().len(),
+        "one chunk per position"
+    );
+    // Cuts at every chunk's start, inside it, just before, at and just after its end.
+    let cuts = chunks
+        .iter()
+        .flat_map(|c| [c.start, c.start + c.len() / 2, c.end - 1, c.end, c.end + 1]);
+    for cut in cuts {
+        let recovered = parse_recording(&bytes[..cut], &out).unwrap();
+        let complete = chunks.iter().filter(|c| c.end <= cut).count();
+        assert_eq!(recovered.positions.len(), complete, "cut at byte {cut}");
+        assert!(recovered.damage.is_some(), "cut at byte {cut}");
+    }
+}
+
+#[test]
+fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes_to_the_uninterrupted_run() {
+    let plan = calibratable_plan();
     let out = out_path("interrupted.mcap");
     let stop = never();
     let outcome = run(&plan, &out, false, &stop, |done, _| {
-        if done == 6 {
+        if done == 9 {
             stop.store(true, Ordering::SeqCst);
         }
     })
     .unwrap();
-    assert_eq!(outcome, Outcome::Interrupted { recorded: 6 });
+    assert_eq!(outcome, Outcome::Interrupted { recorded: 9 });
     let bytes = std::fs::read(&out).unwrap();
     assert!(
         mcap::Summary::read(&bytes).unwrap().is_some(),
         "a complete file"
     );
 
-    // A crash cuts the file: keep 70 %, then resume from what is readable.
-    std::fs::write(&out, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    // A crash cuts the file inside the 7th position's chunk: 6 positions survive.
+    let chunks = position_chunks(&bytes);
+    std::fs::write(&out, &bytes[..chunks[6].end - 10]).unwrap();
     let recovered = read_recording(&out).unwrap();
     assert!(recovered.damage.is_some());
-    let kept = recovered.positions.len();
-    assert!((1..6).contains(&kept), "{kept} positions survive the cut");
+    assert_eq!(recovered.positions.len(), 6);
     let outcome = run(&plan, &out, true, &never(), |_, _| {}).unwrap();
     assert_eq!(
         outcome,
         Outcome::Completed {
-            recorded: plan.positions().len() - kept
+            recorded: plan.positions().len() - 6
         }
     );
     let dataset = load_any(&out).unwrap();
-    assert_matches_simulation(&dataset, &plan);
+    assert_reference_numbers(&dataset, &[]);
+    assert_calibrates(&out);
 }

@@ -13,8 +13,9 @@
 //! 5. the inclinometer reads the true tilt plus N(0, σ) on each axis; a reading beyond ±range
 //!    saturates at the limit and raises the out-of-range flag, as the instrument does.
 //!
-//! The virtual instruments read the same bench one instrument and one reading at a time
-//! through its `BenchPhysics` implementation (each call draws fresh noise).
+//! The virtual instruments read the same scene with the same noise levels one instrument and
+//! one reading at a time, each table position on its own streams
+//! (`instruments::virtual_bench::VirtualBench`).
 
 use tscal_core::camera::Pixel;
 use tscal_core::inclinometer::Tilt;
@@ -28,8 +29,6 @@ use tscal_dataset::{
 
 use crate::config::{RenderConfig, SimConfig};
 use crate::error::SimError;
-#[cfg(unix)]
-use crate::instruments::physics::{BenchPhysics, StationView};
 use crate::noise::{Noise, Stream};
 use crate::render;
 use crate::scene::{Observation, Scene};
@@ -144,23 +143,8 @@ impl Bench {
     /// Moves the table to `commanded`: it settles with its positioning error and its encoders
     /// read with their reading error (steps 1–2 of the module docs). Returns the reading.
     pub fn move_table(&mut self, commanded: &TableAngles) -> TableAngles {
-        let levels = self.levels;
-        let noise = &mut self.readings;
-        let true_angles = TableAngles {
-            alpha: commanded.alpha + noise.gaussian(levels.table_positioning),
-            beta: commanded.beta + noise.gaussian(levels.table_positioning),
-            gamma: commanded.gamma + noise.gaussian(levels.table_positioning),
-        };
-        let read_angles = TableAngles {
-            alpha: true_angles.alpha + noise.gaussian(levels.table_reading),
-            beta: true_angles.beta + noise.gaussian(levels.table_reading),
-            gamma: true_angles.gamma + noise.gaussian(levels.table_reading),
-        };
-        self.pose = TablePose {
-            true_angles,
-            read_angles,
-        };
-        read_angles
+        self.pose = self.levels.settle(&mut self.readings, commanded);
+        self.pose.read_angles
     }
 
     /// What perfect instruments would read at the table's current true pose.
@@ -179,9 +163,14 @@ impl Bench {
         let read_angles = self.move_table(commanded);
         let true_angles = self.pose.true_angles;
         let observation = self.observe()?;
-        let station = self.read_station(&observation);
-        let centroid = self.read_centroid(&observation);
-        let inclinometer = self.read_inclinometer(&observation);
+        let levels = self.levels;
+        let station = levels.station(&mut self.readings, &observation);
+        let centroid = levels.centroid(&mut self.readings, &observation, &self.scene);
+        let inclinometer = levels.inclinometer(
+            &mut self.readings,
+            &observation,
+            self.inclinometer_range_deg,
+        );
 
         let (spot, frame) = match (observation.spot, &self.render) {
             (None, _) => (Spot::NoSpot, None),
@@ -236,14 +225,34 @@ impl Bench {
             frame,
         })
     }
+}
 
-    fn read_station(&mut self, observation: &Observation) -> StationReading {
-        let levels = self.levels;
-        let noise = &mut self.readings;
-        let hz = observation.station.hz + noise.gaussian(levels.station_angle);
-        let v = observation.station.v + noise.gaussian(levels.station_angle);
+impl NoiseLevels {
+    /// Where the table settles when commanded to `commanded` and what its encoders read
+    /// (steps 1–2 of the module docs).
+    pub(crate) fn settle(&self, noise: &mut Noise, commanded: &TableAngles) -> TablePose {
+        let true_angles = TableAngles {
+            alpha: commanded.alpha + noise.gaussian(self.table_positioning),
+            beta: commanded.beta + noise.gaussian(self.table_positioning),
+            gamma: commanded.gamma + noise.gaussian(self.table_positioning),
+        };
+        let read_angles = TableAngles {
+            alpha: true_angles.alpha + noise.gaussian(self.table_reading),
+            beta: true_angles.beta + noise.gaussian(self.table_reading),
+            gamma: true_angles.gamma + noise.gaussian(self.table_reading),
+        };
+        TablePose {
+            true_angles,
+            read_angles,
+        }
+    }
+
+    /// The station's reading of the prism (step 3).
+    pub(crate) fn station(&self, noise: &mut Noise, observation: &Observation) -> StationReading {
+        let hz = observation.station.hz + noise.gaussian(self.station_angle);
+        let v = observation.station.v + noise.gaussian(self.station_angle);
         let distance_sigma =
-            levels.station_distance_m + levels.station_distance_ppm * observation.slope_distance_m;
+            self.station_distance_m + self.station_distance_ppm * observation.slope_distance_m;
         let distance = observation.slope_distance_m + noise.gaussian(distance_sigma);
         let hz = hz.rem_euclid(core::f64::consts::TAU);
         // rem_euclid of a tiny negative value can round to exactly 2π.
@@ -257,9 +266,14 @@ impl Bench {
 
     /// The measured centroid: the true spot plus noise (step 4), or `None` when the camera sees
     /// no spot. Always draws its two deviates.
-    fn read_centroid(&mut self, observation: &Observation) -> Option<Pixel> {
-        let sigma = self.levels.centroid_px;
-        let noise = [self.readings.gaussian(sigma), self.readings.gaussian(sigma)];
+    pub(crate) fn centroid(
+        &self,
+        noise: &mut Noise,
+        observation: &Observation,
+        scene: &Scene,
+    ) -> Option<Pixel> {
+        let sigma = self.centroid_px;
+        let noise = [noise.gaussian(sigma), noise.gaussian(sigma)];
         let pixel = observation.spot?;
         let measured = Pixel {
             u: pixel.u + noise[0],
@@ -267,26 +281,30 @@ impl Bench {
         };
         // Noise can push a spot at the very edge off the array: the camera then sees no whole
         // spot.
-        self.scene.design.contains(measured).then_some(measured)
+        scene.design.contains(measured).then_some(measured)
     }
 
     /// The inclinometer's noisy tilt before its range is applied (step 5), `None` upside
     /// down. Always draws its two deviates.
-    fn read_tilt(&mut self, observation: &Observation) -> Option<Tilt> {
-        let sigma = self.levels.inclinometer;
-        let noise = [self.readings.gaussian(sigma), self.readings.gaussian(sigma)];
+    pub(crate) fn tilt(&self, noise: &mut Noise, observation: &Observation) -> Option<Tilt> {
+        let sigma = self.inclinometer;
+        let noise = [noise.gaussian(sigma), noise.gaussian(sigma)];
         observation.tilt.map(|tilt| Tilt {
             eta: tilt.eta + noise[0],
             mu: tilt.mu + noise[1],
         })
     }
 
-    /// The inclinometer's record: the noisy tilt, saturated at ±range with the flag raised
-    /// beyond it.
-    fn read_inclinometer(&mut self, observation: &Observation) -> InclinometerReading {
+    /// The inclinometer's record: the noisy tilt, saturated at ±`range_deg` with the flag
+    /// raised beyond it.
+    fn inclinometer(
+        &self,
+        noise: &mut Noise,
+        observation: &Observation,
+        range_deg: f64,
+    ) -> InclinometerReading {
         // The range is stated in degrees; saturating in degrees reports exactly ±range.
-        let range_deg = self.inclinometer_range_deg;
-        let Some(tilt) = self.read_tilt(observation) else {
+        let Some(tilt) = self.tilt(noise, observation) else {
             // Upside down: both axes far beyond any range.
             return InclinometerReading {
                 eta_deg: range_deg,
@@ -300,42 +318,6 @@ impl Bench {
             mu_deg: mu_deg.clamp(-range_deg, range_deg),
             out_of_range: eta_deg.abs() > range_deg || mu_deg.abs() > range_deg,
         }
-    }
-}
-
-/// The virtual instruments' view of the bench: each call is one noisy reading at the table's
-/// current pose (drawn from the same readings stream as [`Bench::measure`]). The virtual
-/// instruments are Unix-only (pseudo-terminals), and so is this.
-#[cfg(unix)]
-impl BenchPhysics for Bench {
-    fn move_table(&mut self, commanded: &TableAngles) -> TableAngles {
-        Bench::move_table(self, commanded)
-    }
-
-    fn station_reading(&mut self) -> Option<StationView> {
-        let observation = self.observe().ok()?;
-        let reading = self.read_station(&observation);
-        Some(StationView {
-            angles: reading.angles(),
-            slope_distance_m: reading.slope_distance_m,
-        })
-    }
-
-    fn tilt(&mut self) -> Tilt {
-        // Upside down has no tilt: report one beyond any range, which the instrument flags.
-        let beyond_any_range = Tilt {
-            eta: core::f64::consts::FRAC_PI_2,
-            mu: core::f64::consts::FRAC_PI_2,
-        };
-        match self.observe() {
-            Ok(observation) => self.read_tilt(&observation).unwrap_or(beyond_any_range),
-            Err(_) => beyond_any_range,
-        }
-    }
-
-    fn spot(&mut self) -> Option<Pixel> {
-        let observation = self.observe().ok()?;
-        self.read_centroid(&observation)
     }
 }
 

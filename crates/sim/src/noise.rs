@@ -18,6 +18,9 @@ pub enum Stream {
     Readings = 2,
     /// The rendered frames' shot and read noise.
     Frames = 3,
+    /// The virtual instruments' reading noise, keyed by table position and instrument
+    /// ([`Noise::keyed`]).
+    VirtualReadings = 4,
 }
 
 /// A seeded source of uniform, Gaussian and Poisson deviates.
@@ -30,6 +33,20 @@ impl Noise {
     /// The stream `stream` of `seed`.
     pub fn new(seed: u64, stream: Stream) -> Self {
         let mut rng = ChaCha20Rng::seed_from_u64(seed);
+        rng.set_stream(stream as u64);
+        Self { rng }
+    }
+
+    /// The stream `stream` of `seed` for one `key` (for instance one instrument at one table
+    /// position): the ChaCha20 key is `seed` and `key` side by side, so every (seed, key) pair
+    /// is its own stream, independent of the others and of [`Noise::new`]'s streams (whose
+    /// ChaCha20 key is `seed` expanded through PCG32, equal to one of these only by chance).
+    pub fn keyed(seed: u64, stream: Stream, key: [u64; 2]) -> Self {
+        let mut bytes = [0u8; 32];
+        bytes[..8].copy_from_slice(&seed.to_le_bytes());
+        bytes[8..16].copy_from_slice(&key[0].to_le_bytes());
+        bytes[16..24].copy_from_slice(&key[1].to_le_bytes());
+        let mut rng = ChaCha20Rng::from_seed(bytes);
         rng.set_stream(stream as u64);
         Self { rng }
     }

@@ -2,11 +2,14 @@
 //! of `tscal-sim` over pseudo-terminal pairs, driven by the simulator's noisy bench
 //! ([`tscal_sim::Bench`]) for a seed, and the real drivers opened on their host ends.
 //!
-//! The instruments read the bench through its `BenchPhysics` implementation: every reading
-//! draws fresh noise, so the recorded spread is the simulated instruments' noise, and a
-//! simulated acquisition of [`Plan::of_simulation`](super::plan::Plan::of_simulation) is a
-//! statistically equivalent run of the dataset `tscal simulate sensor` writes for the same
-//! seed (same scene — mountings, intrinsics, positions — and same noise levels, other draws).
+//! The instruments read the bench through [`VirtualBench`]: every reading draws fresh noise,
+//! so the recorded spread is the simulated instruments' noise, and a simulated acquisition of
+//! [`Plan::of_simulation`](super::plan::Plan::of_simulation) is a statistically equivalent run
+//! of the dataset `tscal simulate sensor` writes for the same seed (same scene — mountings,
+//! intrinsics, positions — and same noise levels, other draws). Each position's noise is a
+//! function of the seed and the position's index in the plan: a run interrupted and resumed
+//! records the same numbers as one that was not (unless a fault made an instrument repeat an
+//! exchange, which draws again).
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -21,12 +24,12 @@ use tscal_drivers::sensor_link::{SensorLink, SensorLinkConfig};
 use tscal_drivers::table::TableTiming;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
 use tscal_drivers::transport::Transport;
+use tscal_sim::SimConfig;
 use tscal_sim::instruments::inclinometer::VirtualInclinometer;
 use tscal_sim::instruments::sensor::VirtualSensor;
 use tscal_sim::instruments::table::{VirtualTable, VirtualTableConfig};
 use tscal_sim::instruments::ts15::{Ts15, Ts15Identity};
-use tscal_sim::instruments::{SharedPhysics, SpawnError, VirtualInstrument};
-use tscal_sim::{Bench, SimConfig};
+use tscal_sim::instruments::{SharedPhysics, SpawnError, VirtualBench, VirtualInstrument};
 
 use super::sequencer::Instruments;
 
@@ -89,18 +92,22 @@ pub fn register_map(range_deg: f64) -> RegisterMap {
 }
 
 /// Starts the virtual instruments for `config` and `seed` and opens the drivers on them, with
-/// `timeout` per exchange. `session` numbers the runs on one recording (0 for a new one, the
-/// count of recorded positions when resuming): the scene is the seed's, the readings' noise
-/// stream is drawn for the session so a resumed run does not repeat the first one's noise.
+/// `timeout` per exchange. `first_position` is the plan index of the first position this run
+/// measures (0 for a new recording, the count of recorded positions when resuming): the noise
+/// of every position is that position's own (see the module docs).
 pub fn start(
     config: &SimConfig,
     seed: u64,
-    session: u64,
+    first_position: u64,
     timeout: Duration,
 ) -> Result<(SimulatedBench, SimulatedInstruments), SimulatedError> {
     let scene = tscal_sim::simulate::build_scene(config, seed)?;
-    let readings_seed = seed.wrapping_add(session.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let physics: SharedPhysics = Arc::new(Mutex::new(Bench::new(scene, config, readings_seed)));
+    let physics: SharedPhysics = Arc::new(Mutex::new(VirtualBench::new(
+        scene,
+        config,
+        seed,
+        first_position,
+    )));
 
     let mut station =
         VirtualInstrument::spawn("TS15", Ts15::new(Ts15Identity::default()), physics.clone())?;

@@ -5,8 +5,9 @@
 //! (`serialport::TTYPort::pair`); the physics, faults and protocols build everywhere.
 //!
 //! Every instrument reads the bench through a [`BenchPhysics`] shared between them (the table
-//! moves the scene; the station, inclinometer and sensor observe it), and each has switchable
-//! [`Faults`] that apply to its replies.
+//! moves the scene; the station, inclinometer and sensor observe it) — the simulator's noisy
+//! [`VirtualBench`], or the noise-free [`SimplePhysics`] — and each has switchable [`Faults`]
+//! that apply to its replies.
 
 pub mod faults;
 pub mod inclinometer;
@@ -16,6 +17,7 @@ pub mod rig;
 pub mod sensor;
 pub mod table;
 pub mod ts15;
+pub mod virtual_bench;
 
 #[cfg(unix)]
 use std::io::{self, Read, Write};
@@ -33,6 +35,7 @@ use serialport::{SerialPort, TTYPort};
 
 pub use faults::Faults;
 pub use physics::{BenchPhysics, SharedPhysics, SimplePhysics, StationView};
+pub use virtual_bench::VirtualBench;
 
 #[cfg(unix)]
 /// How often a device thread wakes up to look for requests and ticks.

@@ -33,6 +33,8 @@ pub struct VirtualSensor {
     decoder: Decoder<HostMessage>,
     seq: u32,
     started: Instant,
+    /// The last timestamp sent, µs: every message is stamped strictly later.
+    last_t_us: Option<u64>,
     exposure_period: Duration,
     streaming: bool,
     next_exposure: Instant,
@@ -53,6 +55,7 @@ impl VirtualSensor {
             decoder: Decoder::new(),
             seq: 0,
             started: now,
+            last_t_us: None,
             exposure_period,
             streaming: false,
             next_exposure: now,
@@ -64,8 +67,16 @@ impl VirtualSensor {
         }
     }
 
-    fn t_us(&self) -> u64 {
-        u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX)
+    /// The sensor's clock, µs, strictly increasing from message to message (a host orders
+    /// the frames by it: an exposure stamped like the start answer before it would count as
+    /// taken before the start).
+    fn t_us(&mut self) -> u64 {
+        let now = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
+        let t_us = self
+            .last_t_us
+            .map_or(now, |last| now.max(last.saturating_add(1)));
+        self.last_t_us = Some(t_us);
+        t_us
     }
 
     fn flags(&mut self) -> StatusFlags {
@@ -165,7 +176,7 @@ impl VirtualSensor {
     }
 
     /// A Gaussian spot rendered around the physics' centroid.
-    fn raw_window(&self, physics: &SharedPhysics) -> Option<RawWindow> {
+    fn raw_window(&mut self, physics: &SharedPhysics) -> Option<RawWindow> {
         let spot = lock(physics).spot()?;
         let half = f64::from(WINDOW_SIDE / 2);
         let (origin_u, origin_v) = (
