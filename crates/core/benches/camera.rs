@@ -1,8 +1,9 @@
-//! `unproject` per point over every pixel corner of a 1280 × 1024 image, and `project`.
+//! `unproject` per point (one at a time, and through `unproject_many`) over every 16th pixel
+//! corner of a 1280 × 1024 image, and `project`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
-use tscal_core::camera::{Intrinsics, Pixel, Unprojector};
+use tscal_core::camera::{Intrinsics, Pixel, UnprojectError, Unprojector};
 
 /// Every 16th pixel corner of the 1280 × 1024 image (6 561 points: the full grid's statistics
 /// at a bench-friendly size).
@@ -44,6 +45,11 @@ fn bench(c: &mut Criterion) {
                 }
                 acc
             })
+        });
+        // The batch entry point, as the host and the peers comparison use it.
+        let mut out = vec![Err(UnprojectError::NotFinite); pixels.len()];
+        group.bench_function(format!("unproject_many_{name}"), |b| {
+            b.iter(|| unprojector.unproject_many(black_box(&pixels), &mut out))
         });
         let beams: Vec<_> = pixels
             .iter()

@@ -15,7 +15,7 @@ use std::time::Instant;
 use std::{env, fs};
 
 use nalgebra::Vector3;
-use tscal_core::camera::{Intrinsics, Pixel, Unprojector};
+use tscal_core::camera::{Intrinsics, Pixel, UnprojectError, Unprojector};
 use tscal_core::centroid::{CentroidConfig, ImageView, find_spot};
 use tscal_core::wahba::{VectorObservation, solve_svd, solve_two};
 
@@ -107,15 +107,22 @@ fn main() -> Result<()> {
             .try_into()
             .map_err(|_| format!("{}: need 6 numbers", path.display()))?;
         let unprojector = Unprojector::new(&Intrinsics::from_array(p))?;
+        // The batch entry point: the same results as `unproject` one pixel at a time.
+        let mut out = vec![Err(UnprojectError::NotFinite); pixels.len()];
         let timing = time(repeats, || {
+            unprojector.unproject_many(&pixels, &mut out);
+            out[out.len() / 2].map_or(0.0, |b| b.x)
+        });
+        report(&format!("unproject_{case}"), pixels.len(), timing);
+        let single = time(repeats, || {
             pixels.iter().fold(0.0, |acc, px| {
                 acc + unprojector.unproject(*px).map_or(0.0, |b| b.x)
             })
         });
-        report(&format!("unproject_{case}"), pixels.len(), timing);
-        let beams: Vec<f64> = pixels
+        report(&format!("unproject_single_{case}"), pixels.len(), single);
+        let beams: Vec<f64> = out
             .iter()
-            .flat_map(|px| match unprojector.unproject(*px) {
+            .flat_map(|beam| match beam {
                 Ok(b) => [b.x / b.z, b.y / b.z],
                 Err(_) => [f64::NAN, f64::NAN],
             })

@@ -1,9 +1,9 @@
 //! The sensor's calibration record and its flash blob.
 //!
 //! [`SensorCalibration`] is everything the sensor needs to turn a spot and a tilt reading into an
-//! attitude ([G] §2.2, DESIGN.md §3): the camera intrinsics ([G] Eqs. 1–3), `cam_from_incl`
-//! ([G] Eq. 21), the standard deviations of the two vector observations that set the Wahba
-//! weights ([G] Eq. 7, `p ∝ 1/σ²`), and the inclinometer's range ([G] Eq. 4's validity).
+//! attitude (\[G\] §2.2, DESIGN.md §3): the camera intrinsics (\[G\] Eqs. 1–3), `cam_from_incl`
+//! (\[G\] Eq. 21), the standard deviations of the two vector observations that set the Wahba
+//! weights (\[G\] Eq. 7, `p ∝ 1/σ²`), and the inclinometer's range (\[G\] Eq. 4's validity).
 //! A value of this type is always valid: [`SensorCalibration::new`] checks every field, so
 //! [`SensorCalibration::encode`] never writes a blob that [`SensorCalibration::decode`] refuses.
 //!
@@ -97,7 +97,7 @@ pub enum CalibrationError {
         determinant: f64,
     },
     /// A finite field outside its physical range: `intrinsics.ax`/`ay` and the sigmas must be
-    /// positive, `inclinometer_range` in (0, π/2) ([G] Eq. 4 needs |η|, |μ| < 90°).
+    /// positive, `inclinometer_range` in (0, π/2) (\[G\] Eq. 4 needs |η|, |μ| < 90°).
     #[error("calibration field `{field}` = {value} is outside its valid range")]
     OutOfRange {
         /// The field's name.
@@ -159,7 +159,7 @@ pub struct ObservationSigmas {
     pub up: f64,
 }
 
-/// The weights `p1` (beam) and `p2` (up) of the Wahba loss [G] Eq. 7, normalised so that
+/// The weights `p1` (beam) and `p2` (up) of the Wahba loss \[G\] Eq. 7, normalised so that
 /// `beam + up = 1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WahbaWeights {
@@ -171,7 +171,7 @@ pub struct WahbaWeights {
 
 /// The sensor's calibration: what the on-sensor pipeline needs besides its measurements.
 ///
-/// Built by the host's calibration ([G] §3) and stored in the sensor's flash as a blob
+/// Built by the host's calibration (\[G\] §3) and stored in the sensor's flash as a blob
 /// ([`encode`](Self::encode) / [`decode`](Self::decode), layout in the module docs). Every value
 /// of this type passed [`new`](Self::new)'s checks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -192,7 +192,7 @@ impl SensorCalibration {
     /// Checks and builds a record.
     ///
     /// `cam_from_incl` maps vectors from the inclinometer frame into the camera frame
-    /// (`c_g = cam_from_incl · i_g`, [G] Eq. 5) and must be a proper rotation to
+    /// (`c_g = cam_from_incl · i_g`, \[G\] Eq. 5) and must be a proper rotation to
     /// [`ORTHONORMAL_TOLERANCE`]; `inclinometer_range` is the half-range of both tilt axes, rad.
     pub fn new(
         sensor_id: u32,
@@ -259,12 +259,12 @@ impl SensorCalibration {
         self.sensor_id
     }
 
-    /// The camera intrinsics ([G] Eqs. 1–3).
+    /// The camera intrinsics (\[G\] Eqs. 1–3).
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intrinsics
     }
 
-    /// The rotation from the inclinometer frame to the camera frame ([G] Eq. 21).
+    /// The rotation from the inclinometer frame to the camera frame (\[G\] Eq. 21).
     pub fn cam_from_incl(&self) -> &Matrix3<f64> {
         &self.cam_from_incl
     }
@@ -279,7 +279,7 @@ impl SensorCalibration {
         self.inclinometer_range
     }
 
-    /// The inclinometer model with this sensor's range, for [G] Eq. 4.
+    /// The inclinometer model with this sensor's range, for \[G\] Eq. 4.
     pub fn inclinometer(&self) -> Inclinometer {
         Inclinometer {
             range_rad: self.inclinometer_range,

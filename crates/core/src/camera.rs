@@ -1,8 +1,8 @@
-//! The pinhole camera with two-term radial distortion ([G] Eqs. 1–3) and its exact inversion.
+//! The pinhole camera with two-term radial distortion (\[G\] Eqs. 1–3) and its exact inversion.
 
 use nalgebra::{SMatrix, Vector3};
 
-/// The six intrinsic parameters of [G] Eq. 1–3.
+/// The six intrinsic parameters of \[G\] Eq. 1–3.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Intrinsics {
@@ -35,10 +35,10 @@ impl Intrinsics {
     /// [`Projection::d_pixel_d_intrinsics`].
     pub const PARAM_COUNT: usize = 6;
 
-    /// The ideal intrinsics of a sensor's design ([G] Table 1, "ideal value"): scale factors
+    /// The ideal intrinsics of a sensor's design (\[G\] Table 1, "ideal value"): scale factors
     /// focal length over pixel pitch, principal point at the image centre, no distortion.
     ///
-    /// The image centre follows [G]: half the pixel counts (640, 512 for 1280 × 1024).
+    /// The image centre follows \[G\]: half the pixel counts (640, 512 for 1280 × 1024).
     pub fn ideal(focal_length_m: f64, pixel_pitch_m: f64, width_px: u32, height_px: u32) -> Self {
         let scale = focal_length_m / pixel_pitch_m;
         Self {
@@ -73,7 +73,7 @@ impl Intrinsics {
         self.to_array().iter().all(|p| p.is_finite()) && self.ax > 0.0 && self.ay > 0.0
     }
 
-    /// Projects a beam direction in the camera frame to the distorted pixel ([G] Eqs. 1–3).
+    /// Projects a beam direction in the camera frame to the distorted pixel (\[G\] Eqs. 1–3).
     ///
     /// `beam_in_cam` need not be a unit vector; only its direction matters. Valid for any beam
     /// in front of the camera (z > 0). Outside the invertible radius (see [`Self::unproject`])
@@ -172,7 +172,7 @@ impl Intrinsics {
     }
 
     /// Unprojects a distorted pixel to the unit beam direction in the camera frame (z > 0),
-    /// the exact inverse of [`Self::project`] ([G] Eqs. 3 → 1).
+    /// the exact inverse of [`Self::project`] (\[G\] Eqs. 3 → 1).
     ///
     /// A convenience for [`Unprojector::new`] then [`Unprojector::unproject`]; to unproject
     /// many pixels with the same intrinsics, build the [`Unprojector`] once.
@@ -181,14 +181,24 @@ impl Intrinsics {
     }
 }
 
-/// The inverse camera model, with the invertible radius worked out once.
+/// The inverse camera model, with the invertible radius and a starting series worked out once.
 ///
-/// The distortion is inverted by a safeguarded Newton iteration on the 1-D radial equation
-/// `r' = r (1 + k1 r² + k2 r⁴)` (DESIGN §3), started from one fixed-point step
-/// `r₀ = r' / (1 + k1 r'² + k2 r'⁴)` and bracketed in `[0, r_max]`, with r_max the smallest
-/// positive root of `1 + 3 k1 r² + 5 k2 r⁴` ([`Intrinsics::invertible_radius`]). It converges
-/// quadratically: two or three steps reach rounding inside the paper's image. Where `r'` is at
-/// or beyond the image of r_max the model folds back on itself, and
+/// The distortion is inverted on the 1-D radial equation `r' = r (1 + k1 r² + k2 r⁴)` (DESIGN §3)
+/// for the ratio `t = r / r'`, a root of `t (1 + k1 s t² + k2 s² t⁴) = 1` with `s = r'²` (so no
+/// square root of the pixel's radius is needed):
+/// - **fast path**: `t` from the first six terms of the inverse series
+///   `t = 1 + b1 s + … + b5 s⁵` (Drap & Lefèvre 2016, "An exact formula for calculating inverse
+///   radial lens distortions", Sensors 16(6) 807, Eq. 12 with k3 = k4 = 0), then two Newton
+///   steps, accepted when the last step's predicted remaining error `|h''| δ² / (2 |h'|)` is
+///   below 1e-17 (quadratic convergence: rounding has then been reached) and the root lies on
+///   the increasing branch (`r < r_max`). Over the paper's image this holds at every pixel up
+///   to |k1| = 0.5, |k2| = 0.2; the work is then the same at every pixel, with no data-dependent
+///   branch, so many pixels pipeline (and [`Unprojector::unproject_many`] vectorises).
+/// - **fallback** elsewhere: a safeguarded Newton iteration on r, started from one fixed-point
+///   step and bracketed in `[0, r_max]`, with r_max the smallest positive root of
+///   `1 + 3 k1 r² + 5 k2 r⁴` ([`Intrinsics::invertible_radius`]).
+///
+/// Where `r'` is at or beyond the image of r_max the model folds back on itself, and
 /// [`UnprojectError::OutsideInvertibleRadius`] is returned instead of a wrong beam.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Unprojector {
@@ -199,6 +209,11 @@ pub struct Unprojector {
     r_max: f64,
     /// r_max's distorted radius: the largest r' that can be inverted.
     rd_max: f64,
+    /// `r_max²` and `rd_max²`, for the fast path.
+    r_max_squared: f64,
+    rd_max_squared: f64,
+    /// b1 ..= b5 of the inverse series of `t = r / r'` in `s = r'²`.
+    inverse_series: [f64; 5],
 }
 
 impl Unprojector {
@@ -215,30 +230,135 @@ impl Unprojector {
         } else {
             f64::INFINITY
         };
+        let (k1, k2) = (intrinsics.k1, intrinsics.k2);
+        let (k1_2, k2_2) = (k1 * k1, k2 * k2);
+        // Drap & Lefèvre 2016, Eq. 12 with k3 = k4 = 0 (checked in the tests against the
+        // series reversion to this order).
+        let inverse_series = [
+            -k1,
+            3.0 * k1_2 - k2,
+            -12.0 * k1_2 * k1 + 8.0 * k1 * k2,
+            55.0 * k1_2 * k1_2 - 55.0 * k1_2 * k2 + 5.0 * k2_2,
+            -273.0 * k1_2 * k1_2 * k1 + 364.0 * k1_2 * k1 * k2 - 78.0 * k1 * k2_2,
+        ];
         Ok(Self {
             intrinsics: *intrinsics,
             inv_scale: (1.0 / intrinsics.ax, 1.0 / intrinsics.ay),
             r_max,
             rd_max,
+            r_max_squared: r_max * r_max,
+            rd_max_squared: rd_max * rd_max,
+            inverse_series,
         })
     }
 
     /// The unit beam in the camera frame (z > 0) whose projection is `pixel`.
     pub fn unproject(&self, pixel: Pixel) -> Result<Vector3<f64>, UnprojectError> {
+        let (xd, yd) = self.distorted_normalised(pixel);
+        match self.fast_ratio(xd * xd + yd * yd) {
+            (ratio, true) => Ok(beam_of(xd * ratio, yd * ratio)),
+            (_, false) => self.unproject_safeguarded(pixel, xd, yd),
+        }
+    }
+
+    /// Unprojects `pixels[i]` into `beams[i]` for every `i` below the shorter length (the
+    /// number returned), each bit for bit as [`Self::unproject`] would. Faster per pixel: the
+    /// fast path's fixed sequence of operations runs over blocks of pixels in loops the compiler
+    /// vectorises, and only the pixels it does not accept go through the per-pixel fallback.
+    pub fn unproject_many(
+        &self,
+        pixels: &[Pixel],
+        beams: &mut [Result<Vector3<f64>, UnprojectError>],
+    ) -> usize {
+        let count = pixels.len().min(beams.len());
+        let blocks = pixels[..count]
+            .chunks(BATCH)
+            .zip(beams[..count].chunks_mut(BATCH));
+        for (pixels, beams) in blocks {
+            let mut x = [0.0; BATCH];
+            let mut y = [0.0; BATCH];
+            let mut norm = [1.0; BATCH];
+            let mut accepted = [false; BATCH];
+            for (i, pixel) in pixels.iter().enumerate() {
+                let (xd, yd) = self.distorted_normalised(*pixel);
+                let (ratio, ok) = self.fast_ratio(xd * xd + yd * yd);
+                (x[i], y[i], accepted[i]) = (xd * ratio, yd * ratio, ok);
+                norm[i] = x[i] * x[i] + y[i] * y[i] + 1.0;
+            }
+            // libm's square root is an `sqrtsd` the compiler does not vectorise: its own loop,
+            // and the reciprocals in another, which it does.
+            for norm in &mut norm {
+                *norm = libm::sqrt(*norm);
+            }
+            for norm in &mut norm {
+                *norm = 1.0 / *norm;
+            }
+            for (i, (pixel, beam)) in pixels.iter().zip(beams).enumerate() {
+                let inv_norm = norm[i];
+                *beam = if accepted[i] {
+                    Ok(Vector3::new(x[i] * inv_norm, y[i] * inv_norm, inv_norm))
+                } else {
+                    self.unproject(*pixel)
+                };
+            }
+        }
+        count
+    }
+
+    /// The distorted normalised coordinates (x', y') of a pixel (Eq. 1 inverted).
+    #[inline]
+    fn distorted_normalised(&self, pixel: Pixel) -> (f64, f64) {
+        (
+            (pixel.u - self.intrinsics.u0) * self.inv_scale.0,
+            (pixel.v - self.intrinsics.v0) * self.inv_scale.1,
+        )
+    }
+
+    /// The fast path for one pixel of squared distorted radius `s` (see the type's docs): the
+    /// ratio `r / r'`, and whether it is accepted (never for a non-finite or out-of-range `s`;
+    /// then the fallback decides). The same operations for every `s`, without a branch.
+    #[inline(always)]
+    fn fast_ratio(&self, s: f64) -> (f64, bool) {
+        let (k1, k2) = (self.intrinsics.k1, self.intrinsics.k2);
+        let [b1, b2, b3, b4, b5] = self.inverse_series;
+        // Estrin's scheme: the same polynomial as Horner's in half the dependent steps.
+        let s2 = s * s;
+        let mut t = (1.0 + b1 * s) + s2 * ((b2 + b3 * s) + s2 * (b4 + b5 * s));
+        let mut converged = false;
+        for _ in 0..FAST_NEWTON_STEPS {
+            // h(t) = t (1 + k1 u + k2 u²) − 1 with u = s t² = r², h'(t) = 1 + 3 k1 u + 5 k2 u².
+            let u = s * t * t;
+            let residual = t * (1.0 + k1 * u + k2 * u * u) - 1.0;
+            let slope = 1.0 + 3.0 * k1 * u + 5.0 * k2 * u * u;
+            let step = residual / slope;
+            t -= step;
+            // Remaining error ≈ |h''| δ² / (2 |h'|), h'' = (6 k1 u + 20 k2 u²) / t: compared
+            // without dividing. False for NaN.
+            let curvature = (6.0 * k1 * u + 20.0 * k2 * u * u).abs();
+            converged = curvature * step * step <= 2.0 * FAST_REMAINING_ERROR * slope.abs() * t;
+        }
+        // `&`, not `&&`: every test is evaluated, so there is nothing to branch on.
+        let on_increasing_branch =
+            (s < self.rd_max_squared) & (t > 0.0) & (s * t * t < self.r_max_squared);
+        (t, converged & on_increasing_branch)
+    }
+
+    /// The fallback: the safeguarded iteration on r (see the type's docs), and every refusal.
+    fn unproject_safeguarded(
+        &self,
+        pixel: Pixel,
+        xd: f64,
+        yd: f64,
+    ) -> Result<Vector3<f64>, UnprojectError> {
         if !(pixel.u.is_finite() && pixel.v.is_finite()) {
             return Err(UnprojectError::NotFinite);
         }
-        let xd = (pixel.u - self.intrinsics.u0) * self.inv_scale.0;
-        let yd = (pixel.v - self.intrinsics.v0) * self.inv_scale.1;
         // sqrt of the sum rather than hypot: no overflow is possible here and hypot is slow.
         let rd = libm::sqrt(xd * xd + yd * yd);
         let r = self.undistort_radius(rd)?;
         // rd == 0 only at the principal point, where the ideal point is the distorted one.
         let ratio = if rd > 0.0 { r / rd } else { 1.0 };
-        let (x, y) = (xd * ratio, yd * ratio);
-        // The ray [x, y, 1] has norm ≥ 1: the division is safe.
-        let inv_norm = 1.0 / libm::sqrt(x * x + y * y + 1.0);
-        Ok(Vector3::new(x * inv_norm, y * inv_norm, inv_norm))
+        Ok(beam_of(xd * ratio, yd * ratio))
     }
 
     /// Solves `rd = r (1 + k1 r² + k2 r⁴)` for r in `[0, r_max)`.
@@ -287,6 +407,23 @@ impl Unprojector {
         Ok(r)
     }
 }
+
+/// The unit beam along the ray `[x, y, 1]` of ideal normalised coordinates (Eq. 1 inverted).
+#[inline(always)]
+fn beam_of(x: f64, y: f64) -> Vector3<f64> {
+    // The ray has norm ≥ 1: the division is safe.
+    let inv_norm = 1.0 / libm::sqrt(x * x + y * y + 1.0);
+    Vector3::new(x * inv_norm, y * inv_norm, inv_norm)
+}
+
+/// Pixels per block of [`Unprojector::unproject_many`] (its stack buffers: 4 × 16 × 8 bytes).
+const BATCH: usize = 16;
+
+/// Newton steps of the fast path from the inverse series' start.
+const FAST_NEWTON_STEPS: usize = 2;
+
+/// The fast path's bound on the ratio's remaining relative error, below half an ulp of 1.
+const FAST_REMAINING_ERROR: f64 = 1e-17;
 
 /// Newton steps allowed in [`Intrinsics::unproject`]; quadratic convergence needs < 10 inside
 /// the image, bisection near the invertible radius needs at most ~60.
@@ -337,4 +474,106 @@ pub enum UnprojectError {
     /// A scale factor is not positive or a parameter is not finite.
     #[error("intrinsics are not valid (non-finite, or ax/ay not positive)")]
     InvalidIntrinsics,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's (Table 1) and a strong distortion, as in the benches.
+    const CASES: [(f64, f64); 2] = [(0.045, -0.007), (0.3, -0.1)];
+
+    fn unprojector(k1: f64, k2: f64) -> Unprojector {
+        let cam = Intrinsics::from_array([2269.28, 2269.53, 628.28, 509.80, k1, k2]);
+        match Unprojector::new(&cam) {
+            Ok(unprojector) => unprojector,
+            Err(error) => panic!("valid intrinsics: {error}"),
+        }
+    }
+
+    #[test]
+    fn inverse_series_is_the_reversion_of_the_radial_map() {
+        // Reverts t = 1 / (1 + k1 s t² + k2 s² t⁴) as truncated power series in s: each
+        // fixed-point pass fixes one more coefficient.
+        for (k1, k2) in [(0.3, -0.1), (-0.45, 0.17), (0.045, -0.007)] {
+            let mut t = [0.0f64; 6];
+            t[0] = 1.0;
+            let product = |a: &[f64; 6], b: &[f64; 6]| {
+                let mut out = [0.0; 6];
+                for i in 0..6 {
+                    for j in 0..6 - i {
+                        out[i + j] += a[i] * b[j];
+                    }
+                }
+                out
+            };
+            for _ in 0..8 {
+                let t2 = product(&t, &t);
+                let t4 = product(&t2, &t2);
+                let mut denominator = [0.0; 6];
+                denominator[0] = 1.0;
+                for i in 1..6 {
+                    denominator[i] += k1 * t2[i - 1];
+                    if i >= 2 {
+                        denominator[i] += k2 * t4[i - 2];
+                    }
+                }
+                let mut inverse = [0.0; 6];
+                inverse[0] = 1.0;
+                for i in 1..6 {
+                    inverse[i] = -(1..=i)
+                        .map(|j| denominator[j] * inverse[i - j])
+                        .sum::<f64>();
+                }
+                t = inverse;
+            }
+            let series = unprojector(k1, k2).inverse_series;
+            for (b, expected) in series.iter().zip(&t[1..]) {
+                assert!(
+                    (b - expected).abs() <= 1e-13 * expected.abs(),
+                    "{b} vs {expected}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn fast_path_takes_every_pixel_of_the_paper_image_and_matches_the_fallback() {
+        for (k1, k2) in CASES {
+            let unprojector = unprojector(k1, k2);
+            for v in (0..=1024).step_by(8) {
+                for u in (0..=1280).step_by(8) {
+                    let pixel = Pixel {
+                        u: f64::from(u) - 0.5,
+                        v: f64::from(v) - 0.5,
+                    };
+                    let (xd, yd) = unprojector.distorted_normalised(pixel);
+                    let (ratio, accepted) = unprojector.fast_ratio(xd * xd + yd * yd);
+                    assert!(accepted, "k1 {k1}: fast path refused {pixel:?}");
+                    let Ok(fallback) = unprojector.unproject_safeguarded(pixel, xd, yd) else {
+                        panic!("invertible pixel {pixel:?}");
+                    };
+                    let fast = beam_of(xd * ratio, yd * ratio);
+                    assert!((fast - fallback).amax() <= 4.0 * f64::EPSILON, "{pixel:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fast_path_refuses_what_it_cannot_vouch_for() {
+        let unprojector = unprojector(0.3, -0.1);
+        // At and beyond the fold, and non-finite input: the fallback decides (and refuses).
+        let rd_max_squared = unprojector.rd_max_squared;
+        for s in [
+            rd_max_squared,
+            1.5 * rd_max_squared,
+            f64::NAN,
+            f64::INFINITY,
+        ] {
+            assert!(!unprojector.fast_ratio(s).1, "s = {s}");
+        }
+        // Just inside the fold Newton's slope vanishes: the error estimate sends it on too.
+        assert!(!unprojector.fast_ratio(0.9999 * rd_max_squared).1);
+    }
 }

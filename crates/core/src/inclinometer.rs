@@ -1,9 +1,9 @@
-//! The biaxial inclinometer ([G] Eq. 4): tilt readings to the up vector in its frame.
+//! The biaxial inclinometer (\[G\] Eq. 4): tilt readings to the up vector in its frame.
 
 use nalgebra::Vector3;
 
 /// A biaxial inclinometer reading: the inclinations of its x and y axes to the horizontal
-/// plane, in radians ([G] η and μ).
+/// plane, in radians (\[G\] η and μ).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Tilt {
@@ -31,12 +31,12 @@ pub enum TiltAxis {
 }
 
 impl Inclinometer {
-    /// The inclinometer of [G] §4: ±15° on both axes.
+    /// The inclinometer of \[G\] §4: ±15° on both axes.
     pub const PAPER: Self = Self {
         range_rad: 15.0 * core::f64::consts::PI / 180.0,
     };
 
-    /// The unit up vector in the inclinometer frame ([G] Eq. 4):
+    /// The unit up vector in the inclinometer frame (\[G\] Eq. 4):
     /// `[sin η, sin μ, √(1 − sin²η − sin²μ)]`.
     ///
     /// Fails when a reading is outside the instrument's range or the two tilts cannot both hold

@@ -2,6 +2,10 @@
 #![deny(unsafe_code, missing_docs)]
 #![doc = include_str!("../README.md")]
 
+// Lets test-support files shared with the integration tests name the crate `tscal_core`.
+#[cfg(test)]
+extern crate self as tscal_core;
+
 pub mod calibration;
 pub mod camera;
 pub mod centroid;

@@ -1,4 +1,4 @@
-//! The sensor's attitude in one call ([G] Eqs. 1–9): spot → beam in the camera frame, tilt →
+//! The sensor's attitude in one call (\[G\] Eqs. 1–9): spot → beam in the camera frame, tilt →
 //! up in the camera frame, station angles → beam in the station frame, then Wahba.
 //!
 //! ```text
@@ -58,7 +58,7 @@ pub struct Measurement<'a> {
 /// The attitude and how it was obtained.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeResult {
-    /// The camera's attitude in the station frame ([G] Eq. 6: `t_v = t_from_c · c_v`).
+    /// The camera's attitude in the station frame (\[G\] Eq. 6: `t_v = t_from_c · c_v`).
     pub station_from_cam: Matrix3<f64>,
     /// Yaw, pitch, roll of `cam_from_station = Rx(roll) Ry(pitch) Rz(yaw)`, the Eq. 10
     /// factorisation (see [`TableAngles::from_r_from_base`]).
@@ -172,7 +172,7 @@ impl Pipeline {
         })
     }
 
-    /// The attitude from one measurement ([G] Eqs. 1–9).
+    /// The attitude from one measurement (\[G\] Eqs. 1–9).
     pub fn attitude(&self, m: &Measurement<'_>) -> Result<AttitudeResult, PipelineError> {
         let station_ok = m.station.hz.is_finite()
             && m.station.v.is_finite()

@@ -1,5 +1,5 @@
-//! The three-axis rotary table's rotation ([G] Eq. 10), the gravity vector in its frame
-//! ([G] Eq. 16), and the inverse: yaw, pitch, roll from a rotation.
+//! The three-axis rotary table's rotation (\[G\] Eq. 10), the gravity vector in its frame
+//! (\[G\] Eq. 16), and the inverse: yaw, pitch, roll from a rotation.
 //!
 //! Frames (DESIGN §2): `base` is the table's fixed base, `r` its internal frame; at
 //! α = β = γ = 0 they coincide, z is the horizontal-rotation (vertical) axis, y the
@@ -20,30 +20,30 @@ pub struct TableAngles {
     pub gamma: f64,
 }
 
-/// [G] Eq. 10's rotation about z: `[[cos α, sin α, 0], [−sin α, cos α, 0], [0, 0, 1]]`.
+/// \[G\] Eq. 10's rotation about z: `[[cos α, sin α, 0], [−sin α, cos α, 0], [0, 0, 1]]`.
 pub fn rz(alpha: f64) -> Matrix3<f64> {
     let (s, c) = (libm::sin(alpha), libm::cos(alpha));
     Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
-/// [G] Eq. 10's rotation about y: `[[cos β, 0, −sin β], [0, 1, 0], [sin β, 0, cos β]]`.
+/// \[G\] Eq. 10's rotation about y: `[[cos β, 0, −sin β], [0, 1, 0], [sin β, 0, cos β]]`.
 pub fn ry(beta: f64) -> Matrix3<f64> {
     let (s, c) = (libm::sin(beta), libm::cos(beta));
     Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 }
 
-/// [G] Eq. 10's rotation about x: `[[1, 0, 0], [0, cos γ, sin γ], [0, −sin γ, cos γ]]`.
+/// \[G\] Eq. 10's rotation about x: `[[1, 0, 0], [0, cos γ, sin γ], [0, −sin γ, cos γ]]`.
 pub fn rx(gamma: f64) -> Matrix3<f64> {
     let (s, c) = (libm::sin(gamma), libm::cos(gamma));
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
 }
 
-/// `r_from_base(α, β, γ) = Rx(γ) · Ry(β) · Rz(α)` ([G] Eq. 10).
+/// `r_from_base(α, β, γ) = Rx(γ) · Ry(β) · Rz(α)` (\[G\] Eq. 10).
 pub fn r_from_base(angles: &TableAngles) -> Matrix3<f64> {
     rx(angles.gamma) * ry(angles.beta) * rz(angles.alpha)
 }
 
-/// The up vector in the table's internal frame at (β, γ) ([G] Eq. 16):
+/// The up vector in the table's internal frame at (β, γ) (\[G\] Eq. 16):
 /// `r_from_base · [0, 0, 1] = [−sin β, sin γ cos β, cos γ cos β]` (α drops out).
 pub fn up_in_table(beta: f64, gamma: f64) -> Vector3<f64> {
     let (sb, cb) = (libm::sin(beta), libm::cos(beta));

@@ -1,13 +1,13 @@
-//! Attitude from weighted vector observations: Wahba's problem ([G] Eqs. 7–9).
+//! Attitude from weighted vector observations: Wahba's problem (\[G\] Eqs. 7–9).
 //!
 //! Find the rotation `ref_from_body` minimising the loss
-//! `L(A) = ½ Σ aᵢ |bᵢ − A rᵢ|²` ([G] Eq. 7 with the squared norms it means), where `bᵢ` is an
+//! `L(A) = ½ Σ aᵢ |bᵢ − A rᵢ|²` (\[G\] Eq. 7 with the squared norms it means), where `bᵢ` is an
 //! observation in the reference frame (the station frame `t`) and `rᵢ` the same direction in
 //! the body frame (the camera frame `c`). Inputs are normalised first: a vector's length would
 //! otherwise act as a hidden weight.
 //!
 //! Two solvers, which agree to rounding:
-//! - [`solve_svd`]: Markley 1988, the SVD of `B = Σ aᵢ bᵢ rᵢᵀ` ([G] Eqs. 8–9), any n ≥ 2;
+//! - [`solve_svd`]: Markley 1988, the SVD of `B = Σ aᵢ bᵢ rᵢᵀ` (\[G\] Eqs. 8–9), any n ≥ 2;
 //! - [`solve_two`]: Markley 2002's closed-form optimal quaternion for exactly two observations,
 //!   about 10× faster, no iteration: the sensor's primary path.
 //!
@@ -48,7 +48,8 @@ pub enum WahbaError {
         /// How many were given.
         count: usize,
     },
-    /// An observation vector is zero or not finite.
+    /// An observation vector is zero or not finite (or so short or long, below ~1e-154 or above
+    /// ~1e154, that its squared length leaves the normal range of `f64`).
     #[error("observation {index} has a zero or non-finite vector")]
     DegenerateVector {
         /// Index of the offending observation.
@@ -77,14 +78,7 @@ fn unit(obs: &VectorObservation, index: usize) -> Result<VectorObservation, Wahb
     if !(obs.weight.is_finite() && obs.weight > 0.0) {
         return Err(WahbaError::InvalidWeight { index });
     }
-    let normalise = |v: &Vector3<f64>| {
-        if v.iter().all(|c| c.is_finite()) {
-            v.try_normalize(f64::MIN_POSITIVE)
-        } else {
-            None
-        }
-    };
-    match (normalise(&obs.in_ref), normalise(&obs.in_body)) {
+    match (unit_vector(&obs.in_ref), unit_vector(&obs.in_body)) {
         (Some(in_ref), Some(in_body)) => Ok(VectorObservation {
             in_ref,
             in_body,
@@ -92,6 +86,17 @@ fn unit(obs: &VectorObservation, index: usize) -> Result<VectorObservation, Wahb
         }),
         _ => Err(WahbaError::DegenerateVector { index }),
     }
+}
+
+/// `v / |v|`, or `None` for a zero or non-finite vector. One division (a reciprocal) rather than
+/// three: the closed form's time is mostly its chain of square roots and divisions.
+fn unit_vector(v: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let norm_squared = v.norm_squared();
+    // Also false for NaN and for an infinite component (norm² = ∞).
+    if !(norm_squared.is_finite() && norm_squared >= f64::MIN_POSITIVE) {
+        return None;
+    }
+    Some(v * (1.0 / libm::sqrt(norm_squared)))
 }
 
 /// `½ Σ aᵢ |bᵢ − A rᵢ|²` over unit observations.
@@ -102,7 +107,7 @@ fn loss_of(ref_from_body: &Matrix3<f64>, observations: &[VectorObservation]) -> 
         .sum()
 }
 
-/// Markley 1988's SVD solution for any number n ≥ 2 of observations ([G] Eqs. 8–9):
+/// Markley 1988's SVD solution for any number n ≥ 2 of observations (\[G\] Eqs. 8–9):
 /// `B = Σ aᵢ bᵢ rᵢᵀ = U S Vᵀ`, `A = U diag(1, 1, det U · det V) Vᵀ`.
 ///
 /// Fails when the directions are all parallel (`s2 + d·s3 ≈ 0`: the rotation about them is
@@ -184,59 +189,51 @@ pub fn solve_two_with_path(
 ) -> Result<(WahbaSolution, ClosedFormPath), WahbaError> {
     let o1 = unit(first, 0)?;
     let o2 = unit(second, 1)?;
-    let (b_cross, r_cross) = (o1.in_ref.cross(&o2.in_ref), o1.in_body.cross(&o2.in_body));
-    let (b_norm, r_norm) = (b_cross.norm(), r_cross.norm());
-    if b_norm < PARALLEL_SINE || r_norm < PARALLEL_SINE {
+    let (b_cross, b_scale) =
+        plane_normal([&first.in_ref, &second.in_ref], [&o1.in_ref, &o2.in_ref]);
+    let (r_cross, r_scale) = plane_normal(
+        [&first.in_body, &second.in_body],
+        [&o1.in_body, &o2.in_body],
+    );
+    let (b_norm_squared, r_norm_squared) = (b_cross.norm_squared(), r_cross.norm_squared());
+    // |b̂1 × b̂2|² = |b1 × b2|² / (|b1|² |b2|²), compared without dividing.
+    let parallel_squared = PARALLEL_SINE * PARALLEL_SINE;
+    if b_norm_squared < parallel_squared * b_scale || r_norm_squared < parallel_squared * r_scale {
         return Err(WahbaError::ParallelObservations);
     }
-    let r3 = r_cross / r_norm;
-    let mut b3 = b_cross / b_norm;
-    // Re-reference: flip[k] is the diagonal of the 180° rotation about axis k.
-    let mut rereferenced_about = None;
-    if 1.0 + b3.dot(&r3) < 1.0 {
-        let mut best = 1.0 + b3.dot(&r3);
-        for axis in 0..3 {
-            let c = 1.0 + flip(&b3, axis).dot(&r3);
-            if c > best {
-                best = c;
-                rereferenced_about = Some(axis);
-            }
-        }
-    }
-    let (b1, b2) = match rereferenced_about {
-        Some(axis) => {
-            b3 = flip(&b3, axis);
-            (flip(&o1.in_ref, axis), flip(&o2.in_ref, axis))
-        }
-        None => (o1.in_ref, o2.in_ref),
-    };
+    // Both reciprocal roots are independent: they overlap in the pipeline.
+    let r3 = r_cross * (1.0 / libm::sqrt(r_norm_squared));
+    let b3 = b_cross * (1.0 / libm::sqrt(b_norm_squared));
+    let (axis, c) = rereference_axis(&b3, &r3);
+    let signs = Vector3::from(FLIP_SIGNS[axis]);
+    let b3 = b3.component_mul(&signs);
+    let (b1, b2) = (
+        o1.in_ref.component_mul(&signs),
+        o2.in_ref.component_mul(&signs),
+    );
     let (r1, r2) = (o1.in_body, o2.in_body);
     let (a1, a2) = (o1.weight, o2.weight);
     let s = a1 * b1.cross(&r1) + a2 * b2.cross(&r2);
-    let c = 1.0 + b3.dot(&r3);
     let b3_x_r3 = b3.cross(&r3);
     let b3_p_r3 = b3 + r3;
     let alpha = c * (a1 * b1.dot(&r1) + a2 * b2.dot(&r2)) + b3_x_r3.dot(&s);
     let beta = b3_p_r3.dot(&s);
     // sqrt of the sum rather than hypot: α, β are bounded by the weights, and hypot is slow.
     let gamma = libm::sqrt(alpha * alpha + beta * beta);
-    let q = if alpha >= 0.0 {
-        let k = gamma + alpha;
-        let v = k * b3_x_r3 + beta * b3_p_r3;
-        Vector4::new(v.x, v.y, v.z, k * c) / (2.0 * libm::sqrt(gamma * k * c))
+    // Both branches are `[m (b3×r3) + n (b3+r3); m c]` up to their positive normaliser
+    // 2√(γ(γ ± α)c), each free of cancellation for its sign of α; the coefficients are
+    // selected rather than branched on (the sign is random from solve to solve). The attitude
+    // matrix is quadratic in q, so it is built from this unnormalised q and divided by |q|².
+    let (m, n) = if alpha >= 0.0 {
+        (gamma + alpha, beta)
     } else {
-        let k = gamma - alpha;
-        let v = beta * b3_x_r3 + k * b3_p_r3;
-        Vector4::new(v.x, v.y, v.z, beta * c) / (2.0 * libm::sqrt(gamma * k * c))
+        (beta, gamma - alpha)
     };
-    let mut ref_from_body = attitude_matrix(&q);
-    if let Some(axis) = rereferenced_about {
-        // b' = F b with F the flip: A' = F A, so A = F A' (F is its own inverse).
-        for col in 0..3 {
-            let column = flip(&ref_from_body.column(col).into_owned(), axis);
-            ref_from_body.set_column(col, &column);
-        }
-    }
+    let v = m * b3_x_r3 + n * b3_p_r3;
+    let rereferenced = attitude_matrix(&Vector4::new(v.x, v.y, v.z, m * c));
+    // b' = F b with F the flip: A' = F A, so A = F A' (F is its own inverse).
+    let ref_from_body = Matrix3::from_fn(|row, col| signs[row] * rereferenced[(row, col)]);
+    let rereferenced_about = (axis < NO_FLIP).then_some(axis);
     let loss = loss_of(&ref_from_body, &[o1, o2]);
     Ok((
         WahbaSolution {
@@ -250,6 +247,50 @@ pub fn solve_two_with_path(
     ))
 }
 
+/// The normal `v1 × v2` of the plane of two directions, and `|v1|² |v2|²`, the squared length
+/// it has when the two are perpendicular (so `|v1 × v2|² / scale` is the squared sine of their
+/// angle). Taken from the `raw` vectors whenever their lengths keep it far from overflow and
+/// underflow: the cross product then need not wait for the normalisation (the closed form is one
+/// chain of roots and divisions, and this takes one root and one division off it); otherwise
+/// from the `unit` vectors, with scale 1.
+fn plane_normal(raw: [&Vector3<f64>; 2], unit: [&Vector3<f64>; 2]) -> (Vector3<f64>, f64) {
+    let scale = raw[0].norm_squared() * raw[1].norm_squared();
+    if (1e-150..=1e150).contains(&scale) {
+        (raw[0].cross(raw[1]), scale)
+    } else {
+        (unit[0].cross(unit[1]), 1.0)
+    }
+}
+
+/// Index into [`FLIP_SIGNS`] for "no re-referencing".
+const NO_FLIP: usize = 3;
+
+/// The diagonals of the 180° rotations about x, y and z, and the identity's.
+const FLIP_SIGNS: [[f64; 3]; 4] = [
+    [1.0, -1.0, -1.0],
+    [-1.0, 1.0, -1.0],
+    [-1.0, -1.0, 1.0],
+    [1.0, 1.0, 1.0],
+];
+
+/// Which 180° re-referencing the closed form needs, and its `c = 1 + b3·r3` after it.
+///
+/// `c` is used as is when it is ≥ 1; otherwise the coordinate axis whose flip makes it largest
+/// is taken (one always gives c > 1: flipping axis k gives `1 − b3·r3 + 2 b3ₖ r3ₖ`, and the three
+/// sum to `3 − b3·r3 > 3` when `b3·r3 < 0`). Selects rather than branches, as the need is random
+/// from solve to solve.
+fn rereference_axis(b3: &Vector3<f64>, r3: &Vector3<f64>) -> (usize, f64) {
+    let unflipped = 1.0 + b3.dot(r3);
+    let (mut axis, mut c) = (NO_FLIP, unflipped);
+    for candidate in 0..3 {
+        let flipped = 1.0 + flip(b3, candidate).dot(r3);
+        let better = unflipped < 1.0 && flipped > c;
+        axis = if better { candidate } else { axis };
+        c = if better { flipped } else { c };
+    }
+    (axis, c)
+}
+
 /// A vector rotated by 180° about coordinate axis `axis`: the other two components negated.
 fn flip(v: &Vector3<f64>, axis: usize) -> Vector3<f64> {
     let mut out = -v;
@@ -257,11 +298,25 @@ fn flip(v: &Vector3<f64>, axis: usize) -> Vector3<f64> {
     out
 }
 
-/// Markley's attitude matrix of a unit quaternion `[q_v; q4]`:
-/// `A = (q4² − |q_v|²) I + 2 q_v q_vᵀ − 2 q4 [q_v×]`.
+/// Markley's attitude matrix of the quaternion `[q_v; q4]` scaled to unit length:
+/// `A = ((q4² − |q_v|²) I + 2 q_v q_vᵀ − 2 q4 [q_v×]) / |q|²`. `q` is the closed form's
+/// unnormalised quaternion, whose squared length `4γ(γ ± α)c` is > 0 for non-parallel pairs.
 fn attitude_matrix(q: &Vector4<f64>) -> Matrix3<f64> {
-    let v = Vector3::new(q.x, q.y, q.z);
-    let w = q.w;
-    let cross = Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
-    Matrix3::identity() * (w * w - v.norm_squared()) + 2.0 * v * v.transpose() - 2.0 * w * cross
+    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    let scale = 1.0 / q.norm_squared();
+    let (xx, yy, zz, ww) = (x * x, y * y, z * z, w * w);
+    let (xy, xz, yz) = (x * y, x * z, y * z);
+    let (wx, wy, wz) = (w * x, w * y, w * z);
+    let diagonal = ww - xx - yy - zz;
+    Matrix3::new(
+        diagonal + 2.0 * xx,
+        2.0 * (xy + wz),
+        2.0 * (xz - wy),
+        2.0 * (xy - wz),
+        diagonal + 2.0 * yy,
+        2.0 * (yz + wx),
+        2.0 * (xz + wy),
+        2.0 * (yz - wx),
+        diagonal + 2.0 * zz,
+    ) * scale
 }

@@ -5,27 +5,11 @@
 
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use tscal_core::camera::{Intrinsics, Pixel, ProjectError, UnprojectError};
+use tscal_core::camera::{Intrinsics, Pixel, ProjectError, UnprojectError, Unprojector};
 
-/// Intrinsics near the paper's sensor: ax = ay ≈ 2264 px, |k1| ≤ 0.5, |k2| ≤ 0.2.
-fn intrinsics() -> impl Strategy<Value = Intrinsics> {
-    (
-        2200.0..2330.0f64,
-        2200.0..2330.0f64,
-        600.0..680.0f64,
-        480.0..545.0f64,
-        -0.5..0.5f64,
-        -0.2..0.2f64,
-    )
-        .prop_map(|(ax, ay, u0, v0, k1, k2)| Intrinsics {
-            ax,
-            ay,
-            u0,
-            v0,
-            k1,
-            k2,
-        })
-}
+#[path = "support/intrinsics.rs"]
+mod support;
+use support::intrinsics;
 
 /// A pixel anywhere on the 1280 × 1024 image (corners included).
 fn pixel() -> impl Strategy<Value = Pixel> {
@@ -211,4 +195,31 @@ fn principal_point_is_the_optical_axis() {
         })
         .unwrap();
     assert_eq!(beam, Vector3::new(0.0, 0.0, 1.0));
+}
+
+/// Pixels on and far beyond the image, and a non-finite one.
+fn batch() -> impl Strategy<Value = Vec<Pixel>> {
+    let far = (-5000.0..6000.0f64, -5000.0..6000.0f64).prop_map(|(u, v)| Pixel { u, v });
+    let bad = Just(Pixel {
+        u: f64::NAN,
+        v: 3.0,
+    });
+    prop::collection::vec(prop_oneof![8 => pixel(), 2 => far, 1 => bad], 0..70)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn unproject_many_is_unproject_bit_for_bit(cam in intrinsics(), pixels in batch(), spare in 0..3usize) {
+        let unprojector = Unprojector::new(&cam).unwrap();
+        let mut beams = vec![Err(UnprojectError::NotFinite); pixels.len() + spare];
+        prop_assert_eq!(unprojector.unproject_many(&pixels, &mut beams), pixels.len());
+        for (pixel, beam) in pixels.iter().zip(&beams) {
+            prop_assert_eq!(*beam, unprojector.unproject(*pixel));
+        }
+        // The shorter slice bounds the work.
+        let mut short = vec![Err(UnprojectError::NotFinite); pixels.len() / 2];
+        prop_assert_eq!(unprojector.unproject_many(&pixels, &mut short), pixels.len() / 2);
+    }
 }

@@ -7,6 +7,10 @@ use proptest::prelude::*;
 
 use super::*;
 
+#[path = "../../tests/support/intrinsics.rs"]
+mod support;
+use support::intrinsics;
+
 /// CRC-32/ISO-HDLC, declared here again so the tests do not trust the module's constant.
 const TEST_CRC: Crc<u32> = Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -282,29 +286,10 @@ fn wahba_weights_are_inverse_variances_normalised() {
     assert!((weights.up - 0.2).abs() < 1e-15, "{weights:?}");
 }
 
-fn intrinsics_strategy() -> impl Strategy<Value = Intrinsics> {
-    (
-        2000.0..2500.0f64,
-        2000.0..2500.0f64,
-        500.0..800.0f64,
-        400.0..600.0f64,
-        -0.5..0.5f64,
-        -0.2..0.2f64,
-    )
-        .prop_map(|(ax, ay, u0, v0, k1, k2)| Intrinsics {
-            ax,
-            ay,
-            u0,
-            v0,
-            k1,
-            k2,
-        })
-}
-
 fn calibration_strategy() -> impl Strategy<Value = SensorCalibration> {
     (
         any::<u32>(),
-        intrinsics_strategy(),
+        intrinsics(),
         prop::array::uniform3(-3.0..3.0f64),
         1e-7..1e-2f64,
         1e-7..1e-2f64,

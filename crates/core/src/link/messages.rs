@@ -120,7 +120,7 @@ pub struct Observation {
     pub t_us: u64,
     /// The spot.
     pub spot: SpotSummary,
-    /// The inclinometer's reading ([G] Eq. 4), rad.
+    /// The inclinometer's reading (\[G\] Eq. 4), rad.
     #[serde(with = "TiltShape")]
     pub tilt: Tilt,
     /// The sensor's state.
@@ -204,13 +204,13 @@ pub struct Attitude {
     pub station_seq: u32,
     /// `t_from_c` (convention in [`AttitudeQuaternion`]).
     pub t_from_c: AttitudeQuaternion,
-    /// Yaw α of `t_from_c` in [G] Eq. 10's factorisation (DESIGN.md §2), rad.
+    /// Yaw α of `t_from_c` in \[G\] Eq. 10's factorisation (DESIGN.md §2), rad.
     pub yaw: f64,
     /// Pitch β, rad.
     pub pitch: f64,
     /// Roll γ, rad.
     pub roll: f64,
-    /// The Wahba loss at the solution ([G] Eq. 7, with the calibration's weights).
+    /// The Wahba loss at the solution (\[G\] Eq. 7, with the calibration's weights).
     pub wahba_loss: f64,
     /// The geometry's quality.
     pub quality: AttitudeQuality,
