@@ -22,8 +22,8 @@
 //! ```
 //!
 //! # Method
-//! 1. **Search** (one streaming pass over the frame): each row is eroded by
-//!    horizontal pairs (`min(I(c), I(c + 1))`, so an isolated hot pixel vanishes) and the maximum
+//! 1. **Search** (one streaming pass over the frame): each column is eroded by
+//!    vertical pairs (`min(I(r), I(r + 1))`, so an isolated hot pixel vanishes) and the maximum
 //!    of each 8 × 8 block is kept; the 32 brightest blocks are candidates.
 //! 2. **Confirm**, brightest candidate first: centre a window of `2h + 1` px on the brightest
 //!    3 × 3 box of the block; estimate background and noise from the window's outer ring
@@ -104,8 +104,9 @@ pub struct SpotQuality {
 /// for the method and where it is valid).
 ///
 /// Reads every sample once in the search pass, then only small windows. No allocation; the
-/// largest stack buffers are the search's 2 KiB strip accumulator and the ring statistics'
-/// 4 KiB of samples and differences (for the largest, 65-px window).
+/// largest stack buffers are the search's strip of column levels (2 KiB for `u16`) and the ring
+/// statistics' 4 KiB of samples and differences with their two 512-byte histograms (for the
+/// largest, 65-px window).
 ///
 /// # Errors
 /// [`CentroidError::InvalidConfig`], [`CentroidError::ImageSmallerThanWindow`],

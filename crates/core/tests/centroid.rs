@@ -222,14 +222,15 @@ fn refuses_a_frame_without_a_spot() {
         matches!(refusal, Err(CentroidError::NoSpot { peak_adu, .. }) if peak_adu < 255),
         "{refusal:?}"
     );
-    hot_pixel[50 * 200 + 101] = 255;
+    // (The erosion is by vertical pairs: the second hot pixel is the one below.)
+    hot_pixel[51 * 200 + 100] = 255;
     let refusal = find_u8(&hot_pixel, 200, 100, &CONFIG);
     assert!(
         matches!(
             refusal,
             Err(CentroidError::NoSpot {
-                col: 100..=101,
-                row: 50,
+                col: 99..=101,
+                row: 50..=51,
                 peak_adu: 255,
                 core_pixels: 2,
                 ..

@@ -42,23 +42,6 @@ pub(crate) struct Background {
     pub ring_fraction_above: f64,
 }
 
-/// The ring's samples.
-struct RingSamples {
-    values: [u16; RING_CAPACITY],
-    len: usize,
-}
-
-impl RingSamples {
-    fn extend<S: Sample>(&mut self, samples: &[S]) {
-        for &sample in samples {
-            if let Some(slot) = self.values.get_mut(self.len) {
-                *slot = sample.into();
-                self.len += 1;
-            }
-        }
-    }
-}
-
 /// Estimates background, noise and threshold from the `ring_px`-wide border of `rect` (which
 /// lies inside the image and is at most 65 × 65 px), flooring the noise at `min_noise_adu`.
 pub(crate) fn ring_background<S: Sample>(
@@ -67,18 +50,8 @@ pub(crate) fn ring_background<S: Sample>(
     config: &CentroidConfig,
 ) -> Background {
     let ring_px = usize::from(config.ring_px);
-    let mut ring = RingSamples {
-        values: [0; RING_CAPACITY],
-        len: 0,
-    };
-    let mut differences = [0u16; DIFFERENCE_CAPACITY];
-    let mut difference_count = 0;
-    let mut push_difference = |a: S, b: S| {
-        if let Some(slot) = differences.get_mut(difference_count) {
-            *slot = a.into().abs_diff(b.into());
-            difference_count += 1;
-        }
-    };
+    let mut ring = Buffer::<RING_CAPACITY>::new();
+    let mut differences = Buffer::<DIFFERENCE_CAPACITY>::new();
     let mut previous_row: Option<&[S]> = None;
     for (row, samples) in image.rows_of(rect) {
         let from_top = row - rect.row;
@@ -87,25 +60,19 @@ pub(crate) fn ring_background<S: Sample>(
         let right = samples.len().saturating_sub(ring_px).max(left);
         if from_top < ring_px || from_bottom < ring_px {
             ring.extend(samples);
-            for pair in samples.windows(2) {
-                push_difference(pair[0], pair[1]);
-            }
+            differences.extend_differences(samples, samples.get(1..).unwrap_or(&[]));
         } else {
             ring.extend(&samples[..left]);
             ring.extend(&samples[right..]);
         }
         if let Some(previous) = previous_row {
-            let sides = samples[..left].iter().zip(&previous[..left]);
-            let sides = sides.chain(samples[right..].iter().zip(&previous[right..]));
-            for (&a, &b) in sides {
-                push_difference(a, b);
-            }
+            differences.extend_differences(&samples[..left], &previous[..left]);
+            differences.extend_differences(&samples[right..], &previous[right..]);
         }
         previous_row = Some(samples);
     }
 
-    // Order does not matter for anything below, so the ring is selected in place.
-    let ring = &mut ring.values[..ring.len];
+    let ring = ring.values();
     if ring.is_empty() {
         return Background {
             level_adu: 0.0,
@@ -114,34 +81,36 @@ pub(crate) fn ring_background<S: Sample>(
             ring_fraction_above: 0.0,
         };
     }
-    let median = f64::from(*ring.select_nth_unstable(ring.len() / 2).1);
-    let differences = &mut differences[..difference_count];
+    let median = kth_smallest(ring, ring.len() / 2);
+    let differences = differences.values();
     let median_difference = if differences.is_empty() {
         0
     } else {
-        let middle = differences.len() / 2;
-        *differences.select_nth_unstable(middle).1
+        kth_smallest(differences, differences.len() / 2)
     };
     let noise_adu =
         (SIGMA_PER_MAD * f64::from(median_difference) / SQRT_2).max(config.min_noise_adu);
 
-    let (sum, count) = ring
-        .iter()
-        .map(|&value| f64::from(value))
-        .filter(|value| (value - median).abs() <= CLIP_SIGMA * noise_adu)
-        .fold((0.0, 0usize), |(sum, count), value| {
-            (sum + value, count + 1)
-        });
+    // Samples and the median are whole ADU, so `|value − median| ≤ 3σ` is
+    // `|value − median| ≤ ⌊3σ⌋`: an integer test, and an exact integer sum.
+    let clip = libm::floor((CLIP_SIGMA * noise_adu).min(f64::from(u16::MAX))) as u16;
+    let (low, high) = (median.saturating_sub(clip), median.saturating_add(clip));
+    let (sum, count) = ring.iter().fold((0u32, 0u32), |(sum, count), &value| {
+        let inside = u32::from(low <= value && value <= high);
+        (sum + inside * u32::from(value), count + inside)
+    });
     // The median itself is always within the clip, so `count` ≥ 1.
     let level_adu = if count > 0 {
-        sum / count as f64
+        f64::from(sum) / f64::from(count)
     } else {
-        median
+        f64::from(median)
     };
     let threshold_adu = level_adu + config.threshold_sigma * noise_adu;
+    // `value > T` exactly when `value > ⌊T⌋` for whole-ADU samples (T ≥ 0).
+    let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
     let above = ring
         .iter()
-        .filter(|&&value| f64::from(value) > threshold_adu)
+        .filter(|&&value| value > threshold_floor)
         .count();
     Background {
         level_adu,
@@ -151,8 +120,92 @@ pub(crate) fn ring_background<S: Sample>(
     }
 }
 
+/// A fixed-capacity list of 16-bit values (ring samples, or differences of neighbours).
+struct Buffer<const N: usize> {
+    values: [u16; N],
+    len: usize,
+}
+
+impl<const N: usize> Buffer<N> {
+    fn new() -> Self {
+        Self {
+            values: [0; N],
+            len: 0,
+        }
+    }
+
+    /// Appends `samples`. The capacities hold the largest ring a valid config gives, so nothing
+    /// is ever left out; a segment that would not fit is skipped rather than indexed past.
+    fn extend<S: Sample>(&mut self, samples: &[S]) {
+        if let Some(slots) = self.values.get_mut(self.len..self.len + samples.len()) {
+            for (slot, &sample) in slots.iter_mut().zip(samples) {
+                *slot = sample.into();
+            }
+            self.len += samples.len();
+        }
+    }
+
+    /// Appends `|a[i] − b[i]|` for the common length.
+    fn extend_differences<S: Sample>(&mut self, a: &[S], b: &[S]) {
+        let count = a.len().min(b.len());
+        if let Some(slots) = self.values.get_mut(self.len..self.len + count) {
+            for ((slot, &a), &b) in slots.iter_mut().zip(a).zip(b) {
+                *slot = a.into().abs_diff(b.into());
+            }
+            self.len += count;
+        }
+    }
+
+    fn values(&self) -> &[u16] {
+        &self.values[..self.len]
+    }
+}
+
+/// The `k`-th smallest (from 0) of `values` (`k < values.len()`), by two counting passes: a
+/// histogram of the high bytes finds the bin holding it, a histogram of the low bytes within
+/// that bin finds it there. The same value as a sort would give, in linear time.
+fn kth_smallest(values: &[u16], k: usize) -> u16 {
+    let mut histogram = [0u16; 256];
+    for &value in values {
+        histogram[usize::from(value >> 8)] += 1;
+    }
+    let (high, rank) = bin_of_rank(&histogram, k);
+    let all_in_one_bin = usize::from(histogram[usize::from(high)]) == values.len();
+    let mut histogram = [0u16; 256];
+    if all_in_one_bin {
+        // The usual case (8-bit samples, or a background far from a multiple of 256): no test.
+        for &value in values {
+            histogram[usize::from(value & 0xFF)] += 1;
+        }
+    } else {
+        for &value in values {
+            if value >> 8 == high {
+                histogram[usize::from(value & 0xFF)] += 1;
+            }
+        }
+    }
+    let (low, _) = bin_of_rank(&histogram, rank);
+    (high << 8) | low
+}
+
+/// The bin holding the `k`-th counted value (from 0), and that value's rank within the bin.
+fn bin_of_rank(histogram: &[u16; 256], k: usize) -> (u16, usize) {
+    let mut before = 0;
+    for (bin, &count) in (0u16..).zip(histogram) {
+        let count = usize::from(count);
+        if k < before + count {
+            return (bin, k - before);
+        }
+        before += count;
+    }
+    // Only for k ≥ the total count, which the callers rule out.
+    (u8::MAX.into(), 0)
+}
+
 #[cfg(test)]
 mod tests {
+    extern crate std;
+
     use super::*;
 
     /// Background of the ring of a whole `side` × `side` frame.
@@ -172,6 +225,23 @@ mod tests {
             ..CentroidConfig::DEFAULT
         };
         ring_background(&view, rect, &config)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn kth_smallest_is_the_sorted_value(
+            values in proptest::collection::vec(proptest::prelude::any::<u16>(), 1..600),
+            narrow in proptest::prelude::any::<bool>(),
+            pick in 0.0..1.0f64,
+        ) {
+            // Also values in one high-byte bin, as 8-bit frames give.
+            let values: std::vec::Vec<u16> =
+                values.iter().map(|&v| if narrow { v % 256 } else { v }).collect();
+            let k = ((values.len() as f64 * pick) as usize).min(values.len() - 1);
+            let mut sorted = values.clone();
+            sorted.sort_unstable();
+            proptest::prop_assert_eq!(kth_smallest(&values, k), sorted[k]);
+        }
     }
 
     #[test]

@@ -140,46 +140,84 @@ pub(crate) fn thresholded_moments<S: Sample>(
     threshold_adu: f64,
 ) -> Moments {
     let saturation: u16 = image.saturation_level().into();
-    let mut moments = Moments {
-        u: 0.0,
-        v: 0.0,
-        energy_adu: 0.0,
-        peak_adu: 0,
-        pixels_above: 0,
-        saturated: 0,
-    };
-    // Moments about the window's first pixel keep the sums small and exact for long.
-    let (mut sum_col, mut sum_row) = (0.0, 0.0);
-    // For whole-ADU samples, `value > T` exactly when `value > floor(T)`: most of a window is
-    // below the threshold and is passed over by one integer comparison.
+    // For whole-ADU samples, `value > T` exactly when `value > floor(T)`. The sums run over the
+    // samples above it in exact integers — `Σ I`, `Σ I·col`, `Σ col` and their counts, with
+    // and without the row — and T comes in once at the end, by linearity:
+    // `Σ (I − T) col = Σ I·col − T Σ col`. Most rows of a window hold no sample above the
+    // threshold and none saturated: their (vectorised) maximum says so, and they are not
+    // looked at again.
     let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
+    let mut peak_adu = 0u16;
+    let mut saturated = 0u32;
+    let mut above = Sums::default();
+    let mut row_weighted = Sums::default();
     for (row, samples) in image.rows_of(rect) {
-        let (mut row_energy, mut row_col_moment) = (0.0, 0.0);
+        let row_peak: u16 = samples.iter().copied().max().unwrap_or_default().into();
+        peak_adu = peak_adu.max(row_peak);
+        if row_peak <= threshold_floor && row_peak < saturation {
+            continue;
+        }
+        let mut row_sums = Sums::default();
         for (offset, &sample) in samples.iter().enumerate() {
             let value: u16 = sample.into();
-            moments.peak_adu = moments.peak_adu.max(value);
-            moments.saturated += u32::from(value >= saturation);
+            saturated += u32::from(value >= saturation);
             if value > threshold_floor {
-                let weight = f64::from(value) - threshold_adu;
-                moments.pixels_above += 1;
-                row_energy += weight;
-                row_col_moment += weight * offset as f64;
+                row_sums.count += 1;
+                row_sums.value += u64::from(value);
+                row_sums.value_col += u64::from(value) * offset as u64;
+                row_sums.col += offset as u64;
             }
         }
-        moments.energy_adu += row_energy;
-        sum_col += row_col_moment;
-        sum_row += row_energy * (row - rect.row) as f64;
+        let row_offset = (row - rect.row) as u64;
+        above.add(&row_sums, 1);
+        row_weighted.add(&row_sums, row_offset);
     }
-    let half_width = (rect.width.saturating_sub(1)) as f64 / 2.0;
-    let half_height = (rect.height.saturating_sub(1)) as f64 / 2.0;
-    let (du, dv) = if moments.energy_adu > 0.0 {
-        (sum_col / moments.energy_adu, sum_row / moments.energy_adu)
+    // Exact integers below 2⁵³ (a 65 × 65 window of 16-bit samples sums to < 2⁴⁰).
+    let energy_adu = above.value as f64 - above.count as f64 * threshold_adu;
+    let (du, dv) = if energy_adu > 0.0 {
+        (
+            (above.value_col as f64 - above.col as f64 * threshold_adu) / energy_adu,
+            (row_weighted.value as f64 - row_weighted.count as f64 * threshold_adu) / energy_adu,
+        )
     } else {
-        (half_width, half_height)
+        (
+            rect.width.saturating_sub(1) as f64 / 2.0,
+            rect.height.saturating_sub(1) as f64 / 2.0,
+        )
     };
-    moments.u = rect.col as f64 + du;
-    moments.v = rect.row as f64 + dv;
-    moments
+    Moments {
+        u: rect.col as f64 + du,
+        v: rect.row as f64 + dv,
+        energy_adu: energy_adu.max(0.0),
+        peak_adu,
+        // At most 65² samples: the count fits.
+        pixels_above: u32::try_from(above.count).unwrap_or(u32::MAX),
+        saturated,
+    }
+}
+
+/// Integer sums over the samples above the threshold of a window (or one row of it), columns
+/// counted from the window's first.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    /// How many samples.
+    count: u64,
+    /// `Σ I`.
+    value: u64,
+    /// `Σ I · col`.
+    value_col: u64,
+    /// `Σ col`.
+    col: u64,
+}
+
+impl Sums {
+    /// Adds `weight ×` another's sums.
+    fn add(&mut self, other: &Self, weight: u64) {
+        self.count += weight * other.count;
+        self.value += weight * other.value;
+        self.value_col += weight * other.value_col;
+        self.col += weight * other.col;
+    }
 }
 
 #[cfg(test)]

@@ -1,16 +1,17 @@
 //! The one streaming pass over the frame that finds where spots may be.
 //!
-//! Each row is eroded horizontally by pairs, `e(col) = min(I(col), I(col + 1))`, and the maximum
+//! Each column is eroded by vertical pairs, `e(row) = min(I(row), I(row + 1))`, and the maximum
 //! of `e` over each block of [`BLOCK_PX`] × [`BLOCK_PX`] pixels is that block's level. An isolated
 //! hot pixel does not survive the erosion (its neighbour is background), while any spot wider
 //! than a pixel does (σ ≥ 0.6 px keeps at least half its peak). The brightest blocks are kept as
 //! [`Candidate`]s for the window stage to confirm.
 //!
-//! The pass walks each band of [`BLOCK_PX`] rows once, in strips of up to [`STRIP_PX`] columns:
-//! one loop over the columns takes the eroded maximum over the band's eight rows, three shifted
-//! passes turn it into block maxima, and a band whose best block cannot enter the candidate list
-//! is skipped. Every sample is read once, by element-wise `min`/`max` loops that the compiler
-//! vectorises; two strip-wide buffers (2 × 2 KiB for `u16`) are the only state.
+//! The pass walks each band of [`BLOCK_PX`] rows once (with the row below it, which its last
+//! pairs reach), in strips of up to [`STRIP_PX`] columns: one loop over the columns takes the
+//! eroded maximum over the band's eight pairs — aligned loads of nine rows, each read once, and
+//! element-wise `min`/`max` that the compiler vectorises — and only a band whose maximum can
+//! enter the candidate list is reduced to block maxima. One strip-wide buffer (2 KiB for `u16`)
+//! is the only state.
 
 use super::image::{ImageView, Sample, WindowRect};
 
@@ -33,7 +34,7 @@ pub(crate) struct Candidate {
 }
 
 impl Candidate {
-    /// The block's pixels in a `width` × `height` image, with the one column past it that its
+    /// The block's pixels in a `width` × `height` image, with the one row below it that its
     /// last pairs reach.
     pub(crate) fn rect(&self, width: usize, height: usize) -> WindowRect {
         let col = self.block_col * BLOCK_PX;
@@ -41,8 +42,8 @@ impl Candidate {
         WindowRect {
             col,
             row,
-            width: (BLOCK_PX + 1).min(width.saturating_sub(col)),
-            height: BLOCK_PX.min(height.saturating_sub(row)),
+            width: BLOCK_PX.min(width.saturating_sub(col)),
+            height: (BLOCK_PX + 1).min(height.saturating_sub(row)),
         }
     }
 }
@@ -50,6 +51,9 @@ impl Candidate {
 /// The [`MAX_CANDIDATES`] brightest blocks seen so far. Blocks are not merged: one wide spot may
 /// hold several entries (up to 16 for σ = 3 px), which the window stage recognises as inside the
 /// spot's window, so merging could only hide a second spot next to the first.
+///
+/// Kept as a binary min-heap on the level (the weakest at the root), so a brighter block
+/// replaces the weakest in log₂ 32 = 5 steps.
 #[derive(Debug)]
 pub(crate) struct Candidates {
     items: [Candidate; MAX_CANDIDATES],
@@ -88,13 +92,43 @@ impl Candidates {
 
     fn insert(&mut self, entry: Candidate) {
         if self.len < MAX_CANDIDATES {
-            self.items[self.len] = entry;
+            // Append and sift up.
+            let mut child = self.len;
+            self.items[child] = entry;
             self.len += 1;
-        } else if let Some(weakest) = self.items.iter_mut().min_by_key(|c| c.level) {
-            *weakest = entry;
+            while child > 0 {
+                let parent = (child - 1) / 2;
+                if self.items[parent].level <= self.items[child].level {
+                    break;
+                }
+                self.items.swap(parent, child);
+                child = parent;
+            }
+        } else {
+            // Replace the weakest (the root) and sift down.
+            self.items[0] = entry;
+            let mut parent = 0;
+            loop {
+                let left = 2 * parent + 1;
+                if left >= MAX_CANDIDATES {
+                    break;
+                }
+                let right = left + 1;
+                let weaker =
+                    if right < MAX_CANDIDATES && self.items[right].level < self.items[left].level {
+                        right
+                    } else {
+                        left
+                    };
+                if self.items[parent].level <= self.items[weaker].level {
+                    break;
+                }
+                self.items.swap(parent, weaker);
+                parent = weaker;
+            }
         }
         if self.len == MAX_CANDIDATES {
-            self.floor = self.items.iter().map(|c| c.level).min().unwrap_or(0);
+            self.floor = self.items[0].level;
         }
     }
 
@@ -108,106 +142,95 @@ impl Candidates {
 /// Runs the streaming pass over the whole of `image` and returns the brightest places.
 pub(crate) fn search<S: Sample>(image: &ImageView<'_, S>) -> Candidates {
     let mut candidates = Candidates::new();
-    // Pairs (col, col + 1) exist for col < width − 1.
-    let pair_cols = image.width().saturating_sub(1);
     let mut levels = [S::default(); STRIP_PX];
-    let mut scratch = [S::default(); STRIP_PX];
-    for strip_start in (0..pair_cols).step_by(STRIP_PX) {
-        let len = (pair_cols - strip_start).min(STRIP_PX);
-        let (levels, scratch) = (&mut levels[..len], &mut scratch[..len]);
+    for strip_start in (0..image.width()).step_by(STRIP_PX) {
+        let len = (image.width() - strip_start).min(STRIP_PX);
+        let levels = &mut levels[..len];
         for band_start in (0..image.height()).step_by(BLOCK_PX) {
-            let mut band: [&[S]; BLOCK_PX] = [&[]; BLOCK_PX];
-            let mut band_rows = 0;
-            for (slot, row) in band.iter_mut().zip(band_start..image.height()) {
+            // The band's rows and the one below it: pairs (row, row + 1) exist for
+            // row < height − 1.
+            let mut rows: [&[S]; BLOCK_PX + 1] = [&[]; BLOCK_PX + 1];
+            let mut row_count = 0;
+            for (slot, row) in rows.iter_mut().zip(band_start..image.height()) {
                 // The view proved every row below the height holds `width` samples.
-                *slot = image.row(row).unwrap_or(&[]);
-                band_rows += 1;
+                *slot = image
+                    .row(row)
+                    .and_then(|samples| samples.get(strip_start..strip_start + len))
+                    .unwrap_or(&[]);
+                row_count += 1;
             }
-            if band_rows == BLOCK_PX {
-                erode_band(levels, &band, strip_start);
+            if row_count == BLOCK_PX + 1 {
+                erode_band(levels, &rows);
             } else {
                 levels.fill(S::default());
-                for row in &band[..band_rows] {
-                    erode_max_into(levels, row, strip_start);
+                for pair in rows[..row_count].windows(2) {
+                    erode_max_into(levels, pair[0], pair[1]);
                 }
             }
-            let block_max = block_maxima(levels, scratch);
-            let band_max = block_max.iter().copied().fold(S::default(), S::max);
+            let band_max = levels.iter().copied().fold(S::default(), S::max);
             if !candidates.would_take(band_max.into()) {
                 continue;
             }
             let block_row = band_start / BLOCK_PX;
-            for (index, &level) in block_max.iter().step_by(BLOCK_PX).enumerate() {
-                candidates.offer(level.into(), strip_start / BLOCK_PX + index, block_row);
+            let first_block_col = strip_start / BLOCK_PX;
+            let mut blocks = levels.chunks_exact(BLOCK_PX);
+            for (index, block) in (&mut blocks).enumerate() {
+                candidates.offer(block_max(block).into(), first_block_col + index, block_row);
+            }
+            let last = blocks.remainder();
+            if !last.is_empty() {
+                let index = len / BLOCK_PX;
+                candidates.offer(block_max(last).into(), first_block_col + index, block_row);
             }
         }
     }
     candidates
 }
 
-/// `out[i] = max over the band's rows of min(row[col + i], row[col + i + 1])` for a full band
-/// of [`BLOCK_PX`] rows, in one pass over the columns (the compiler keeps the running maximum in
-/// registers and vectorises across columns). The pairs lie inside the rows:
-/// `col + out.len() ≤ width − 1`.
+/// `out[i] = max over the band's eight pairs of min(rows[k][i], rows[k + 1][i])` for a full
+/// band (its [`BLOCK_PX`] rows and the one below), in one pass over the columns: each row is
+/// loaded once, the running maximum stays in registers, and the compiler vectorises across
+/// columns. Every row holds `out.len()` samples.
 #[inline]
-fn erode_band<S: Sample>(out: &mut [S], band: &[&[S]; BLOCK_PX], col: usize) {
+fn erode_band<S: Sample>(out: &mut [S], rows: &[&[S]; BLOCK_PX + 1]) {
     let len = out.len();
-    let mut rows: [&[S]; BLOCK_PX] = [&[]; BLOCK_PX];
-    for (row, samples) in rows.iter_mut().zip(band) {
-        let Some(samples) = samples.get(col..col + len + 1) else {
-            return;
-        };
-        *row = samples;
-    }
-    let [r0, r1, r2, r3, r4, r5, r6, r7] = rows;
-    let (r0, r1, r2, r3) = (&r0[..=len], &r1[..=len], &r2[..=len], &r3[..=len]);
-    let (r4, r5, r6, r7) = (&r4[..=len], &r5[..=len], &r6[..=len], &r7[..=len]);
+    let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = rows;
+    // Slices of exactly `len` samples, so the loop below has no bounds checks and vectorises.
+    let (Some(r0), Some(r1), Some(r2), Some(r3), Some(r4), Some(r5), Some(r6), Some(r7), Some(r8)) = (
+        r0.get(..len),
+        r1.get(..len),
+        r2.get(..len),
+        r3.get(..len),
+        r4.get(..len),
+        r5.get(..len),
+        r6.get(..len),
+        r7.get(..len),
+        r8.get(..len),
+    ) else {
+        return;
+    };
     for (i, out) in out.iter_mut().enumerate() {
-        let upper = r0[i].min(r0[i + 1]).max(r1[i].min(r1[i + 1]));
-        let upper = upper.max(r2[i].min(r2[i + 1])).max(r3[i].min(r3[i + 1]));
-        let lower = r4[i].min(r4[i + 1]).max(r5[i].min(r5[i + 1]));
-        let lower = lower.max(r6[i].min(r6[i + 1])).max(r7[i].min(r7[i + 1]));
+        let (a0, a1, a2, a3, a4) = (r0[i], r1[i], r2[i], r3[i], r4[i]);
+        let (a5, a6, a7, a8) = (r5[i], r6[i], r7[i], r8[i]);
+        let upper = a0.min(a1).max(a1.min(a2)).max(a2.min(a3).max(a3.min(a4)));
+        let lower = a4.min(a5).max(a5.min(a6)).max(a6.min(a7).max(a7.min(a8)));
         *out = upper.max(lower);
     }
 }
 
-/// `out[i] = max(out[i], min(row[col + i], row[col + i + 1]))` for the `out.len()` pairs from
-/// column `col` (they lie inside the row: `col + out.len() ≤ width − 1`). Used for the last,
-/// short band of a frame.
+/// `out[i] = max(out[i], min(upper[i], lower[i]))`: one more vertical pair, for the last,
+/// short band of a frame. Both rows hold `out.len()` samples.
 #[inline]
-fn erode_max_into<S: Sample>(out: &mut [S], row: &[S], col: usize) {
-    let len = out.len();
-    let (Some(left), Some(right)) = (row.get(col..col + len), row.get(col + 1..col + 1 + len))
-    else {
-        return;
-    };
-    for ((out, &l), &r) in out.iter_mut().zip(left).zip(right) {
-        *out = (*out).max(l.min(r));
+fn erode_max_into<S: Sample>(out: &mut [S], upper: &[S], lower: &[S]) {
+    for ((out, &a), &b) in out.iter_mut().zip(upper).zip(lower) {
+        *out = (*out).max(a.min(b));
     }
 }
 
-/// Sliding maxima over 2, 4 and 8 columns (vector-friendly shifted passes between the two
-/// buffers): element `BLOCK_PX · j` of the result is the maximum of block `j` of `levels`.
-fn block_maxima<'a, S: Sample>(levels: &'a mut [S], scratch: &'a mut [S]) -> &'a [S] {
-    sliding_max(levels, scratch, 1);
-    sliding_max(scratch, levels, 2);
-    sliding_max(levels, scratch, 4);
-    scratch
-}
-
-/// `to[i] = max(from[i], from[i + shift])`, or `from[i]` where `i + shift` is past the end.
+/// The largest of a block's (at most [`BLOCK_PX`]) column levels.
 #[inline]
-fn sliding_max<S: Sample>(from: &[S], to: &mut [S], shift: usize) {
-    let split = from.len().saturating_sub(shift);
-    let (head, tail) = to.split_at_mut(split);
-    for ((to, &here), &ahead) in head
-        .iter_mut()
-        .zip(from)
-        .zip(&from[shift.min(from.len())..])
-    {
-        *to = here.max(ahead);
-    }
-    tail.copy_from_slice(&from[split..]);
+fn block_max<S: Sample>(levels: &[S]) -> S {
+    levels.iter().copied().fold(S::default(), S::max)
 }
 
 #[cfg(test)]
@@ -232,8 +255,10 @@ mod tests {
     fn hot_pixel_does_not_survive_erosion_but_a_pair_does() {
         let mut frame = [10u8; 32 * 16];
         frame[3 * 32 + 5] = 250; // isolated hot pixel in block (0, 0)
-        frame[11 * 32 + 20] = 200; // two adjacent bright pixels in block (2, 1)
-        frame[11 * 32 + 21] = 190;
+        frame[6 * 32 + 12] = 240; // a horizontal pair in block (1, 0): not a vertical one
+        frame[6 * 32 + 13] = 240;
+        frame[11 * 32 + 20] = 200; // two vertically adjacent bright pixels in block (2, 1)
+        frame[12 * 32 + 20] = 190;
         let Ok(image) = ImageView::new(&frame, 32, 16, 32) else {
             panic!("valid view");
         };
@@ -260,24 +285,25 @@ mod tests {
     }
 
     #[test]
-    fn pairs_at_chunk_seams_and_in_the_tail_are_seen() {
-        // Width 1100: 34 full chunks of 32 pairs (0..1088) and a tail of 11. Pairs at a chunk
-        // seam (1023, 1024) / (1024, 1025) and in the tail (1095, 1096) are all seen.
-        let width = 1100;
-        let mut frame = [0u8; 1100 * 16];
-        frame[1023] = 90;
-        frame[1024] = 90;
-        frame[width + 1025] = 60;
-        frame[width + 1026] = 60;
-        frame[1095] = 30;
-        frame[1096] = 30;
-        let Ok(image) = ImageView::new(&frame, width, 16, width) else {
+    fn pairs_at_strip_and_band_seams_and_in_the_last_band_are_seen() {
+        // Width 1100: strips of 1024 and 76 columns. Height 20: bands of 8, 8 and 4 rows.
+        let (width, height) = (1100, 20);
+        let mut frame = [0u8; 1100 * 20];
+        let mut set = |col: usize, row: usize, value: u8| frame[row * width + col] = value;
+        set(1023, 3, 90); // last column of the first strip
+        set(1023, 4, 90);
+        set(1024, 7, 60); // first column of the second strip, a pair across two bands
+        set(1024, 8, 60);
+        set(1095, 18, 30); // the last, short band
+        set(1095, 19, 30);
+        set(500, 19, 200); // the last row has no row below: no pair
+        let Ok(image) = ImageView::new(&frame, width, height, width) else {
             panic!("valid view");
         };
         let (sorted, len) = search(&image).into_sorted();
         assert_eq!(len, 3);
-        assert_eq!((sorted[0].level, sorted[0].block_col), (90, 127));
-        assert_eq!((sorted[1].level, sorted[1].block_col), (60, 128));
-        assert_eq!((sorted[2].level, sorted[2].block_col), (30, 136));
+        let found: [(u16, usize, usize); 3] =
+            core::array::from_fn(|i| (sorted[i].level, sorted[i].block_col, sorted[i].block_row));
+        assert_eq!(found, [(90, 127, 0), (60, 128, 0), (30, 136, 2)]);
     }
 }
