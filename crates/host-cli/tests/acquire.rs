@@ -13,12 +13,14 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use tscal::acquire::config::{InclinometerProtocol, PortNames};
 use tscal::acquire::plan::Plan;
 use tscal::acquire::recording::parse_recording;
 use tscal::acquire::sequencer::{AcquireError, Outcome, PositionSummary, Progress};
 use tscal::acquire::simulated::{self, SimulatedBench};
-use tscal::acquire::{Target, load_any, read_recording, record};
+use tscal::acquire::{InstrumentsConfig, Target, load_any, read_recording, record};
 use tscal_dataset::{Position, SensorDataset};
+use tscal_drivers::inclinometer::bwsensing::BwConfig;
 use tscal_sim::SimConfig;
 
 const SEED: u64 = 7;
@@ -84,8 +86,9 @@ fn run(
     let recovered = resume.then(|| read_recording(out).unwrap());
     let plan = recovered.as_ref().map_or(plan, |r| &r.plan).clone();
     let first_position = recovered.as_ref().map_or(0, |r| r.positions.len() as u64);
-    let (bench, mut instruments) =
-        simulated::start(&SimConfig::default(), SEED, first_position, TIMEOUT).unwrap();
+    let sim = SimConfig::default();
+    let config = simulated::instruments_config(&sim, TIMEOUT);
+    let (bench, mut instruments) = simulated::start(&sim, &config, SEED, first_position).unwrap();
     let mut hook = Hook {
         bench: &bench,
         done: 0,
@@ -562,4 +565,133 @@ fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes_to_the_uninterrupt
     let dataset = load_any(&out).unwrap();
     assert_reference_numbers(&dataset, &[]);
     assert_calibrates(&out);
+}
+
+/// The simulated bench's configuration with a BWSENSING inclinometer instead of the Modbus one.
+fn bwsensing_config() -> InstrumentsConfig {
+    let sim = SimConfig::default();
+    let mut config = simulated::instruments_config(&sim, TIMEOUT);
+    config.inclinometer.protocol = InclinometerProtocol::Bwsensing(BwConfig {
+        instrument: "virtual BWSENSING inclinometer".into(),
+        address: 0,
+        timeout: TIMEOUT,
+        range_rad: sim.inclinometer.range_deg.to_radians(),
+    });
+    config
+}
+
+#[test]
+fn a_configured_bench_opened_by_port_names_records_a_run() {
+    let sim = SimConfig::default();
+    let config = bwsensing_config();
+    let mut bench = simulated::spawn(&sim, &config, SEED, 0).unwrap();
+    // The host ends stay open here; the drivers open the same ptys again by name.
+    let ports = bench.take_ports().unwrap();
+    let name = |port: &serialport::TTYPort| serialport::SerialPort::name(port).unwrap();
+    let names = PortNames {
+        station: name(&ports.station),
+        table: name(&ports.table),
+        inclinometer: name(&ports.inclinometer),
+        sensor: name(&ports.sensor),
+    };
+    let mut instruments = config.open(&names).unwrap();
+    let plan = reduced_plan(16);
+    let out = out_path("configured.mcap");
+    let target = Target {
+        out: &out,
+        resume: None,
+    };
+    let descriptions = config.descriptions(&names);
+    let outcome = record(
+        &mut instruments,
+        &plan,
+        &target,
+        &descriptions,
+        &never(),
+        &mut tscal::acquire::sequencer::NoProgress,
+    )
+    .unwrap();
+    assert_eq!(
+        outcome,
+        Outcome::Completed {
+            recorded: plan.positions().len()
+        }
+    );
+    let recovered = read_recording(&out).unwrap();
+    let inclinometer = &recovered.instruments["inclinometer"];
+    assert!(
+        inclinometer.starts_with("BWSENSING on /dev/") && inclinometer.ends_with("at 9600 baud"),
+        "{inclinometer}"
+    );
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+    drop(ports);
+}
+
+#[test]
+fn tscal_acquire_reads_the_instruments_configuration_file() {
+    let dir = out_path("config-cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (config, plan, out) = (
+        dir.join("instruments.json"),
+        dir.join("plan.json"),
+        dir.join("run.mcap"),
+    );
+    std::fs::write(&config, bwsensing_config().to_json()).unwrap();
+    std::fs::write(&plan, reduced_plan(16).to_json()).unwrap();
+    let tscal = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_tscal"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let (config, plan, out) = (
+        config.to_str().unwrap(),
+        plan.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let run = tscal(&[
+        "acquire",
+        "--simulated",
+        "--seed",
+        "7",
+        "--config",
+        config,
+        "--plan",
+        plan,
+        "--out",
+        out,
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let recovered = read_recording(Path::new(out)).unwrap();
+    assert!(
+        recovered.instruments["inclinometer"].contains("BWSENSING"),
+        "{:?}",
+        recovered.instruments
+    );
+
+    // A mistyped field is refused before anything starts, naming the field.
+    let text = bwsensing_config()
+        .to_json()
+        .replace("\"address\": 0", "\"address\": \"zero\"");
+    std::fs::write(config, text).unwrap();
+    let run = tscal(&[
+        "acquire",
+        "--simulated",
+        "--config",
+        config,
+        "--plan",
+        plan,
+        "--out",
+        out,
+    ]);
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("inclinometer.protocol.bwsensing.address"),
+        "{stderr}"
+    );
 }

@@ -168,6 +168,7 @@ pub fn decode_angles(data: &[u8]) -> Result<[f64; 3], FrameError> {
 
 /// Settings of a [`BwInclinometer`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BwConfig {
     /// Name used in errors.
     pub instrument: String,

@@ -78,6 +78,7 @@ impl RegisterFormat {
 
 /// One angle in the register map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AngleRegister {
     /// First register address.
     pub address: u16,
@@ -89,6 +90,7 @@ pub struct AngleRegister {
 
 /// The register map of a Modbus inclinometer.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RegisterMap {
     /// Slave address, 1…247.
     pub slave: u8,
@@ -133,6 +135,7 @@ impl RegisterMap {
 
 /// Settings of a [`ModbusInclinometer`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ModbusInclinometerConfig {
     /// Name used in errors.
     pub instrument: String,

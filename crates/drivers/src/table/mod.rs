@@ -50,6 +50,7 @@ pub enum TableFailure {
 
 /// How long a table driver waits: per reply, between settle polls, and after settling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TableTiming {
     /// Reply timeout per command.
     #[serde(rename = "timeout_ms", with = "crate::duration_ms")]

@@ -77,6 +77,7 @@ pub fn parse_axis_values(lines: &[String], axes: &[&str]) -> Result<Vec<String>,
 
 /// The mnemonics, configurable because GCS 1 controllers and other ASCII stages differ.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GcsCommands {
     /// Absolute move (`MOV`).
     pub move_abs: String,
@@ -104,6 +105,7 @@ impl Default for GcsCommands {
 
 /// One table axis on a GCS controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GcsAxis {
     /// The controller's axis identifier.
     pub id: String,
@@ -114,13 +116,13 @@ pub struct GcsAxis {
 
 /// Settings of a [`PiGcsTable`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PiGcsConfig {
     /// Name used in errors.
     pub instrument: String,
     /// The α, β, γ axes in that order.
     pub axes: [GcsAxis; 3],
     /// Timeouts and settle polling.
-    #[serde(flatten)]
     pub timing: TableTiming,
     /// The mnemonics.
     pub commands: GcsCommands,

@@ -246,6 +246,7 @@ pub fn parse_command(line: &str) -> Result<Command, ParseError> {
 
 /// The command words that differ between Zaber firmware versions and other ASCII controllers.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ZaberCommands {
     /// Absolute move, followed by the target in native units (`"move abs"`).
     pub move_abs: String,
@@ -267,6 +268,7 @@ impl Default for ZaberCommands {
 
 /// Where one table axis lives on the daisy chain and how its units map to radians.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ZaberAxis {
     /// Device number on the chain (1…99).
     pub device: u8,
@@ -279,6 +281,7 @@ pub struct ZaberAxis {
 
 /// Settings of a [`ZaberTable`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ZaberConfig {
     /// Name used in errors, e.g. `"rotary table on /dev/ttyUSB1"`.
     pub instrument: String,
@@ -287,7 +290,6 @@ pub struct ZaberConfig {
     /// Append and require `:CC` checksums.
     pub checksum: bool,
     /// Timeouts and settle polling.
-    #[serde(flatten)]
     pub timing: TableTiming,
     /// The command words.
     pub commands: ZaberCommands,

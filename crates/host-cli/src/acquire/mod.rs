@@ -3,6 +3,7 @@
 //! instruments, recorded to MCAP.
 //!
 //! - [`plan`]: the plan file (which positions, how many samples, the bench's design);
+//! - [`config`]: the instruments configuration (dialects, baud rates, timeouts, addresses);
 //! - [`instruments`]: the station and sensor traits over the drivers, and failures;
 //! - [`sequencer`]: per position move, settle, re-lock, read, average, record;
 //! - [`topics`], [`recording`]: the MCAP layout, the writer and the prefix reader;
@@ -13,6 +14,7 @@
 //! file (every completed position) is copied into `RUN.mcap.partial`, which then replaces
 //! `RUN.mcap` (an atomic rename) before the remaining positions are measured into it.
 
+pub mod config;
 pub mod dataset;
 pub mod instruments;
 pub mod plan;
@@ -26,26 +28,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+pub use config::InstrumentsConfig;
 pub use dataset::{LoadError, load_any};
 pub use plan::Plan;
 pub use recording::{Recovered, read_recording};
 pub use sequencer::{AcquireError, Instruments, Outcome, Progress};
 
-use instruments::{Inclinometer, RotaryTable, Sensor, Station};
-use serialport::TTYPort;
-use tscal_drivers::geocom::GeoComClient;
-use tscal_drivers::inclinometer::modbus::ModbusInclinometer;
-use tscal_drivers::sensor_link::SensorLink;
-use tscal_drivers::table::zaber::ZaberTable;
-
-/// The drivers of a bench on serial ports (or pty pairs): GeoCOM, Zaber ASCII, Modbus RTU and
-/// the sensor link.
-pub type SerialInstruments = Instruments<
-    GeoComClient<TTYPort>,
-    ZaberTable<TTYPort>,
-    ModbusInclinometer<TTYPort>,
-    SensorLink<TTYPort>,
->;
 use recording::{RecordingError, RecordingWriter};
 
 /// Where a run writes, and what it continues.
@@ -62,20 +50,14 @@ pub struct Target<'a> {
 /// positions, measures the remaining positions, and finishes the file — also when the run
 /// stops on an instrument fault or a stop request, so the file is always complete and valid
 /// (only a crash leaves it without its summary, readable up to the last position).
-pub fn record<S, T, I, C>(
-    instruments: &mut Instruments<S, T, I, C>,
+pub fn record(
+    instruments: &mut Instruments,
     plan: &Plan,
     target: &Target<'_>,
     descriptions: &BTreeMap<String, String>,
     stop: &AtomicBool,
     progress: &mut dyn Progress,
-) -> Result<Outcome, AcquireError>
-where
-    S: Station,
-    T: RotaryTable,
-    I: Inclinometer,
-    C: Sensor,
-{
+) -> Result<Outcome, AcquireError> {
     let station = instruments
         .station
         .identity()

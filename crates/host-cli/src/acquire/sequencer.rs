@@ -26,17 +26,23 @@ use super::topics::Topic;
 
 const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / core::f64::consts::PI;
 
-/// The four instruments of the bench.
-#[derive(Debug)]
-pub struct Instruments<S, T, I, C> {
+/// The four instruments of the bench, each behind its trait: the drivers on serial ports
+/// (whichever dialect the configuration chooses), on the simulator's ptys, or test doubles.
+pub struct Instruments {
     /// The total station.
-    pub station: S,
+    pub station: Box<dyn Station>,
     /// The rotary table.
-    pub table: T,
+    pub table: Box<dyn RotaryTable>,
     /// The inclinometer.
-    pub inclinometer: I,
+    pub inclinometer: Box<dyn Inclinometer>,
     /// The attitude sensor.
-    pub sensor: C,
+    pub sensor: Box<dyn Sensor>,
+}
+
+impl std::fmt::Debug for Instruments {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Instruments").finish_non_exhaustive()
+    }
 }
 
 /// Why a run stopped before its end.
@@ -192,20 +198,14 @@ impl RawImageMessage {
 
 /// Runs the positions of `plan` after the first `already_done`, writing each to `recording`.
 /// Stops cleanly between positions when `stop` becomes true.
-pub fn run<S, T, I, C>(
-    instruments: &mut Instruments<S, T, I, C>,
+pub fn run(
+    instruments: &mut Instruments,
     plan: &Plan,
     recording: &mut RecordingWriter,
     already_done: usize,
     stop: &AtomicBool,
     progress: &mut dyn Progress,
-) -> Result<Outcome, AcquireError>
-where
-    S: Station,
-    T: RotaryTable,
-    I: Inclinometer,
-    C: Sensor,
-{
+) -> Result<Outcome, AcquireError> {
     let positions = plan.positions();
     progress.start(positions.len(), already_done.min(positions.len()));
     let mut sequencer = Sequencer { instruments, plan };
@@ -223,8 +223,8 @@ where
     Ok(Outcome::Completed { recorded })
 }
 
-struct Sequencer<'a, S, T, I, C> {
-    instruments: &'a mut Instruments<S, T, I, C>,
+struct Sequencer<'a> {
+    instruments: &'a mut Instruments,
     plan: &'a Plan,
 }
 
@@ -241,18 +241,12 @@ pub fn label(position: &PlannedPosition) -> String {
     )
 }
 
-impl<S, T, I, C> Sequencer<'_, S, T, I, C>
-where
-    S: Station,
-    T: RotaryTable,
-    I: Inclinometer,
-    C: Sensor,
-{
+impl Sequencer<'_> {
     /// Runs `exchange`, retrying a transient failure up to the plan's `retries` times.
     fn retry<R>(
         &mut self,
         position: &str,
-        mut exchange: impl FnMut(&mut Instruments<S, T, I, C>) -> Result<R, ExchangeFailure>,
+        mut exchange: impl FnMut(&mut Instruments) -> Result<R, ExchangeFailure>,
     ) -> Result<R, AcquireError> {
         let mut attempts = 0;
         loop {
