@@ -24,6 +24,9 @@ const RING_CAPACITY: usize = {
 /// Neighbour differences of the largest ring: `2 · ring` rows and `2 · ring` columns of 64 each.
 const DIFFERENCE_CAPACITY: usize = 4 * MAX_RING_PX as usize * 2 * MAX_HALF_WINDOW_PX as usize;
 
+/// Side samples of the largest window: 65 rows of 2 × 4.
+const SIDES_CAPACITY: usize = 2 * MAX_RING_PX as usize * (2 * MAX_HALF_WINDOW_PX as usize + 1);
+
 /// Gaussian sigma over the median absolute deviation.
 const SIGMA_PER_MAD: f64 = 1.4826;
 /// Ring samples farther than this many sigmas from the median are left out of the mean.
@@ -52,25 +55,37 @@ pub(crate) fn ring_background<S: Sample>(
     let ring_px = usize::from(config.ring_px);
     let mut ring = Buffer::<RING_CAPACITY>::new();
     let mut differences = Buffer::<DIFFERENCE_CAPACITY>::new();
-    let mut previous_row: Option<&[S]> = None;
+    // The side columns (`ring_px` on the left, `ring_px` on the right) of every row, one row
+    // after the other at a fixed stride, so the vertical differences and the middle rows' ring
+    // samples are each one contiguous, vectorised loop.
+    let mut sides = Buffer::<SIDES_CAPACITY>::new();
+    let mut stride = 0;
+    let mut rows = 0;
     for (row, samples) in image.rows_of(rect) {
         let from_top = row - rect.row;
         let from_bottom = rect.row + rect.height - 1 - row;
-        let left = ring_px.min(samples.len());
-        let right = samples.len().saturating_sub(ring_px).max(left);
         if from_top < ring_px || from_bottom < ring_px {
             ring.extend(samples);
             differences.extend_differences(samples, samples.get(1..).unwrap_or(&[]));
-        } else {
-            ring.extend(&samples[..left]);
-            ring.extend(&samples[right..]);
         }
-        if let Some(previous) = previous_row {
-            differences.extend_differences(&samples[..left], &previous[..left]);
-            differences.extend_differences(&samples[right..], &previous[right..]);
-        }
-        previous_row = Some(samples);
+        let left = ring_px.min(samples.len());
+        let right = samples.len().saturating_sub(ring_px).max(left);
+        sides.extend(&samples[..left]);
+        sides.extend(&samples[right..]);
+        stride = left + samples.len() - right;
+        rows += 1;
     }
+    let sides = sides.values();
+    if let (Some(lower), Some(upper)) = (sides.get(stride..), sides.get(..sides.len() - stride)) {
+        differences.extend_differences(lower, upper);
+    }
+    // The middle rows' side samples; the ring's first and last `ring_px` rows are in already.
+    let middle = ring_px.min(rows)..rows.saturating_sub(ring_px).max(ring_px.min(rows));
+    ring.extend(
+        sides
+            .get(middle.start * stride..middle.end * stride)
+            .unwrap_or(&[]),
+    );
 
     let ring = ring.values();
     if ring.is_empty() {
@@ -165,15 +180,23 @@ impl<const N: usize> Buffer<N> {
 /// histogram of the high bytes finds the bin holding it, a histogram of the low bytes within
 /// that bin finds it there. The same value as a sort would give, in linear time.
 fn kth_smallest(values: &[u16], k: usize) -> u16 {
-    let mut histogram = [0u16; 256];
-    for &value in values {
-        histogram[usize::from(value >> 8)] += 1;
-    }
-    let (high, rank) = bin_of_rank(&histogram, k);
-    let all_in_one_bin = usize::from(histogram[usize::from(high)]) == values.len();
+    let (low, high) = values
+        .iter()
+        .fold((u16::MAX, 0), |(low, high), &v| (low.min(v), high.max(v)));
+    // The usual case (8-bit samples, or a background far from a multiple of 256) has every
+    // value in one high-byte bin, found without the first histogram.
+    let all_in_one_bin = low >> 8 == high >> 8;
+    let (high, rank) = if all_in_one_bin {
+        (high >> 8, k)
+    } else {
+        let mut histogram = [0u16; 256];
+        for &value in values {
+            histogram[usize::from(value >> 8)] += 1;
+        }
+        bin_of_rank(&histogram, k)
+    };
     let mut histogram = [0u16; 256];
     if all_in_one_bin {
-        // The usual case (8-bit samples, or a background far from a multiple of 256): no test.
         for &value in values {
             histogram[usize::from(value & 0xFF)] += 1;
         }

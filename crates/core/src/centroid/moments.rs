@@ -27,30 +27,39 @@ pub(crate) fn brightest_core_place<S: Sample>(
     let cols = search.col.clamp(1, last_col)..=(search.col + search.width - 1).clamp(1, last_col);
     let rows = search.row.clamp(1, last_row)..=(search.row + search.height - 1).clamp(1, last_row);
     let mut best = (0u32, *cols.start(), *rows.start());
-    for row in rows {
-        // Centres are at least one pixel inside the image, so all three rows exist.
-        let (Some(above), Some(here), Some(below)) =
-            (image.row(row - 1), image.row(row), image.row(row + 1))
-        else {
-            continue;
-        };
-        for col in cols.clone() {
-            let sum = sum_of_three(above, col) + sum_of_three(here, col) + sum_of_three(below, col);
-            if sum > best.0 {
-                best = (sum, col, row);
+    // Columns in chunks of up to 16 centres; down each chunk, the horizontal 3-sums of three
+    // consecutive rows are kept, so every sample is summed three times, not nine.
+    for chunk_start in cols.clone().step_by(CORE_CHUNK) {
+        let chunk = chunk_start..(chunk_start + CORE_CHUNK).min(*cols.end() + 1);
+        let mut three_rows = [[0u32; CORE_CHUNK]; 3];
+        for row in *rows.start() - 1..=*rows.end() + 1 {
+            // Centres are at least one pixel inside the image, so every row here exists.
+            let span = image
+                .row(row)
+                .and_then(|samples| samples.get(chunk.start - 1..chunk.end + 1))
+                .unwrap_or(&[]);
+            let slot = row % 3;
+            for (sum, three) in three_rows[slot].iter_mut().zip(span.windows(3)) {
+                *sum = three.iter().map(|&value| u32::from(value.into())).sum();
+            }
+            if row < *rows.start() + 1 {
+                continue;
+            }
+            let centre_row = row - 1;
+            for (i, col) in chunk.clone().enumerate() {
+                let sum = three_rows[0][i] + three_rows[1][i] + three_rows[2][i];
+                // The first in row-major order wins a tie, whatever the chunking.
+                if sum > best.0 || (sum == best.0 && (centre_row, col) < (best.2, best.1)) {
+                    best = (sum, col, centre_row);
+                }
             }
         }
     }
     (best.1, best.2)
 }
 
-/// `row[col − 1] + row[col] + row[col + 1]` (0 where that is outside the row).
-#[inline]
-fn sum_of_three<S: Sample>(row: &[S], col: usize) -> u32 {
-    row.get(col.wrapping_sub(1)..col + 2).map_or(0, |three| {
-        three.iter().map(|&value| u32::from(value.into())).sum()
-    })
-}
+/// Box centres handled together by [`brightest_core_place`].
+const CORE_CHUNK: usize = 16;
 
 /// The (up to) nine samples of the 3 × 3 box centred on (`col`, `row`) that lie in the image.
 fn neighbourhood<'a, S: Sample>(
