@@ -194,6 +194,12 @@ fn modbus_errors_are_typed_and_carry_the_frames() {
         ),
         "{e}"
     );
+    last_request_times_out(incl);
+    port.finish();
+}
+
+/// The script's last request goes unanswered: the read times out.
+fn last_request_times_out(mut incl: impl Inclinometer) {
     let e = incl.read_tilt().unwrap_err();
     assert!(
         matches!(
@@ -202,8 +208,6 @@ fn modbus_errors_are_typed_and_carry_the_frames() {
         ),
         "{e}"
     );
-    drop(incl);
-    port.finish();
 }
 
 #[test]
@@ -315,15 +319,7 @@ fn bwsensing_errors() {
         ),
         "{e}"
     );
-    let e = incl.read_tilt().unwrap_err();
-    assert!(
-        matches!(
-            e.kind,
-            InclinometerFailure::Transport(TransportError::TimedOut { .. })
-        ),
-        "{e}"
-    );
-    drop(incl);
+    last_request_times_out(incl);
     port.finish();
 }
 

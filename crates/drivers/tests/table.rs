@@ -119,17 +119,22 @@ fn move_settle_and_read_back() {
         exchange(15, 2, 1, "stop", "OK IDLE -- 0"),
     ];
     let mut port = ScriptedPort::new(script.into_iter().flatten());
-    let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
+    let table = ZaberTable::new(Transport::new(&mut port), config(false));
+    move_settle_stop(table, 1.5);
+    port.finish();
+}
+
+/// Moves `table` to (α, −0.25, 0), waits until it reports that pose settled, and stops it —
+/// the exchange every dialect's scripted session plays.
+fn move_settle_stop(mut table: impl RotaryTable, alpha: f64) {
     let target = TableAngles {
-        alpha: 1.5,
+        alpha,
         beta: -0.25,
         gamma: 0.0,
     };
     table.move_to(target).unwrap();
     assert_eq!(table.wait_settled(Duration::from_secs(1)).unwrap(), target);
     table.stop().unwrap();
-    drop(table);
-    port.finish();
 }
 
 /// Info lines, alerts, noise and a late reply to an earlier message id are all skipped.
@@ -317,16 +322,8 @@ mod pi_gcs {
             expect("ERR?\n"),
             reply(&format!("{PI_CNTR_STOP}\n")),
         ]);
-        let mut table = PiGcsTable::new(Transport::new(&mut port), config());
-        let target = TableAngles {
-            alpha: 0.5,
-            beta: -0.25,
-            gamma: 0.0,
-        };
-        table.move_to(target).unwrap();
-        assert_eq!(table.wait_settled(Duration::from_secs(1)).unwrap(), target);
-        table.stop().unwrap();
-        drop(table);
+        let table = PiGcsTable::new(Transport::new(&mut port), config());
+        move_settle_stop(table, 0.5);
         port.finish();
     }
 

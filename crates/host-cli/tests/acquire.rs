@@ -251,6 +251,14 @@ fn assert_reference_numbers(dataset: &SensorDataset, except: &[usize]) {
     }
 }
 
+/// Runs the `tscal` binary.
+fn tscal(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tscal"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
 /// `tscal calibrate sensor` on a recording: the fit is good (residuals consistent with the
 /// stated noise) and the verification's mean |deviations| are within twice the single-reading
 /// noise floor of the paper's bench (DESIGN §5: 0.0033°, 0.0017°, 0.0020°). The readings are
@@ -261,10 +269,7 @@ fn assert_reference_numbers(dataset: &SensorDataset, except: &[usize]) {
 fn assert_calibrates(recording: &Path) {
     let cal = recording.with_extension("cal.json");
     let tscal = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_tscal"))
-            .args(args)
-            .output()
-            .unwrap();
+        let out = tscal(args);
         assert!(
             out.status.success(),
             "{}",
@@ -638,29 +643,26 @@ fn tscal_acquire_reads_the_instruments_configuration_file() {
     );
     std::fs::write(&config, bwsensing_config().to_json()).unwrap();
     std::fs::write(&plan, reduced_plan(16).to_json()).unwrap();
-    let tscal = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_tscal"))
-            .args(args)
-            .output()
-            .unwrap()
-    };
     let (config, plan, out) = (
         config.to_str().unwrap(),
         plan.to_str().unwrap(),
         out.to_str().unwrap(),
     );
-    let run = tscal(&[
-        "acquire",
-        "--simulated",
-        "--seed",
-        "7",
-        "--config",
-        config,
-        "--plan",
-        plan,
-        "--out",
-        out,
-    ]);
+    let acquire = || {
+        tscal(&[
+            "acquire",
+            "--simulated",
+            "--seed",
+            "7",
+            "--config",
+            config,
+            "--plan",
+            plan,
+            "--out",
+            out,
+        ])
+    };
+    let run = acquire();
     assert!(
         run.status.success(),
         "{}",
@@ -678,16 +680,7 @@ fn tscal_acquire_reads_the_instruments_configuration_file() {
         .to_json()
         .replace("\"address\": 0", "\"address\": \"zero\"");
     std::fs::write(config, text).unwrap();
-    let run = tscal(&[
-        "acquire",
-        "--simulated",
-        "--config",
-        config,
-        "--plan",
-        plan,
-        "--out",
-        out,
-    ]);
+    let run = acquire();
     assert!(!run.status.success());
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(

@@ -126,15 +126,14 @@ fn ts15_tracks_the_prism_as_the_table_moves() {
     let (simple, shared) = physics();
     let (_device, mut ts) = ts15(shared, false);
     ts.wake().unwrap();
-    assert_eq!(ts.call(&GetInstrumentName).unwrap().value, "TS15");
-    assert_eq!(ts.call(&GetInstrumentNo).unwrap().value, 1_234_567);
+    // The virtual station tells its configured identity.
+    let identity = Ts15Identity::default();
+    assert_eq!(ts.call(&GetInstrumentName).unwrap().value, identity.name);
+    assert_eq!(ts.call(&GetInstrumentNo).unwrap().value, identity.serial);
+    let version = ts.call(&GetSwVersion).unwrap().value;
     assert_eq!(
-        ts.call(&GetSwVersion).unwrap().value,
-        SwVersion {
-            release: 1,
-            version: 50,
-            subversion: 0
-        }
+        (version.release, version.version, version.subversion),
+        identity.geocom_version
     );
     // Lock needs ATR, lock-in needs lock and a fine adjustment.
     let e = ts.call(&SetUserLockState { on: true }).unwrap_err();

@@ -24,7 +24,6 @@
 //! fields.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
@@ -42,6 +41,7 @@ use tscal_drivers::table::pi_gcs::{PiGcsConfig, PiGcsTable};
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
 use tscal_drivers::transport::{Port, Transport};
 
+use super::json_file::{FileError, VersionedFile};
 use super::sequencer::Instruments;
 
 /// The `format` field of an instruments configuration.
@@ -166,49 +166,11 @@ pub struct Ports<P> {
 /// Why a configuration cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{path}: cannot read the instruments configuration: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The text is not a configuration: JSON syntax, or a missing, unknown or mistyped field.
-    #[error("{path}: field `{field}`: {source}")]
-    Json {
-        /// The file.
-        path: String,
-        /// Where serde stopped (`table.dialect.zaber.axes[1].device`, `.` for the whole file).
-        field: String,
-        /// What serde found, with line and column.
-        #[source]
-        source: serde_json::Error,
-    },
-    /// `format` or `version` is not this crate's.
-    #[error(
-        "{path}: format `{format}` version {version}, expected `{CONFIG_FORMAT}` version {CONFIG_VERSION}"
-    )]
-    Header {
-        /// The file.
-        path: String,
-        /// The file's format.
-        format: String,
-        /// The file's version.
-        version: u32,
-    },
-    /// A value is out of its range: a zero baud rate or timeout, a zero or non-finite axis
-    /// scale, an inclinometer range outside (0°, 90°), a register map wider than one read.
-    #[error("{path}: field `{field}`: {why}")]
-    Value {
-        /// The file.
-        path: String,
-        /// The field.
-        field: String,
-        /// What is wrong.
-        why: &'static str,
-    },
+    /// The file cannot be used: unreadable, malformed, another format or version, or a value
+    /// out of its range (a zero baud rate or timeout, a zero or non-finite axis scale, an
+    /// inclinometer range outside (0°, 90°), a register map wider than one read).
+    #[error(transparent)]
+    File(#[from] FileError),
     /// A serial port could not be opened.
     #[error("cannot open {port} for the {instrument}: {source}")]
     Port {
@@ -243,96 +205,26 @@ pub fn default_register_map(range_deg: f64) -> RegisterMap {
     }
 }
 
-impl InstrumentsConfig {
-    /// The configuration used without `--config`: a GeoCOM station at 19200 baud (15 s
-    /// timeout), a Zaber ASCII table at 115200 baud (devices 1/1, 1/2, 2/1 for α, β, γ,
-    /// 10 000 steps per degree, no checksums), a Modbus RTU inclinometer at 9600 baud with
-    /// [`default_register_map`] (±15°), the sensor at 115200 baud.
-    pub fn serial_default() -> Self {
-        let units_per_rad = 10_000f64.to_degrees();
-        let axis = |device, axis| ZaberAxis {
-            device,
-            axis,
-            units_per_rad,
-        };
-        Self {
-            format: CONFIG_FORMAT.to_owned(),
-            version: CONFIG_VERSION,
-            station: StationConfig {
-                instrument: "total station".into(),
-                baud: 19_200,
-                timeout_ms: 15_000,
-                drain_quiet_ms: 100,
-                checksum: false,
-            },
-            table: TableConfig {
-                baud: 115_200,
-                dialect: TableDialect::Zaber(ZaberConfig {
-                    instrument: "rotary table".into(),
-                    axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
-                    checksum: false,
-                    timing: TableTiming {
-                        timeout: Duration::from_secs(2),
-                        poll_interval: Duration::from_millis(50),
-                        settle_dwell: Duration::from_millis(500),
-                    },
-                    commands: ZaberCommands::default(),
-                }),
-            },
-            inclinometer: InclinometerConfig {
-                baud: 9_600,
-                protocol: InclinometerProtocol::Modbus(ModbusInclinometerConfig {
-                    instrument: "inclinometer".into(),
-                    timeout: Duration::from_secs(2),
-                    map: default_register_map(15.0),
-                }),
-            },
-            sensor: SensorConfig {
-                instrument: "sensor".into(),
-                baud: 115_200,
-                timeout_ms: 2_000,
-                queue_limit: 4_096,
-            },
-        }
+/// The Zaber axes of the default configuration (and of the simulated bench): α on device 1
+/// axis 1, β on device 1 axis 2, γ on device 2 axis 1, each with `units_per_rad`.
+pub fn default_zaber_axes(units_per_rad: f64) -> [ZaberAxis; 3] {
+    [(1, 1), (1, 2), (2, 1)].map(|(device, axis)| ZaberAxis {
+        device,
+        axis,
+        units_per_rad,
+    })
+}
+
+impl VersionedFile for InstrumentsConfig {
+    const FORMAT: &'static str = CONFIG_FORMAT;
+    const VERSION: u32 = CONFIG_VERSION;
+
+    fn header(&self) -> (&str, u32) {
+        (&self.format, self.version)
     }
 
-    /// Reads and checks a configuration file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: name.clone(),
-            source,
-        })?;
-        Self::parse(&text, &name)
-    }
-
-    /// Parses and checks a configuration; `name` only names it in errors.
-    pub fn parse(text: &str, name: &str) -> Result<Self, ConfigError> {
-        let mut deserializer = serde_json::Deserializer::from_str(text);
-        let config: Self =
-            serde_path_to_error::deserialize(&mut deserializer).map_err(|e| ConfigError::Json {
-                path: name.to_owned(),
-                field: e.path().to_string(),
-                source: e.into_inner(),
-            })?;
-        config.check(name)?;
-        Ok(config)
-    }
-
-    /// The configuration as pretty JSON.
-    pub fn to_json(&self) -> String {
-        tscal_dataset::to_pretty_json(self)
-    }
-
-    fn check(&self, name: &str) -> Result<(), ConfigError> {
-        if self.format != CONFIG_FORMAT || self.version != CONFIG_VERSION {
-            return Err(ConfigError::Header {
-                path: name.to_owned(),
-                format: self.format.clone(),
-                version: self.version,
-            });
-        }
-        let bad = |field: &str, why| ConfigError::Value {
+    fn check(&self, name: &str) -> Result<(), FileError> {
+        let bad = |field: &str, why| FileError::Value {
             path: name.to_owned(),
             field: field.to_owned(),
             why,
@@ -358,7 +250,7 @@ impl InstrumentsConfig {
             if units_per_rad.is_finite() && units_per_rad != 0.0 {
                 Ok(())
             } else {
-                Err(ConfigError::Value {
+                Err(FileError::Value {
                     path: name.to_owned(),
                     field,
                     why: "must be finite and non-zero",
@@ -406,6 +298,59 @@ impl InstrumentsConfig {
         }
         Ok(())
     }
+}
+
+impl InstrumentsConfig {
+    /// The configuration used without `--config`: a GeoCOM station at 19200 baud (15 s
+    /// timeout), a Zaber ASCII table at 115200 baud (devices 1/1, 1/2, 2/1 for α, β, γ,
+    /// 10 000 steps per degree, no checksums), a Modbus RTU inclinometer at 9600 baud with
+    /// [`default_register_map`] (±15°), the sensor at 115200 baud.
+    pub fn serial_default() -> Self {
+        Self {
+            format: CONFIG_FORMAT.to_owned(),
+            version: CONFIG_VERSION,
+            station: StationConfig {
+                instrument: "total station".into(),
+                baud: 19_200,
+                timeout_ms: 15_000,
+                drain_quiet_ms: 100,
+                checksum: false,
+            },
+            table: TableConfig {
+                baud: 115_200,
+                dialect: TableDialect::Zaber(ZaberConfig {
+                    instrument: "rotary table".into(),
+                    axes: default_zaber_axes(10_000f64.to_degrees()),
+                    checksum: false,
+                    timing: TableTiming {
+                        timeout: Duration::from_secs(2),
+                        poll_interval: Duration::from_millis(50),
+                        settle_dwell: Duration::from_millis(500),
+                    },
+                    commands: ZaberCommands::default(),
+                }),
+            },
+            inclinometer: InclinometerConfig {
+                baud: 9_600,
+                protocol: InclinometerProtocol::Modbus(ModbusInclinometerConfig {
+                    instrument: "inclinometer".into(),
+                    timeout: Duration::from_secs(2),
+                    map: default_register_map(15.0),
+                }),
+            },
+            sensor: SensorConfig {
+                instrument: "sensor".into(),
+                baud: 115_200,
+                timeout_ms: 2_000,
+                queue_limit: 4_096,
+            },
+        }
+    }
+
+    /// The configuration as pretty JSON.
+    pub fn to_json(&self) -> String {
+        tscal_dataset::to_pretty_json(self)
+    }
 
     /// Opens the four ports at the configured baud rates and the drivers on them.
     pub fn open(&self, names: &PortNames) -> Result<Instruments, ConfigError> {
@@ -448,7 +393,7 @@ impl InstrumentsConfig {
                 InclinometerProtocol::Modbus(c) => {
                     let driver =
                         ModbusInclinometer::new(Transport::new(ports.inclinometer), c.clone())
-                            .map_err(|_| ConfigError::Value {
+                            .map_err(|_| FileError::Value {
                                 path: "the instruments configuration".into(),
                                 field: "inclinometer.protocol.modbus.map".into(),
                                 why: WIDE_MAP,
@@ -572,7 +517,7 @@ mod tests {
         assert!(e.to_string().contains("inclinometer.baud"), "{e}");
         let wrong = json.replacen(CONFIG_FORMAT, "tscal-plan", 1);
         let e = InstrumentsConfig::parse(&wrong, "c.json").unwrap_err();
-        assert!(matches!(e, ConfigError::Header { .. }), "{e}");
+        assert!(matches!(e, FileError::Header { .. }), "{e}");
         let mut config = InstrumentsConfig::serial_default();
         if let TableDialect::Zaber(zaber) = &mut config.table.dialect {
             zaber.axes[2].units_per_rad = 0.0;

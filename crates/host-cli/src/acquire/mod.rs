@@ -3,6 +3,7 @@
 //! instruments, recorded to MCAP.
 //!
 //! - [`plan`]: the plan file (which positions, how many samples, the bench's design);
+//! - [`json_file`]: reading those two files (field paths in errors, format and version);
 //! - [`config`]: the instruments configuration (dialects, baud rates, timeouts, addresses);
 //! - [`instruments`]: the station and sensor traits over the drivers, and failures;
 //! - [`sequencer`]: per position move, settle, re-lock, read, average, record;
@@ -17,6 +18,7 @@
 pub mod config;
 pub mod dataset;
 pub mod instruments;
+pub mod json_file;
 pub mod plan;
 pub mod recording;
 pub mod samples;
@@ -30,6 +32,7 @@ use std::sync::atomic::AtomicBool;
 
 pub use config::InstrumentsConfig;
 pub use dataset::{LoadError, load_any};
+pub use json_file::VersionedFile;
 pub use plan::Plan;
 pub use recording::{Recovered, read_recording};
 pub use sequencer::{AcquireError, Instruments, Outcome, Progress};

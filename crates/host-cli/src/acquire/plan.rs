@@ -12,10 +12,12 @@
 //!
 //! The default pose α = β = γ = 0 is always measured first and is not listed.
 
-use std::path::Path;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
+
+use super::json_file::FileError;
+pub use super::json_file::VersionedFile;
 use tscal_dataset::{SensorDesign, StatedAccuracies, TableAnglesDeg};
 use tscal_sim::SimConfig;
 
@@ -95,53 +97,53 @@ pub struct PlannedPosition {
     pub commanded: TableAnglesDeg,
 }
 
-/// Why a plan cannot be used.
+/// Why the paper's plan cannot be built.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
-    /// The file could not be read.
-    #[error("{path}: cannot read the plan: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The text is not a plan (JSON syntax, missing, unknown or mistyped field).
-    #[error("{path}: not a valid plan: {source}")]
-    Json {
-        /// The file.
-        path: String,
-        /// What serde found, with line and column.
-        #[source]
-        source: serde_json::Error,
-    },
-    /// `format` or `version` is not this crate's.
-    #[error(
-        "{path}: format `{format}` version {version}, expected `{PLAN_FORMAT}` version {PLAN_VERSION}"
-    )]
-    Header {
-        /// The file.
-        path: String,
-        /// The file's format.
-        format: String,
-        /// The file's version.
-        version: u32,
-    },
-    /// A value is out of its range: no samples, a non-positive or non-finite settle timeout,
-    /// a non-finite commanded angle.
-    #[error("{path}: field `{field}`: {why}")]
-    Value {
-        /// The file.
-        path: String,
-        /// The field (`runs.imaging[3].alpha_deg`).
-        field: String,
-        /// What is wrong.
-        why: &'static str,
-    },
+    /// A plan file cannot be used (unreadable, malformed, another format or version; no
+    /// samples, a non-positive or non-finite settle timeout, a non-finite commanded angle).
+    #[error(transparent)]
+    File(#[from] FileError),
     /// The simulator could not lay out the paper's positions.
     #[error("cannot build the paper's plan: {0}")]
     Sim(#[from] tscal_sim::SimError),
+}
+
+impl VersionedFile for Plan {
+    const FORMAT: &'static str = PLAN_FORMAT;
+    const VERSION: u32 = PLAN_VERSION;
+
+    fn header(&self) -> (&str, u32) {
+        (&self.format, self.version)
+    }
+
+    fn check(&self, name: &str) -> Result<(), FileError> {
+        let bad = |field: String, why| FileError::Value {
+            path: name.to_owned(),
+            field,
+            why,
+        };
+        if self.samples_per_position == 0 {
+            return Err(bad("samples_per_position".into(), "must be at least 1"));
+        }
+        if !(self.settle_timeout_s.is_finite() && self.settle_timeout_s > 0.0) {
+            return Err(bad("settle_timeout_s".into(), "must be finite and > 0"));
+        }
+        for position in self.positions() {
+            let angles = position.commanded;
+            for (field, value) in [
+                ("alpha_deg", angles.alpha_deg),
+                ("beta_deg", angles.beta_deg),
+                ("gamma_deg", angles.gamma_deg),
+            ] {
+                if !value.is_finite() {
+                    let field = format!("runs.{}[{}].{field}", position.run.name(), position.id);
+                    return Err(bad(field, "must be a finite angle"));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Plan {
@@ -175,61 +177,6 @@ impl Plan {
     /// on the paper's bench (the verification poses are the simulator's draw for seed 0).
     pub fn paper() -> Result<Self, PlanError> {
         Self::of_simulation(&SimConfig::default(), 0)
-    }
-
-    /// Reads and checks a plan file.
-    pub fn load(path: &Path) -> Result<Self, PlanError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io {
-            path: name.clone(),
-            source,
-        })?;
-        Self::parse(&text, &name)
-    }
-
-    /// Parses and checks a plan; `name` only names it in errors.
-    pub fn parse(text: &str, name: &str) -> Result<Self, PlanError> {
-        let plan: Plan = serde_json::from_str(text).map_err(|source| PlanError::Json {
-            path: name.to_owned(),
-            source,
-        })?;
-        plan.check(name)?;
-        Ok(plan)
-    }
-
-    fn check(&self, name: &str) -> Result<(), PlanError> {
-        if self.format != PLAN_FORMAT || self.version != PLAN_VERSION {
-            return Err(PlanError::Header {
-                path: name.to_owned(),
-                format: self.format.clone(),
-                version: self.version,
-            });
-        }
-        let bad = |field: String, why| PlanError::Value {
-            path: name.to_owned(),
-            field,
-            why,
-        };
-        if self.samples_per_position == 0 {
-            return Err(bad("samples_per_position".into(), "must be at least 1"));
-        }
-        if !(self.settle_timeout_s.is_finite() && self.settle_timeout_s > 0.0) {
-            return Err(bad("settle_timeout_s".into(), "must be finite and > 0"));
-        }
-        for position in self.positions() {
-            let angles = position.commanded;
-            for (field, value) in [
-                ("alpha_deg", angles.alpha_deg),
-                ("beta_deg", angles.beta_deg),
-                ("gamma_deg", angles.gamma_deg),
-            ] {
-                if !value.is_finite() {
-                    let field = format!("runs.{}[{}].{field}", position.run.name(), position.id);
-                    return Err(bad(field, "must be a finite angle"));
-                }
-            }
-        }
-        Ok(())
     }
 
     /// The settle timeout.
@@ -296,7 +243,7 @@ mod tests {
     fn bad_plans_are_refused_with_the_field() {
         let mut plan = Plan::paper().unwrap();
         plan.runs.inclinometer[4].beta_deg = f64::NAN;
-        let e = plan.check("p.json").unwrap_err();
+        let e = VersionedFile::check(&plan, "p.json").unwrap_err();
         assert!(
             e.to_string().contains("runs.inclinometer[4].beta_deg"),
             "{e}"
@@ -306,6 +253,6 @@ mod tests {
         let e = Plan::parse(&plan.to_json(), "p.json").unwrap_err();
         assert!(e.to_string().contains("samples_per_position"), "{e}");
         let e = Plan::parse(&plan.to_json().replace(PLAN_FORMAT, "x"), "p.json").unwrap_err();
-        assert!(matches!(e, PlanError::Header { .. }), "{e}");
+        assert!(matches!(e, FileError::Header { .. }), "{e}");
     }
 }

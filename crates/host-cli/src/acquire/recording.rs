@@ -17,7 +17,8 @@ use mcap::read::{ChunkFlattener, Options};
 use mcap::records::{MessageHeader, Metadata, Record};
 use serde::Serialize;
 
-use super::plan::{Plan, PlanError, RunKind};
+use super::json_file::{FileError, VersionedFile};
+use super::plan::{Plan, RunKind};
 use super::topics::Topic;
 
 /// The metadata record holding the plan.
@@ -71,7 +72,7 @@ pub enum RecordingError {
         path: PathBuf,
         /// What is wrong with it.
         #[source]
-        source: Box<PlanError>,
+        source: Box<FileError>,
     },
     /// A `/position` message is not a position record.
     #[error("{path}: message #{index} on /position: {source}")]

@@ -17,7 +17,7 @@ use std::time::Duration;
 use serialport::TTYPort;
 use tscal_drivers::inclinometer::modbus::ModbusInclinometerConfig;
 use tscal_drivers::table::TableTiming;
-use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig};
+use tscal_drivers::table::zaber::{ZaberCommands, ZaberConfig};
 use tscal_sim::SimConfig;
 use tscal_sim::instruments::inclinometer::VirtualInclinometer;
 use tscal_sim::instruments::sensor::VirtualSensor;
@@ -28,7 +28,7 @@ use tscal_sim::instruments::{SharedPhysics, SpawnError, VirtualBench, VirtualIns
 use super::config::{
     CONFIG_FORMAT, CONFIG_VERSION, ConfigError, InclinometerConfig, InclinometerProtocol,
     InstrumentsConfig, Ports, SensorConfig, StationConfig, TableConfig, TableDialect,
-    default_register_map,
+    default_register_map, default_zaber_axes,
 };
 use super::sequencer::Instruments;
 
@@ -75,11 +75,6 @@ pub enum SimulatedError {
 /// inclinometer range, the sensor link), fast polling and `timeout` for every reply.
 pub fn instruments_config(config: &SimConfig, timeout: Duration) -> InstrumentsConfig {
     let timeout_ms = u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX);
-    let axis = |device, axis| ZaberAxis {
-        device,
-        axis,
-        units_per_rad: TABLE_UNITS_PER_RAD,
-    };
     let modbus = ModbusInclinometerConfig {
         instrument: "virtual inclinometer".into(),
         timeout,
@@ -99,7 +94,7 @@ pub fn instruments_config(config: &SimConfig, timeout: Duration) -> InstrumentsC
             baud: 115_200,
             dialect: TableDialect::Zaber(ZaberConfig {
                 instrument: "virtual table".into(),
-                axes: [axis(1, 1), axis(1, 2), axis(2, 1)],
+                axes: default_zaber_axes(TABLE_UNITS_PER_RAD),
                 checksum: true,
                 timing: TableTiming {
                     timeout,

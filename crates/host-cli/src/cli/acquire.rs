@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::acquire::config::PortNames;
 use crate::acquire::sequencer::{Outcome, PositionSummary, Progress};
 use crate::acquire::{
-    InstrumentsConfig, Plan, Recovered, Target, read_recording, record, simulated,
+    InstrumentsConfig, Plan, Recovered, Target, VersionedFile, read_recording, record, simulated,
 };
 
 /// `tscal acquire` options.
