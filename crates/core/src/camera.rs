@@ -188,8 +188,9 @@ impl Intrinsics {
 /// square root of the pixel's radius is needed):
 /// - **fast path**: `t` from the first six terms of the inverse series
 ///   `t = 1 + b1 s + … + b5 s⁵` (Drap & Lefèvre 2016, "An exact formula for calculating inverse
-///   radial lens distortions", Sensors 16(6) 807, Eq. 12 with k3 = k4 = 0), then two Newton
-///   steps, accepted when the last step's predicted remaining error `|h''| δ² / (2 |h'|)` is
+///   radial lens distortions", Sensors 16(6) 807, Eq. 12 with k3 = k4 = 0), then one Newton
+///   step where the series is already within 1e-8 over the image (the paper's distortion) or
+///   two (stronger distortion), accepted when the last step's predicted remaining error `|h''| δ² / (2 |h'|)` is
 ///   below 1e-17 (quadratic convergence: rounding has then been reached) and the root lies on
 ///   the increasing branch (`r < r_max`). Over the paper's image this holds at every pixel up
 ///   to |k1| = 0.5, |k2| = 0.2; the work is then the same at every pixel, with no data-dependent
@@ -214,6 +215,8 @@ pub struct Unprojector {
     rd_max_squared: f64,
     /// b1 ..= b5 of the inverse series of `t = r / r'` in `s = r'²`.
     inverse_series: [f64; 5],
+    /// Newton steps of the fast path after the series: 1 or 2.
+    fast_newton_steps: u8,
 }
 
 impl Unprojector {
@@ -241,7 +244,7 @@ impl Unprojector {
             55.0 * k1_2 * k1_2 - 55.0 * k1_2 * k2 + 5.0 * k2_2,
             -273.0 * k1_2 * k1_2 * k1 + 364.0 * k1_2 * k1 * k2 - 78.0 * k1 * k2_2,
         ];
-        Ok(Self {
+        let mut unprojector = Self {
             intrinsics: *intrinsics,
             inv_scale: (1.0 / intrinsics.ax, 1.0 / intrinsics.ay),
             r_max,
@@ -249,13 +252,16 @@ impl Unprojector {
             r_max_squared: r_max * r_max,
             rd_max_squared: rd_max * rd_max,
             inverse_series,
-        })
+            fast_newton_steps: 2,
+        };
+        unprojector.fast_newton_steps = unprojector.newton_steps_needed();
+        Ok(unprojector)
     }
 
     /// The unit beam in the camera frame (z > 0) whose projection is `pixel`.
     pub fn unproject(&self, pixel: Pixel) -> Result<Vector3<f64>, UnprojectError> {
         let (xd, yd) = self.distorted_normalised(pixel);
-        match self.fast_ratio(xd * xd + yd * yd) {
+        match self.fast_ratio(xd * xd + yd * yd, usize::from(self.fast_newton_steps)) {
             (ratio, true) => Ok(beam_of(xd * ratio, yd * ratio)),
             (_, false) => self.unproject_safeguarded(pixel, xd, yd),
         }
@@ -271,17 +277,30 @@ impl Unprojector {
         beams: &mut [Result<Vector3<f64>, UnprojectError>],
     ) -> usize {
         let count = pixels.len().min(beams.len());
-        let blocks = pixels[..count]
-            .chunks(BATCH)
-            .zip(beams[..count].chunks_mut(BATCH));
-        for (pixels, beams) in blocks {
+        let (pixels, beams) = (&pixels[..count], &mut beams[..count]);
+        // The step count as a constant, so each block's loop is unrolled and vectorised.
+        if self.fast_newton_steps == 1 {
+            self.unproject_blocks::<1>(pixels, beams);
+        } else {
+            self.unproject_blocks::<2>(pixels, beams);
+        }
+        count
+    }
+
+    /// [`Self::unproject_many`] on slices of equal length, with the fast path's `STEPS`.
+    fn unproject_blocks<const STEPS: usize>(
+        &self,
+        pixels: &[Pixel],
+        beams: &mut [Result<Vector3<f64>, UnprojectError>],
+    ) {
+        for (pixels, beams) in pixels.chunks(BATCH).zip(beams.chunks_mut(BATCH)) {
             let mut x = [0.0; BATCH];
             let mut y = [0.0; BATCH];
             let mut norm = [1.0; BATCH];
             let mut accepted = [false; BATCH];
             for (i, pixel) in pixels.iter().enumerate() {
                 let (xd, yd) = self.distorted_normalised(*pixel);
-                let (ratio, ok) = self.fast_ratio(xd * xd + yd * yd);
+                let (ratio, ok) = self.fast_ratio(xd * xd + yd * yd, STEPS);
                 (x[i], y[i], accepted[i]) = (xd * ratio, yd * ratio, ok);
                 norm[i] = x[i] * x[i] + y[i] * y[i] + 1.0;
             }
@@ -302,7 +321,6 @@ impl Unprojector {
                 };
             }
         }
-        count
     }
 
     /// The distorted normalised coordinates (x', y') of a pixel (Eq. 1 inverted).
@@ -318,14 +336,11 @@ impl Unprojector {
     /// ratio `r / r'`, and whether it is accepted (never for a non-finite or out-of-range `s`;
     /// then the fallback decides). The same operations for every `s`, without a branch.
     #[inline(always)]
-    fn fast_ratio(&self, s: f64) -> (f64, bool) {
+    fn fast_ratio(&self, s: f64, steps: usize) -> (f64, bool) {
         let (k1, k2) = (self.intrinsics.k1, self.intrinsics.k2);
-        let [b1, b2, b3, b4, b5] = self.inverse_series;
-        // Estrin's scheme: the same polynomial as Horner's in half the dependent steps.
-        let s2 = s * s;
-        let mut t = (1.0 + b1 * s) + s2 * ((b2 + b3 * s) + s2 * (b4 + b5 * s));
+        let mut t = self.series_ratio(s);
         let mut converged = false;
-        for _ in 0..FAST_NEWTON_STEPS {
+        for _ in 0..steps {
             // h(t) = t (1 + k1 u + k2 u²) − 1 with u = s t² = r², h'(t) = 1 + 3 k1 u + 5 k2 u².
             let u = s * t * t;
             let residual = t * (1.0 + k1 * u + k2 * u * u) - 1.0;
@@ -341,6 +356,35 @@ impl Unprojector {
         let on_increasing_branch =
             (s < self.rd_max_squared) & (t > 0.0) & (s * t * t < self.r_max_squared);
         (t, converged & on_increasing_branch)
+    }
+
+    /// The inverse series' start `t = 1 + b1 s + … + b5 s⁵`.
+    #[inline(always)]
+    fn series_ratio(&self, s: f64) -> f64 {
+        let [b1, b2, b3, b4, b5] = self.inverse_series;
+        // Estrin's scheme: the same polynomial as Horner's in half the dependent steps.
+        let s2 = s * s;
+        (1.0 + b1 * s) + s2 * ((b2 + b3 * s) + s2 * (b4 + b5 * s))
+    }
+
+    /// One Newton step after the series suffices (its start error ε leaves ≈ ε² after it) when
+    /// the series alone is within [`ONE_STEP_START_ERROR`] out to the reference radius: 1.2 ×
+    /// the principal point's distance from the pixel origin, the image corner for a centred
+    /// principal point. Else two. A heuristic only for speed: every pixel is still checked.
+    fn newton_steps_needed(&self) -> u8 {
+        let x = 1.2 * self.intrinsics.u0 * self.inv_scale.0;
+        let y = 1.2 * self.intrinsics.v0 * self.inv_scale.1;
+        let s = x * x + y * y;
+        let rd = libm::sqrt(s);
+        let exact = match self.undistort_radius(rd) {
+            Ok(r) if rd > 0.0 => r / rd,
+            _ => return 2,
+        };
+        if (self.series_ratio(s) - exact).abs() <= ONE_STEP_START_ERROR * exact {
+            1
+        } else {
+            2
+        }
     }
 
     /// The fallback: the safeguarded iteration on r (see the type's docs), and every refusal.
@@ -419,8 +463,8 @@ fn beam_of(x: f64, y: f64) -> Vector3<f64> {
 /// Pixels per block of [`Unprojector::unproject_many`] (its stack buffers: 4 × 16 × 8 bytes).
 const BATCH: usize = 16;
 
-/// Newton steps of the fast path from the inverse series' start.
-const FAST_NEWTON_STEPS: usize = 2;
+/// The largest relative error of the series start for which one Newton step is used.
+const ONE_STEP_START_ERROR: f64 = 1e-8;
 
 /// The fast path's bound on the ratio's remaining relative error, below half an ulp of 1.
 const FAST_REMAINING_ERROR: f64 = 1e-17;
@@ -548,7 +592,8 @@ mod tests {
                         v: f64::from(v) - 0.5,
                     };
                     let (xd, yd) = unprojector.distorted_normalised(pixel);
-                    let (ratio, accepted) = unprojector.fast_ratio(xd * xd + yd * yd);
+                    let steps = usize::from(unprojector.fast_newton_steps);
+                    let (ratio, accepted) = unprojector.fast_ratio(xd * xd + yd * yd, steps);
                     assert!(accepted, "k1 {k1}: fast path refused {pixel:?}");
                     let Ok(fallback) = unprojector.unproject_safeguarded(pixel, xd, yd) else {
                         panic!("invertible pixel {pixel:?}");
@@ -558,6 +603,12 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn paper_distortion_needs_one_newton_step_and_the_strong_one_two() {
+        assert_eq!(unprojector(0.045, -0.007).fast_newton_steps, 1);
+        assert_eq!(unprojector(0.3, -0.1).fast_newton_steps, 2);
     }
 
     #[test]
@@ -571,9 +622,9 @@ mod tests {
             f64::NAN,
             f64::INFINITY,
         ] {
-            assert!(!unprojector.fast_ratio(s).1, "s = {s}");
+            assert!(!unprojector.fast_ratio(s, 2).1, "s = {s}");
         }
         // Just inside the fold Newton's slope vanishes: the error estimate sends it on too.
-        assert!(!unprojector.fast_ratio(0.9999 * rd_max_squared).1);
+        assert!(!unprojector.fast_ratio(0.9999 * rd_max_squared, 2).1);
     }
 }
