@@ -8,7 +8,8 @@
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
-out=target/bench-ntheo
+target="${CARGO_TARGET_DIR:-$repo/target}"
+out="$target/bench-ntheo"
 venv=bench/.venv
 mkdir -p "$out"
 cargo run --release -q -p tscal -- simulate ntheo --seed 1 --out-dir "$out/sim" > /dev/null
@@ -21,4 +22,4 @@ if [[ ! -x "$venv/bin/python" ]]; then
     "$venv/bin/pip" install --quiet numpy scipy
 fi
 "$venv/bin/python" bench/ntheo_vs_scipy.py "$out/problem.json" \
-    target/criterion/ntheo_bundle/adjust/new
+    "$target/criterion/ntheo_bundle/adjust/new"

@@ -1,17 +1,22 @@
-//! The acceptance check of the N-theodolite system on [W] §V A's simulated setup: over many
-//! seeds, calibrate with 4 bars (8 points) and measure Table II's 18 validation points; compare
-//! the errors with the paper's Table II and the reported 1σ with the empirical spread; and show
-//! that a third station beats two on the same targets.
+//! The acceptance check of the N-theodolite system on [W] §V A's simulated setup: calibrate
+//! with 4 bars (8 points), measure Table II's 18 validation points, and check that the reported
+//! uncertainty is honest (the errors against the truth are distributed as the reported joint
+//! covariance says), that the paper's Table II is below the stated noise, and that a third
+//! station beats two on the same targets.
 //!
-//! Run with `cargo test -p tscal --test ntheo_paper_sim -- --nocapture` to see the figures
-//! (BENCHMARKS.md, "N-theodolite").
+//! - `the_reported_covariance_is_honest_on_the_paper_setup` (default suite, a few seeds): each
+//!   seed gives a χ² of the 18 points' 54 errors against their joint covariance and a χ² of each
+//!   pose's 6 errors; pooled over the seeds they must lie in the χ² distribution's 99.9 % band.
+//! - `fifty_seeds_against_table_2` (`--ignored`, the figures of BENCHMARKS.md "N-theodolite"):
+//!   50 seeds, RMS and max errors beside Table II, reported vs empirical spread within 25 %.
+//!   `cargo test -p tscal --test ntheo_paper_sim -- --ignored --nocapture`
 
-use nalgebra::Vector3;
+use faer::Mat;
+use faer::prelude::*;
+use nalgebra::{Matrix6, Vector3, Vector6};
 use tscal::ntheo::bundle::{BundleOptions, calibrate};
-use tscal::ntheo::sim::{SimConfig, TABLE2_TRUTH_MM, simulate};
+use tscal::ntheo::sim::{Scene, SimConfig, TABLE2_TRUTH_MM};
 use tscal::ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
-
-const SEEDS: u64 = 50;
 
 /// [W] Table II's measured coordinates (the deviations column is their distance from the truth).
 const TABLE2_MEASURED_MM: [[f64; 3]; 18] = [
@@ -45,31 +50,58 @@ struct Stats {
     bar_predicted_sq: Vec<f64>,
     t_samples: Vec<Vector3<f64>>,
     t_sigma_sq: Vec<Vector3<f64>>,
-    rejected: usize,
+    /// Σ over seeds of the validation points' joint χ², and its degrees of freedom.
+    points_chi2: f64,
+    points_dof: usize,
+    /// Σ over seeds and stations of the poses' χ², and its degrees of freedom.
+    poses_chi2: f64,
+    poses_dof: usize,
+    rejected_bars: usize,
+    rejected_aims: usize,
 }
 
 fn rms(v: &[f64]) -> f64 {
     (v.iter().sum::<f64>() / v.len() as f64).sqrt()
 }
 
-fn run(three_stations: bool) -> Stats {
+/// `eᵀ C⁻¹ e` for a positive definite `c`.
+fn mahalanobis(c: &Mat<f64>, e: &[f64]) -> f64 {
+    let rhs = Mat::from_fn(e.len(), 1, |i, _| e[i]);
+    let x = c
+        .llt(faer::Side::Lower)
+        .expect("the joint covariance is positive definite")
+        .solve(&rhs);
+    e.iter().enumerate().map(|(i, v)| v * x[(i, 0)]).sum()
+}
+
+fn run(three_stations: bool, seeds: std::ops::RangeInclusive<u64>) -> Stats {
+    let scene = Scene::new(&SimConfig {
+        three_stations,
+        ..SimConfig::default()
+    })
+    .unwrap();
     let mut stats = Stats::default();
-    for seed in 1..=SEEDS {
-        let run = simulate(&SimConfig {
-            seed,
-            three_stations,
-            ..SimConfig::default()
-        })
-        .unwrap();
+    for seed in seeds {
+        let run = scene.run(seed);
         let options = BundleOptions::default();
         let cal = calibrate(&run.stations, &run.calibration, &options).unwrap();
-        stats.rejected += cal.bars.iter().filter(|b| b.rejected).count();
-        let t = cal.poses[1].translation_mm;
-        stats.t_samples.push(t);
+        stats.rejected_bars += cal.bars.iter().filter(|b| b.rejected).count();
+        stats.rejected_aims += cal.rejected_aims.len();
+        stats.t_samples.push(cal.poses[1].translation_mm);
         let c = cal.pose_covariances[1];
         stats
             .t_sigma_sq
             .push(Vector3::new(c[(3, 3)], c[(4, 4)], c[(5, 5)]));
+        for (k, (pose, truth)) in cal.poses.iter().zip(&run.truth_poses).enumerate().skip(1) {
+            // The tangent of R ← Exp(δω) R: δω = log(R_est R_trueᵀ).
+            let omega =
+                (pose.first_from_station * truth.first_from_station.inverse()).scaled_axis();
+            let dt = pose.translation_mm - truth.translation_mm;
+            let e = Vector6::new(omega.x, omega.y, omega.z, dt.x, dt.y, dt.z);
+            let c: Matrix6<f64> = cal.pose_covariances[k];
+            stats.poses_chi2 += (e.transpose() * c.try_inverse().unwrap() * e)[(0, 0)];
+            stats.poses_dof += 6;
+        }
         let system = MeasuringSystem {
             stations: run
                 .stations
@@ -95,12 +127,15 @@ fn run(three_stations: bool) -> Stats {
         stats
             .point_floor_sq
             .extend(floor.iter().map(|p| p.covariance_mm2.trace()));
+        let mut errors = Vec::new();
         for (p, truth) in points.iter().zip(&run.validation_truth_mm) {
-            stats
-                .point_sq
-                .push((p.intersection.point_mm - truth).norm_squared());
+            let e = p.intersection.point_mm - truth;
+            errors.extend(e.iter());
+            stats.point_sq.push(e.norm_squared());
             stats.point_predicted_sq.push(p.covariance_mm2.trace());
         }
+        stats.points_chi2 += mahalanobis(&joint, &errors);
+        stats.points_dof += errors.len();
         for bar in &run.validation.bars {
             let [a, b] = bar.ends;
             let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
@@ -113,14 +148,69 @@ fn run(three_stations: bool) -> Stats {
     stats
 }
 
+/// The 99.9 % two-sided band of χ²(k)/k (Wilson–Hilferty: (χ²/k)^(1/3) is nearly normal with
+/// mean 1 − 2/(9k) and variance 2/(9k)).
+fn chi2_band(dof: usize) -> (f64, f64) {
+    let v = 2.0 / (9.0 * dof as f64);
+    let z = 3.29;
+    (
+        (1.0 - v - z * v.sqrt()).powi(3),
+        (1.0 - v + z * v.sqrt()).powi(3),
+    )
+}
+
+fn assert_honest(name: &str, s: &Stats) {
+    for (what, chi2, dof) in [
+        ("validation points", s.points_chi2, s.points_dof),
+        ("poses", s.poses_chi2, s.poses_dof),
+    ] {
+        let (lo, hi) = chi2_band(dof);
+        let ratio = chi2 / dof as f64;
+        println!(
+            "  {name}, {what}: χ²/dof {ratio:.3} over {dof} dof (99.9 % band {lo:.3}–{hi:.3})"
+        );
+        assert!(
+            (lo..=hi).contains(&ratio),
+            "{name}, {what}: χ²/dof = {ratio:.3} outside {lo:.3}–{hi:.3}"
+        );
+    }
+    assert_eq!(
+        s.rejected_bars, 0,
+        "{name}: a bar without a gross error was rejected"
+    );
+    assert_eq!(
+        s.rejected_aims, 0,
+        "{name}: an aim without a blunder was rejected"
+    );
+}
+
 #[test]
-#[ignore = "about 90 s in a debug build; run with --ignored (figures in BENCHMARKS.md)"]
-fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
-    let paper: Vec<f64> = TABLE2_MEASURED_MM
+fn the_reported_covariance_is_honest_on_the_paper_setup() {
+    let two = run(false, 1..=4);
+    let three = run(true, 1..=4);
+    assert_honest("two stations", &two);
+    assert_honest("three stations", &three);
+    // [W]'s Table II is not reachable at its stated noise: the validation aims' own 0.005° noise,
+    // with the extrinsics known exactly, already puts the RMS 3-D error several times above the
+    // paper's figure (see docs/ntheo.md).
+    assert!(rms(&two.point_floor_sq) > 2.0 * rms(&table2_errors_sq()));
+    // A third station beats two on the same targets (predicted, and the prediction is honest).
+    assert!(rms(&three.point_predicted_sq) < 0.9 * rms(&two.point_predicted_sq));
+}
+
+fn table2_errors_sq() -> Vec<f64> {
+    TABLE2_MEASURED_MM
         .iter()
         .zip(&TABLE2_TRUTH_MM)
         .map(|(m, t)| (Vector3::from(*m) - Vector3::from(*t)).norm_squared())
-        .collect();
+        .collect()
+}
+
+#[test]
+#[ignore = "50 seeds: about 2 min in a debug build; run with --ignored (figures in BENCHMARKS.md)"]
+fn fifty_seeds_against_table_2() {
+    const SEEDS: u64 = 50;
+    let paper = table2_errors_sq();
     let paper_bars: Vec<f64> = (0..9)
         .map(|b| {
             let l = |pts: &[[f64; 3]; 18]| {
@@ -129,8 +219,8 @@ fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
             (l(&TABLE2_MEASURED_MM) - l(&TABLE2_TRUTH_MM)).powi(2)
         })
         .collect();
-    let two = run(false);
-    let three = run(true);
+    let two = run(false, 1..=SEEDS);
+    let three = run(true, 1..=SEEDS);
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max).sqrt();
     println!(
         "N-theodolite, [W] simulated setup, σ = 0.005°, {SEEDS} seeds, 18 validation points, 9 bars"
@@ -143,14 +233,15 @@ fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
     );
     for (name, s) in [("two stations", &two), ("three stations", &three)] {
         println!(
-            "  {name}: RMS 3-D {:.3} mm (predicted {:.3}; aims alone {:.3}), max {:.3} mm, RMS bar {:.3} mm (predicted {:.3}), bars rejected {}",
+            "  {name}: RMS 3-D {:.3} mm (predicted {:.3}; aims alone {:.3}), max {:.3} mm, RMS bar {:.3} mm (predicted {:.3}), bars rejected {}, aims rejected {}",
             rms(&s.point_sq),
             rms(&s.point_predicted_sq),
             rms(&s.point_floor_sq),
             max(&s.point_sq),
             rms(&s.bar_sq),
             rms(&s.bar_predicted_sq),
-            s.rejected
+            s.rejected_bars,
+            s.rejected_aims
         );
     }
     let mean_t = two.t_samples.iter().sum::<Vector3<f64>>() / two.t_samples.len() as f64;
@@ -170,10 +261,8 @@ fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
         spread_t.y.sqrt(),
         spread_t.z.sqrt()
     );
-
-    // [W]'s Table II is not reachable at its stated noise: the validation aims' own 0.005° noise,
-    // with the extrinsics known exactly, already puts the RMS 3-D error several times above the
-    // paper's figure (see docs/ntheo.md). Checked here so that the claim stays true.
+    assert_honest("two stations", &two);
+    assert_honest("three stations", &three);
     assert!(rms(&two.point_floor_sq) > 2.0 * rms(&paper));
     // The reported 1σ matches the empirical spread within 25 %.
     for (what, reported, empirical) in [
@@ -204,5 +293,4 @@ fn the_paper_setup_meets_table_2_and_its_sigma_is_honest() {
     }
     // A third station beats two on the same targets.
     assert!(rms(&three.point_sq) < rms(&two.point_sq));
-    assert_eq!(two.rejected, 0, "a bar without a gross error was rejected");
 }

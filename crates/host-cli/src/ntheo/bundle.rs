@@ -3,7 +3,8 @@
 //! estimated jointly, with [W]'s gross-error step done statistically.
 //!
 //! 1. Start: closed form ([`super::relative`]), no hand-typed guess; targets triangulated.
-//! 2. The adjustment with every aim and bar.
+//! 2. The adjustment with every aim and bar, solved, then solved again whitened at its solution
+//!    (the whitening of an adjustment is fixed at its start, [`super::adjustment`]).
 //! 3. Aim blunders: each aim's residual is tested against its own predicted spread (Baarda's
 //!    data snooping on the residual covariance `I − J (JᵀJ)⁻¹ Jᵀ`); the worst beyond the
 //!    threshold is rejected and the adjustment re-solved, until none is. A target seen by three
@@ -302,11 +303,22 @@ pub fn calibrate(
     options: &BundleOptions,
 ) -> Result<Calibration, CalibrateError> {
     let mut lines = checked_lines(stations, aims, options)?;
-    let mut adjustment = first_adjustment_of(stations, aims, &lines, options)?;
-    let mut adjusted = adjustment.solve(&options.lm)?;
+    let first = first_adjustment_of(stations, aims, &lines, options)?;
+    // The whitening is fixed at an adjustment's start; the closed-form start is off by up to
+    // degrees, so the adjustment is solved once more whitened at its own solution (the targets'
+    // ranges along the lines then agree with the final ones to ~1e-6 relative).
+    let all: Vec<usize> = (0..aims.bars.len()).collect();
+    let (mut adjustment, mut adjusted) = adjust(
+        stations,
+        aims,
+        &lines,
+        &all,
+        &first.solve(&options.lm)?.state,
+        options,
+    )?;
 
     let mut rejected_aims = Vec::new();
-    let mut kept: Vec<usize> = (0..aims.bars.len()).collect();
+    let mut kept = all;
     while let Some(blunder) = worst_aim(&adjustment, &adjusted, options)? {
         let row = &mut lines[blunder.target];
         match blunder.station {

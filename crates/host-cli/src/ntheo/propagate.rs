@@ -31,33 +31,6 @@ impl Ellipsoid {
     }
 }
 
-/// Central-difference Jacobian of `f` at `x` with per-parameter steps. First order is all the
-/// propagation needs; the steps are chosen per parameter kind by the caller (about 1e-7 of the
-/// parameter's natural scale, where the truncation error, O(h²), and rounding, O(ε/h), balance).
-pub fn central_jacobian<E>(
-    x: &[f64],
-    steps: &[f64],
-    mut f: impl FnMut(&[f64]) -> Result<Vec<f64>, E>,
-) -> Result<Mat<f64>, E> {
-    let mut columns = Vec::with_capacity(x.len());
-    let mut probe = x.to_vec();
-    for (k, &h) in steps.iter().enumerate() {
-        probe[k] = x[k] + h;
-        let plus = f(&probe)?;
-        probe[k] = x[k] - h;
-        let minus = f(&probe)?;
-        probe[k] = x[k];
-        columns.push(
-            plus.iter()
-                .zip(&minus)
-                .map(|(p, m)| (p - m) / (2.0 * h))
-                .collect::<Vec<f64>>(),
-        );
-    }
-    let rows = columns.first().map_or(0, Vec::len);
-    Ok(Mat::from_fn(rows, x.len(), |i, j| columns[j][i]))
-}
-
 /// `J Σ Jᵀ`.
 pub fn sandwich(jacobian: &Mat<f64>, covariance: &Mat<f64>) -> Mat<f64> {
     jacobian * covariance * jacobian.transpose()
@@ -82,19 +55,5 @@ mod tests {
             assert!((got - want).abs() < 1e-12);
         }
         assert!((e.axes[0].y.abs() - 1.0).abs() < 1e-15);
-    }
-
-    #[test]
-    fn the_jacobian_of_a_linear_map_is_its_matrix() {
-        let j = central_jacobian(&[1.0, 2.0], &[1e-3, 1e-3], |x| {
-            Ok::<_, ()>(vec![3.0 * x[0] - x[1], 2.0 * x[1]])
-        })
-        .unwrap();
-        let expected = [[3.0, -1.0], [0.0, 2.0]];
-        for (i, row) in expected.iter().enumerate() {
-            for (k, v) in row.iter().enumerate() {
-                assert!((j[(i, k)] - v).abs() < 1e-9);
-            }
-        }
     }
 }

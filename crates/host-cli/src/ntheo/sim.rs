@@ -13,7 +13,7 @@ use rand_distr::{Distribution, Normal};
 use super::aims::{AimSet, Bar, Target};
 use super::line::Line;
 use super::pose::Pose;
-use super::station::{AimError, Angles, Station};
+use super::station::{AimError, Station};
 
 /// [W]'s rotary-table accuracy, 0.005°, in rad.
 pub const PAPER_ANGLE_SIGMA_RAD: f64 = 0.005 * std::f64::consts::PI / 180.0;
@@ -219,113 +219,158 @@ pub fn calibration_bars_mm() -> [[Vector3<f64>; 2]; 4] {
     ]
 }
 
-/// Runs the simulation.
+/// Runs the simulation: [`Scene::new`] then [`Scene::run`] with the configuration's seed.
 pub fn simulate(config: &SimConfig) -> Result<SimRun, SimError> {
-    if !(config.angle_sigma_rad >= 0.0 && config.angle_sigma_rad.is_finite()) {
-        return Err(SimError::BadSigma(config.angle_sigma_rad));
-    }
-    let bars = calibration_bars_mm();
-    if let Some(g) = config.gross_errors.iter().find(|g| g.bar >= bars.len()) {
-        return Err(SimError::NoSuchBar {
-            bar: g.bar,
-            count: bars.len(),
-        });
-    }
-    let mut stations = vec![table1_left(), table1_right()];
-    let mut truth_poses = vec![Pose::identity(), paper_right_pose()];
-    if config.three_stations {
-        stations.push(table1_right());
-        truth_poses.push(third_station_pose());
-    }
-    let noise = Normal::new(0.0, config.angle_sigma_rad)
-        .map_err(|_| SimError::BadSigma(config.angle_sigma_rad))?;
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let mut observe = |name: String, x_mm: &Vector3<f64>| -> Result<Target, SimError> {
-        let aims = stations
+    Ok(Scene::new(config)?.run(config.seed))
+}
+
+/// A simulated scene without its noise: the stations, poses, targets and the exact table angles
+/// that aim at them (found once, by [`Station::aim`]), so that many noisy sessions of the same
+/// scene ([`Scene::run`]) cost only the noise.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The session with exact angles (and any gross error of the configuration in the aimed
+    /// points).
+    exact: SimRun,
+    /// The noise.
+    noise: Normal<f64>,
+    /// Single-angle blunders added after the noise.
+    angle_blunders: Vec<AngleBlunder>,
+}
+
+impl Scene {
+    /// The scene of `config` (its `seed` is not used).
+    pub fn new(config: &SimConfig) -> Result<Self, SimError> {
+        if !(config.angle_sigma_rad >= 0.0 && config.angle_sigma_rad.is_finite()) {
+            return Err(SimError::BadSigma(config.angle_sigma_rad));
+        }
+        let noise = Normal::new(0.0, config.angle_sigma_rad)
+            .map_err(|_| SimError::BadSigma(config.angle_sigma_rad))?;
+        let bars = calibration_bars_mm();
+        if let Some(g) = config.gross_errors.iter().find(|g| g.bar >= bars.len()) {
+            return Err(SimError::NoSuchBar {
+                bar: g.bar,
+                count: bars.len(),
+            });
+        }
+        let mut stations = vec![table1_left(), table1_right()];
+        let mut truth_poses = vec![Pose::identity(), paper_right_pose()];
+        if config.three_stations {
+            stations.push(table1_right());
+            truth_poses.push(third_station_pose());
+        }
+        if let Some(b) = config
+            .angle_blunders
             .iter()
-            .zip(&truth_poses)
-            .enumerate()
-            .map(|(s, (station, pose))| {
-                let exact = station
-                    .aim(&pose.point_from_first(x_mm))
-                    .map_err(|source| SimError::Unreachable {
-                        station: s,
-                        target: name.clone(),
-                        source,
-                    })?;
-                Ok(Some(Angles {
-                    theta_rad: exact.theta_rad + noise.sample(&mut rng),
-                    phi_rad: exact.phi_rad + noise.sample(&mut rng),
-                }))
-            })
-            .collect::<Result<Vec<_>, SimError>>()?;
-        Ok(Target { name, aims })
-    };
-    // The certified lengths are the bars'; the aimed points include any blunder.
-    let bars_of_length = |b: &[Vector3<f64>; 2]| (b[0] - b[1]).norm();
-    let certified: Vec<f64> = bars.iter().map(bars_of_length).collect();
-    let mut aimed = bars;
-    for g in &config.gross_errors {
-        let [a, b] = aimed[g.bar];
-        aimed[g.bar][0] = a + (a - b).normalize() * g.offset_mm;
-    }
-    let calibration_truth_mm: Vec<Vector3<f64>> = aimed.iter().flatten().copied().collect();
-    let mut calibration_targets = calibration_truth_mm
-        .iter()
-        .enumerate()
-        .map(|(k, x)| observe(format!("C{}{}", k / 2 + 1, ["a", "b"][k % 2]), x))
-        .collect::<Result<Vec<_>, _>>()?;
-    for b in &config.angle_blunders {
-        let aim = calibration_targets
-            .get_mut(b.target)
-            .and_then(|t| t.aims.get_mut(b.station))
-            .and_then(Option::as_mut)
-            .ok_or(SimError::NoSuchAim {
+            .find(|b| b.target >= 2 * bars.len() || b.station >= stations.len())
+        {
+            return Err(SimError::NoSuchAim {
                 target: b.target,
                 station: b.station,
-            })?;
-        aim.theta_rad += b.theta_rad;
-        aim.phi_rad += b.phi_rad;
-    }
-    let validation_truth_mm: Vec<Vector3<f64>> =
-        TABLE2_TRUTH_MM.iter().map(|p| Vector3::from(*p)).collect();
-    let validation_targets = validation_truth_mm
-        .iter()
-        .enumerate()
-        .map(|(k, x)| observe(format!("V{}", k + 1), x))
-        .collect::<Result<Vec<_>, _>>()?;
-    let bars_of = |lengths: &[f64]| -> Vec<Bar> {
-        lengths
+            });
+        }
+        let observe = |name: String, x_mm: &Vector3<f64>| -> Result<Target, SimError> {
+            let aims = stations
+                .iter()
+                .zip(&truth_poses)
+                .enumerate()
+                .map(|(s, (station, pose))| {
+                    station
+                        .aim(&pose.point_from_first(x_mm))
+                        .map(Some)
+                        .map_err(|source| SimError::Unreachable {
+                            station: s,
+                            target: name.clone(),
+                            source,
+                        })
+                })
+                .collect::<Result<Vec<_>, SimError>>()?;
+            Ok(Target { name, aims })
+        };
+        // The certified lengths are the bars'; the aimed points include any blunder.
+        let certified: Vec<f64> = bars.iter().map(|b| (b[0] - b[1]).norm()).collect();
+        let mut aimed = bars;
+        for g in &config.gross_errors {
+            let [a, b] = aimed[g.bar];
+            aimed[g.bar][0] = a + (a - b).normalize() * g.offset_mm;
+        }
+        let calibration_truth_mm: Vec<Vector3<f64>> = aimed.iter().flatten().copied().collect();
+        let calibration_targets = calibration_truth_mm
             .iter()
             .enumerate()
-            .map(|(b, length_mm)| Bar {
-                ends: [2 * b, 2 * b + 1],
-                length_mm: *length_mm,
-                sigma_mm: config.bar_sigma_mm,
-            })
-            .collect()
-    };
-    let validation_lengths: Vec<f64> = validation_truth_mm
-        .chunks(2)
-        .map(|p| (p[0] - p[1]).norm())
-        .collect();
-    let station_count = stations.len();
-    Ok(SimRun {
-        calibration: AimSet {
-            station_count,
-            bars: bars_of(&certified),
-            targets: calibration_targets,
-        },
-        validation: AimSet {
-            station_count,
-            bars: bars_of(&validation_lengths),
-            targets: validation_targets,
-        },
-        stations,
-        truth_poses,
-        calibration_truth_mm,
-        validation_truth_mm,
-    })
+            .map(|(k, x)| observe(format!("C{}{}", k / 2 + 1, ["a", "b"][k % 2]), x))
+            .collect::<Result<Vec<_>, _>>()?;
+        let validation_truth_mm: Vec<Vector3<f64>> =
+            TABLE2_TRUTH_MM.iter().map(|p| Vector3::from(*p)).collect();
+        let validation_targets = validation_truth_mm
+            .iter()
+            .enumerate()
+            .map(|(k, x)| observe(format!("V{}", k + 1), x))
+            .collect::<Result<Vec<_>, _>>()?;
+        let bars_of = |lengths: &[f64]| -> Vec<Bar> {
+            lengths
+                .iter()
+                .enumerate()
+                .map(|(b, length_mm)| Bar {
+                    ends: [2 * b, 2 * b + 1],
+                    length_mm: *length_mm,
+                    sigma_mm: config.bar_sigma_mm,
+                })
+                .collect()
+        };
+        let validation_lengths: Vec<f64> = validation_truth_mm
+            .chunks(2)
+            .map(|p| (p[0] - p[1]).norm())
+            .collect();
+        let station_count = stations.len();
+        Ok(Self {
+            exact: SimRun {
+                calibration: AimSet {
+                    station_count,
+                    bars: bars_of(&certified),
+                    targets: calibration_targets,
+                },
+                validation: AimSet {
+                    station_count,
+                    bars: bars_of(&validation_lengths),
+                    targets: validation_targets,
+                },
+                stations,
+                truth_poses,
+                calibration_truth_mm,
+                validation_truth_mm,
+            },
+            noise,
+            angle_blunders: config.angle_blunders.clone(),
+        })
+    }
+
+    /// One session of the scene: every table angle (calibration targets first, then the
+    /// validation ones; per target station by station, θ then φ) gets its noise from `seed`,
+    /// then the blunders are added.
+    pub fn run(&self, seed: u64) -> SimRun {
+        let mut run = self.exact.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for set in [&mut run.calibration, &mut run.validation] {
+            for aim in set
+                .targets
+                .iter_mut()
+                .flat_map(|t| t.aims.iter_mut())
+                .flatten()
+            {
+                aim.theta_rad += self.noise.sample(&mut rng);
+                aim.phi_rad += self.noise.sample(&mut rng);
+            }
+        }
+        for b in &self.angle_blunders {
+            // Checked in `new`: the target and station exist and every simulated aim is present.
+            if let Some(aim) = run.calibration.targets[b.target].aims[b.station].as_mut() {
+                aim.theta_rad += b.theta_rad;
+                aim.phi_rad += b.phi_rad;
+            }
+        }
+        run
+    }
 }
 
 #[cfg(test)]

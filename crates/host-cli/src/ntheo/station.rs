@@ -1,7 +1,7 @@
 //! One N-theodolite: its three axes (the 18 intrinsic parameters of [W] §III A) and its kinetic
 //! model ([W] §III B, Eqs. 1–4), with the inverse (the angles that aim the beam at a point).
 
-use nalgebra::{Quaternion, Rotation3, Unit, Vector3};
+use nalgebra::{Quaternion, Rotation3, SMatrix, Unit, Vector3};
 
 use super::line::{Line, LineError};
 
@@ -41,6 +41,22 @@ pub struct SightRates {
     pub point_dphi_mm: Vector3<f64>,
     /// ∂direction/∂φ, 1/rad.
     pub direction_dphi: Vector3<f64>,
+}
+
+impl SightRates {
+    /// The 6×2 Jacobian of (point, direction) with respect to (θ, φ).
+    pub fn to_matrix(&self) -> SMatrix<f64, 6, 2> {
+        let mut m = SMatrix::<f64, 6, 2>::zeros();
+        m.fixed_view_mut::<3, 1>(0, 0)
+            .copy_from(&self.point_dtheta_mm);
+        m.fixed_view_mut::<3, 1>(3, 0)
+            .copy_from(&self.direction_dtheta);
+        m.fixed_view_mut::<3, 1>(0, 1)
+            .copy_from(&self.point_dphi_mm);
+        m.fixed_view_mut::<3, 1>(3, 1)
+            .copy_from(&self.direction_dphi);
+        m
+    }
 }
 
 /// No table angles aim the beam at the requested point.

@@ -7,9 +7,9 @@ use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
 
 use super::line::Line;
 use super::pose::Pose;
-use super::propagate::{Ellipsoid, central_jacobian, sandwich};
+use super::propagate::{Ellipsoid, sandwich};
 use super::station::{Angles, INTRINSIC_COUNT, Station};
-use super::triangulate::{Intersection, TriangulationError, triangulate};
+use super::triangulate::{Intersection, TriangulationError, point_jacobians, triangulate};
 
 /// The 18×18 covariance of a station's intrinsic parameters, in the order of
 /// [`Station::to_params`] (mm², mm, unitless²).
@@ -75,11 +75,10 @@ pub enum MeasureError {
     },
 }
 
-/// Finite-difference steps: about 1e-7 of each parameter's natural scale.
-const STEP_ANGLE_RAD: f64 = 1e-7;
+/// Central-difference steps for the intrinsics (about 1e-7 of each parameter's natural scale,
+/// where the truncation error, O(h²), and rounding, O(ε/h), balance).
 const STEP_POINT_MM: f64 = 1e-4;
 const STEP_DIRECTION: f64 = 1e-7;
-const STEP_TRANSLATION_MM: f64 = 1e-4;
 
 impl MeasuringSystem {
     /// The sight lines, in the first station's frame, of the stations that aimed (`Some`).
@@ -95,6 +94,10 @@ impl MeasuringSystem {
     /// aim) and propagates the angle σ, the intrinsics' and the poses' covariances to the joint
     /// covariance of all the points (3m × 3m, mm²; the points share the system's errors, so they
     /// are correlated — a length between two of them needs the off-diagonal blocks).
+    ///
+    /// First order, `J Σ Jᵀ`: the point's Jacobian with respect to each of its sight lines
+    /// ([`point_jacobians`]) chained with the line's with respect to the table angles (exact
+    /// rates), the pose (`R ← Exp(δω) R`, `T ← T + δT`) and the intrinsics (central differences).
     pub fn measure(
         &self,
         aims: &[Vec<Option<Angles>>],
@@ -109,18 +112,48 @@ impl MeasuringSystem {
             }
         }
         let intersections = self.triangulate_all(aims)?;
-        let layout = self.parameter_layout(aims);
-        let x0 = layout.values(self, aims);
-        let jacobian = central_jacobian(&x0, &layout.steps, |x| {
-            let (system, perturbed) = layout.apply(self, aims, x);
-            let points = system.triangulate_all(&perturbed)?;
-            Ok::<_, MeasureError>(
-                points
-                    .iter()
-                    .flat_map(|p| p.point_mm.iter().copied().collect::<Vec<_>>())
-                    .collect(),
-            )
-        })?;
+        let layout = Layout::new(self, aims);
+        let mut jacobian = Mat::zeros(3 * aims.len(), layout.covariance.nrows());
+        for (p, (a, hit)) in aims.iter().zip(&intersections).enumerate() {
+            // `triangulate` succeeded, so its normal matrix is invertible.
+            let Some(d_point) = point_jacobians(&self.sight_lines(a), &hit.point_mm) else {
+                continue;
+            };
+            let aimed = a.iter().enumerate().filter_map(|(s, a)| a.map(|a| (s, a)));
+            for ((s, angles), (d_p, d_d)) in aimed.zip(d_point) {
+                let station = &self.stations[s];
+                let r = *station.pose.first_from_station.matrix();
+                // ∂X/∂(point, direction) of the line in its station's frame.
+                let mut to_x = SMatrix::<f64, 3, 6>::zeros();
+                to_x.fixed_view_mut::<3, 3>(0, 0).copy_from(&(d_p * r));
+                to_x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(d_d * r));
+                // Adds a 3-row block (column-major) at `column` of point p's rows.
+                let mut add = |column: usize, block: &[f64]| {
+                    for (j, col) in block.chunks(3).enumerate() {
+                        for (i, v) in col.iter().enumerate() {
+                            jacobian[(3 * p + i, column + j)] += v;
+                        }
+                    }
+                };
+                let (line, rates) = station.station.sight_line_with_rates(angles);
+                if let Some(column) = layout.angles[p][s] {
+                    add(column, (to_x * rates.to_matrix()).as_slice());
+                }
+                if let Some(column) = layout.intrinsics[s] {
+                    let d_line = intrinsics_jacobian(&station.station, angles);
+                    add(column, (to_x * d_line).as_slice());
+                }
+                if let Some(column) = layout.pose[s] {
+                    let p_first = r * line.point_mm;
+                    let d_first = r * line.direction.into_inner();
+                    let d_omega = -(d_p * p_first.cross_matrix() + d_d * d_first.cross_matrix());
+                    let mut block = SMatrix::<f64, 3, 6>::zeros();
+                    block.fixed_view_mut::<3, 3>(0, 0).copy_from(&d_omega);
+                    block.fixed_view_mut::<3, 3>(0, 3).copy_from(&d_p);
+                    add(column, block.as_slice());
+                }
+            }
+        }
         let joint = sandwich(&jacobian, &layout.covariance);
         let points = intersections
             .into_iter()
@@ -149,58 +182,59 @@ impl MeasuringSystem {
             })
             .collect()
     }
+}
 
-    fn parameter_layout(&self, aims: &[Vec<Option<Angles>>]) -> Layout {
-        let mut entries = Vec::new();
-        for (s, station) in self.stations.iter().enumerate() {
-            if station.intrinsics_covariance.is_some() {
-                entries.push(Entry::Intrinsics(s));
-            }
-            if station.pose_covariance.is_some() {
-                entries.push(Entry::Pose(s));
-            }
-        }
-        if self.angle_sigma_rad > 0.0 {
-            for (p, a) in aims.iter().enumerate() {
-                for (s, aim) in a.iter().enumerate() {
-                    if aim.is_some() {
-                        entries.push(Entry::Angles(p, s));
-                    }
-                }
-            }
-        }
-        let mut steps = Vec::new();
+/// Where each error source sits in the propagation's parameter vector, and its covariance.
+#[derive(Debug)]
+struct Layout {
+    /// First column of station s's 18 intrinsics, if they have a covariance.
+    intrinsics: Vec<Option<usize>>,
+    /// First column of station s's 6 pose tangent coordinates, if it has a covariance.
+    pose: Vec<Option<usize>>,
+    /// First column of (θ, φ) of point p's aim by station s, if aimed and σ > 0.
+    angles: Vec<Vec<Option<usize>>>,
+    /// The block-diagonal covariance of the whole vector.
+    covariance: Mat<f64>,
+}
+
+impl Layout {
+    fn new(system: &MeasuringSystem, aims: &[Vec<Option<Angles>>]) -> Self {
         let mut blocks: Vec<Mat<f64>> = Vec::new();
+        let mut next = 0;
+        let mut take = |block: Mat<f64>| {
+            let at = next;
+            next += block.nrows();
+            blocks.push(block);
+            at
+        };
         let square = |n: usize, at: &[f64]| Mat::from_fn(n, n, |i, j| at[i + n * j]);
-        for entry in &entries {
-            match *entry {
-                Entry::Intrinsics(s) => {
-                    for k in 0..INTRINSIC_COUNT {
-                        steps.push(if k % 6 < 3 {
-                            STEP_POINT_MM
-                        } else {
-                            STEP_DIRECTION
-                        });
-                    }
-                    // Present by construction of `entries` above.
-                    let cov = self.stations[s].intrinsics_covariance.unwrap_or_default();
-                    blocks.push(square(18, cov.as_slice()));
-                }
-                Entry::Pose(s) => {
-                    steps.extend([STEP_ANGLE_RAD; 3]);
-                    steps.extend([STEP_TRANSLATION_MM; 3]);
-                    let cov = self.stations[s].pose_covariance.unwrap_or_default();
-                    blocks.push(square(6, cov.as_slice()));
-                }
-                Entry::Angles(..) => {
-                    steps.extend([STEP_ANGLE_RAD; 2]);
-                    let v = self.angle_sigma_rad.powi(2);
-                    blocks.push(Mat::from_fn(2, 2, |i, j| if i == j { v } else { 0.0 }));
-                }
-            }
+        let mut intrinsics = Vec::new();
+        let mut pose = Vec::new();
+        for station in &system.stations {
+            intrinsics.push(
+                station
+                    .intrinsics_covariance
+                    .map(|c| take(square(INTRINSIC_COUNT, c.as_slice()))),
+            );
+            pose.push(
+                station
+                    .pose_covariance
+                    .map(|c| take(square(6, c.as_slice()))),
+            );
         }
-        let n: usize = blocks.iter().map(|b| b.nrows()).sum();
-        let mut covariance = Mat::zeros(n, n);
+        let v = system.angle_sigma_rad.powi(2);
+        let angles = aims
+            .iter()
+            .map(|a| {
+                a.iter()
+                    .map(|aim| {
+                        (aim.is_some() && v > 0.0)
+                            .then(|| take(Mat::from_fn(2, 2, |i, j| if i == j { v } else { 0.0 })))
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut covariance = Mat::zeros(next, next);
         let mut at = 0;
         for b in &blocks {
             for i in 0..b.nrows() {
@@ -210,89 +244,45 @@ impl MeasuringSystem {
             }
             at += b.nrows();
         }
-        Layout {
-            entries,
-            steps,
+        Self {
+            intrinsics,
+            pose,
+            angles,
             covariance,
         }
     }
 }
 
-/// What each slice of the propagation's parameter vector holds.
-#[derive(Debug, Clone, Copy)]
-enum Entry {
-    /// The 18 intrinsics of station s.
-    Intrinsics(usize),
-    /// The 6 tangent coordinates of station s's pose.
-    Pose(usize),
-    /// (θ, φ) of point p's aim by station s.
-    Angles(usize, usize),
-}
-
-#[derive(Debug)]
-struct Layout {
-    entries: Vec<Entry>,
-    steps: Vec<f64>,
-    covariance: Mat<f64>,
-}
-
-impl Layout {
-    fn values(&self, system: &MeasuringSystem, aims: &[Vec<Option<Angles>>]) -> Vec<f64> {
-        let mut x = Vec::with_capacity(self.steps.len());
-        for entry in &self.entries {
-            match *entry {
-                Entry::Intrinsics(s) => x.extend(system.stations[s].station.to_params()),
-                Entry::Pose(_) => x.extend([0.0; 6]),
-                Entry::Angles(p, s) => {
-                    let a = aims[p][s].unwrap_or(Angles {
-                        theta_rad: 0.0,
-                        phi_rad: 0.0,
-                    });
-                    x.extend([a.theta_rad, a.phi_rad]);
-                }
-            }
+/// The derivative of the sight line at `angles` (point, direction; station frame) with respect
+/// to the 18 intrinsics in the order of [`Station::to_params`], by central differences through
+/// [`Station::from_params`] (which renormalises the directions, as a file would).
+fn intrinsics_jacobian(station: &Station, angles: Angles) -> SMatrix<f64, 6, INTRINSIC_COUNT> {
+    let x = station.to_params();
+    let mut out = SMatrix::<f64, 6, INTRINSIC_COUNT>::zeros();
+    let line_at = |params: &[f64; INTRINSIC_COUNT]| {
+        // Steps of 1e-7 cannot push a unit direction outside the 1e-3 tolerance.
+        Station::from_params(params).ok().map(|s| {
+            let line = s.sight_line(angles);
+            let mut v = nalgebra::Vector6::zeros();
+            v.fixed_rows_mut::<3>(0).copy_from(&line.point_mm);
+            v.fixed_rows_mut::<3>(3).copy_from(&line.direction);
+            v
+        })
+    };
+    for k in 0..INTRINSIC_COUNT {
+        let h = if k % 6 < 3 {
+            STEP_POINT_MM
+        } else {
+            STEP_DIRECTION
+        };
+        let (mut plus, mut minus) = (x, x);
+        plus[k] += h;
+        minus[k] -= h;
+        if let (Some(a), Some(b)) = (line_at(&plus), line_at(&minus)) {
+            out.set_column(k, &((a - b) / (2.0 * h)));
         }
-        x
     }
-
-    /// The system and aims with the parameter vector `x` substituted.
-    fn apply(
-        &self,
-        system: &MeasuringSystem,
-        aims: &[Vec<Option<Angles>>],
-        x: &[f64],
-    ) -> (MeasuringSystem, Vec<Vec<Option<Angles>>>) {
-        let mut system = system.clone();
-        let mut aims = aims.to_vec();
-        let mut at = 0;
-        for entry in &self.entries {
-            match *entry {
-                Entry::Intrinsics(s) => {
-                    let mut p = [0.0; INTRINSIC_COUNT];
-                    p.copy_from_slice(&x[at..at + INTRINSIC_COUNT]);
-                    // A step of 1e-7 keeps every direction within the unit tolerance.
-                    if let Ok(station) = Station::from_params(&p) {
-                        system.stations[s].station = station;
-                    }
-                    at += INTRINSIC_COUNT;
-                }
-                Entry::Pose(s) => {
-                    let mut d = [0.0; 6];
-                    d.copy_from_slice(&x[at..at + 6]);
-                    system.stations[s].pose = system.stations[s].pose.retracted(&d);
-                    at += 6;
-                }
-                Entry::Angles(p, s) => {
-                    aims[p][s] = Some(Angles {
-                        theta_rad: x[at],
-                        phi_rad: x[at + 1],
-                    });
-                    at += 2;
-                }
-            }
-        }
-        (system, aims)
-    }
+    out
 }
 
 /// The covariance of a sight line (point, direction; mm², unitless²) at `angles`, from the angle
@@ -303,46 +293,10 @@ pub fn sight_line_covariance(
     angle_sigma_rad: f64,
     intrinsics_covariance: &IntrinsicsCovariance,
 ) -> Matrix6<f64> {
-    let mut x = vec![angles.theta_rad, angles.phi_rad];
-    x.extend(station.to_params());
-    let mut steps = vec![STEP_ANGLE_RAD; 2];
-    steps.extend((0..INTRINSIC_COUNT).map(|k| {
-        if k % 6 < 3 {
-            STEP_POINT_MM
-        } else {
-            STEP_DIRECTION
-        }
-    }));
-    let jacobian = central_jacobian(&x, &steps, |x| {
-        let mut p = [0.0; INTRINSIC_COUNT];
-        p.copy_from_slice(&x[2..]);
-        let station = Station::from_params(&p).map_err(|_| ())?;
-        let line = station.sight_line(Angles {
-            theta_rad: x[0],
-            phi_rad: x[1],
-        });
-        Ok::<_, ()>(
-            line.point_mm
-                .iter()
-                .chain(line.direction.iter())
-                .copied()
-                .collect(),
-        )
-    });
-    let Ok(jacobian) = jacobian else {
-        // Steps of 1e-7 cannot push a unit direction outside the 1e-3 tolerance.
-        return Matrix6::zeros();
-    };
-    let mut cov = Mat::zeros(20, 20);
-    cov[(0, 0)] = angle_sigma_rad.powi(2);
-    cov[(1, 1)] = angle_sigma_rad.powi(2);
-    for i in 0..INTRINSIC_COUNT {
-        for j in 0..INTRINSIC_COUNT {
-            cov[(2 + i, 2 + j)] = intrinsics_covariance[(i, j)];
-        }
-    }
-    let out = sandwich(&jacobian, &cov);
-    Matrix6::from_fn(|i, j| out[(i, j)])
+    let d_angles = station.sight_line_with_rates(angles).1.to_matrix();
+    let d_intrinsics = intrinsics_jacobian(station, angles);
+    d_angles * d_angles.transpose() * angle_sigma_rad.powi(2)
+        + d_intrinsics * intrinsics_covariance * d_intrinsics.transpose()
 }
 
 /// The covariance of the distance between points `a` and `b` of a joint covariance from
@@ -365,6 +319,127 @@ mod tests {
     use super::super::station::tests::skewed_station;
     use super::*;
     use proptest::prelude::*;
+
+    /// The paper's simulated system with a covariance on every error source, and its
+    /// validation aims.
+    fn paper_system() -> (MeasuringSystem, Vec<Vec<Option<Angles>>>) {
+        let run = super::super::sim::simulate(&super::super::sim::SimConfig::default()).unwrap();
+        let intrinsics = IntrinsicsCovariance::from_fn(|i, j| {
+            let v = if i % 6 < 3 { 1e-6 } else { 1e-10 };
+            if i == j {
+                v
+            } else if i / 3 == j / 3 {
+                0.3 * v
+            } else {
+                0.0
+            }
+        });
+        let pose = Matrix6::from_fn(|i, j| match (i < 3, j < 3, i == j) {
+            (true, true, true) => 1e-9,
+            (false, false, true) => 1.0,
+            (true, false, _) | (false, true, _) => 1e-5,
+            _ => 0.0,
+        });
+        let system = MeasuringSystem {
+            stations: run
+                .stations
+                .iter()
+                .zip(&run.truth_poses)
+                .enumerate()
+                .map(|(k, (station, p))| SystemStation {
+                    name: format!("s{k}"),
+                    station: *station,
+                    intrinsics_covariance: Some(intrinsics),
+                    pose: *p,
+                    pose_covariance: (k > 0).then_some(pose),
+                })
+                .collect(),
+            angle_sigma_rad: 1e-4,
+        };
+        (system, run.validation.aims())
+    }
+
+    /// The points' joint covariance with the Jacobian by central differences of the whole
+    /// triangulation over every error source, in [`Layout`]'s order, independently of
+    /// `measure`'s chain rule.
+    fn numeric_joint(system: &MeasuringSystem, aims: &[Vec<Option<Angles>>]) -> Mat<f64> {
+        let layout = Layout::new(system, aims);
+        let n = layout.covariance.nrows();
+        // Steps: 1e-4 mm for lengths, 1e-7 for angles and directions.
+        let mut steps = vec![1e-7; n];
+        for c in layout.intrinsics.iter().flatten() {
+            for k in 0..INTRINSIC_COUNT {
+                if k % 6 < 3 {
+                    steps[c + k] = 1e-4;
+                }
+            }
+        }
+        for c in layout.pose.iter().flatten() {
+            steps[c + 3..c + 6].fill(1e-4);
+        }
+        let perturbed = |k: usize, sign: f64| -> Vec<f64> {
+            let h = sign * steps[k];
+            let mut system = system.clone();
+            let mut aims = aims.to_vec();
+            for (s, station) in system.stations.iter_mut().enumerate() {
+                if let Some(c) =
+                    layout.intrinsics[s].filter(|c| (*c..c + INTRINSIC_COUNT).contains(&k))
+                {
+                    let mut params = station.station.to_params();
+                    params[k - c] += h;
+                    station.station = Station::from_params(&params).unwrap();
+                }
+                if let Some(c) = layout.pose[s].filter(|c| (*c..c + 6).contains(&k)) {
+                    let mut d = [0.0; 6];
+                    d[k - c] = h;
+                    station.pose = station.pose.retracted(&d);
+                }
+            }
+            for (p, row) in layout.angles.iter().enumerate() {
+                for (s, c) in row.iter().enumerate() {
+                    if let (Some(c), Some(a)) = (c, aims[p][s].as_mut()) {
+                        if k == *c {
+                            a.theta_rad += h;
+                        } else if k == c + 1 {
+                            a.phi_rad += h;
+                        }
+                    }
+                }
+            }
+            system
+                .triangulate_all(&aims)
+                .unwrap()
+                .iter()
+                .flat_map(|p| p.point_mm.iter().copied().collect::<Vec<_>>())
+                .collect()
+        };
+        let mut jacobian = Mat::zeros(3 * aims.len(), n);
+        for k in 0..n {
+            let (plus, minus) = (perturbed(k, 1.0), perturbed(k, -1.0));
+            for i in 0..plus.len() {
+                jacobian[(i, k)] = (plus[i] - minus[i]) / (2.0 * steps[k]);
+            }
+        }
+        sandwich(&jacobian, &layout.covariance)
+    }
+
+    #[test]
+    fn the_analytic_propagation_matches_central_differences() {
+        let (system, aims) = paper_system();
+        let (_, joint) = system.measure(&aims).unwrap();
+        let numeric = numeric_joint(&system, &aims);
+        let mut worst: f64 = 0.0;
+        for i in 0..joint.nrows() {
+            for j in 0..joint.ncols() {
+                let scale = (joint[(i, i)] * joint[(j, j)]).sqrt();
+                worst = worst.max((joint[(i, j)] - numeric[(i, j)]).abs() / scale);
+            }
+        }
+        assert!(
+            worst < 1e-5,
+            "largest difference {worst:e} of the correlation scale"
+        );
+    }
 
     proptest! {
         #[test]

@@ -83,6 +83,38 @@ pub fn triangulate(lines: &[Line]) -> Result<Intersection, TriangulationError> {
     })
 }
 
+/// How a triangulated point moves with each line: for every line, `(∂X/∂point, ∂X/∂direction)`
+/// (3×3 each) at the least-squares point `x_mm` of `lines` ([`triangulate`]).
+///
+/// From `N X = Σ P_i p_i` with `P_i = I − d_i d_iᵀ`, `N = Σ P_i`: `∂X/∂p_i = N⁻¹ P_i`, and,
+/// since `δP_i = −(δd dᵀ + d δdᵀ)`, `∂X/∂d_i = −N⁻¹ ((d·(p − X)) I + d (p − X)ᵀ)`. The direction
+/// derivative is along any change of `d` (a unit-preserving one is the caller's). Valid where
+/// [`triangulate`] succeeds (N is then invertible); `None` if N is singular.
+pub fn point_jacobians(
+    lines: &[Line],
+    x_mm: &Vector3<f64>,
+) -> Option<Vec<(Matrix3<f64>, Matrix3<f64>)>> {
+    let projector = |line: &Line| {
+        let d = line.direction.into_inner();
+        Matrix3::identity() - d * d.transpose()
+    };
+    let normal: Matrix3<f64> = lines.iter().map(projector).sum();
+    let inverse = normal.try_inverse()?;
+    Some(
+        lines
+            .iter()
+            .map(|line| {
+                let d = line.direction.into_inner();
+                let offset = line.point_mm - x_mm;
+                let d_point = inverse * projector(line);
+                let d_direction =
+                    -inverse * (Matrix3::identity() * d.dot(&offset) + d * offset.transpose());
+                (d_point, d_direction)
+            })
+            .collect(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -126,6 +158,52 @@ mod tests {
             let hit = triangulate(&[la, lb]).unwrap();
             prop_assert!((hit.point_mm - mid).norm() < 1e-8);
             prop_assert!((hit.miss_mm - gap).abs() < 1e-8);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn point_jacobians_match_central_differences(
+            points in proptest::collection::vec((-3e3..3e3f64, -3e3..3e3f64, -3e3..3e3f64), 3),
+            dirs in proptest::collection::vec(dir(), 3),
+            count in 2usize..4,
+        ) {
+            let lines: Vec<Line> = points.iter().zip(&dirs).take(count)
+                .map(|(p, d)| Line::new(Vector3::new(p.0, p.1, p.2), *d)).collect();
+            let Ok(hit) = triangulate(&lines) else { return Ok(()); };
+            prop_assume!(hit.angle_rad > 0.1);
+            let jacobians = point_jacobians(&lines, &hit.point_mm).unwrap();
+            let h = 1e-4;
+            for (i, (d_point, d_direction)) in jacobians.iter().enumerate() {
+                for k in 0..3 {
+                    let moved = |sign: f64, what: usize| {
+                        let mut l = lines.clone();
+                        let mut e = Vector3::zeros();
+                        e[k] = sign * h;
+                        if what == 0 {
+                            l[i].point_mm += e;
+                        } else {
+                            // Not unit: the formula holds for any change of d.
+                            l[i].direction = Unit::new_unchecked(l[i].direction.into_inner() + e * 1e-3);
+                        }
+                        // The least-squares point of the raw projectors, as the formula assumes.
+                        let n: Matrix3<f64> = l.iter().map(|l| {
+                            let d = l.direction.into_inner();
+                            Matrix3::identity() - d * d.transpose()
+                        }).sum();
+                        let rhs: Vector3<f64> = l.iter().map(|l| {
+                            let d = l.direction.into_inner();
+                            (Matrix3::identity() - d * d.transpose()) * l.point_mm
+                        }).sum();
+                        n.try_inverse().unwrap() * rhs
+                    };
+                    let num_p = (moved(1.0, 0) - moved(-1.0, 0)) / (2.0 * h);
+                    let num_d = (moved(1.0, 1) - moved(-1.0, 1)) / (2.0 * h * 1e-3);
+                    let scale = 1.0 + d_direction.norm();
+                    prop_assert!((d_point.column(k) - num_p).norm() < 1e-6, "{} vs {}", d_point.column(k), num_p);
+                    prop_assert!((d_direction.column(k) - num_d).norm() < 1e-5 * scale, "{} vs {}", d_direction.column(k), num_d);
+                }
+            }
         }
     }
 
