@@ -207,7 +207,7 @@ fn table2_errors_sq() -> Vec<f64> {
 }
 
 #[test]
-#[ignore = "50 seeds: about 2 min in a debug build; run with --ignored (figures in BENCHMARKS.md)"]
+#[ignore = "50 seeds: about 5 min in a debug build; run with --ignored (figures in BENCHMARKS.md)"]
 fn fifty_seeds_against_table_2() {
     const SEEDS: u64 = 50;
     let paper = table2_errors_sq();
