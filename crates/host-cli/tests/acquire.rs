@@ -18,6 +18,7 @@ use tscal::acquire::plan::Plan;
 use tscal::acquire::recording::parse_recording;
 use tscal::acquire::sequencer::{AcquireError, Outcome, PositionSummary, Progress};
 use tscal::acquire::simulated::{self, SimulatedBench};
+use tscal::acquire::topics::Topic;
 use tscal::acquire::{InstrumentsConfig, Target, load_any, read_recording, record};
 use tscal_dataset::{Position, SensorDataset};
 use tscal_drivers::inclinometer::bwsensing::BwConfig;
@@ -209,6 +210,28 @@ fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
     );
     let dataset = load_any(&out).unwrap();
     assert_matches_simulation(&dataset, &plan);
+
+    // The sensor's own inclinometer is on /sensor: it reads the tilt the bench's inclinometer
+    // reads (the simulator mounts both alike), within their noise (0.0025° each, 3 samples).
+    let sensor: Vec<serde_json::Value> = recovered
+        .messages
+        .iter()
+        .filter(|m| m.topic == Topic::Sensor)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert_eq!(sensor.len(), positions);
+    for (message, position) in sensor.iter().zip(&recovered.positions) {
+        let tilt = position.position.inclinometer;
+        assert_eq!(message["tilt_samples"], 3, "{message}");
+        if !tilt.out_of_range {
+            let eta = message["eta_deg"].as_f64().unwrap();
+            let mu = message["mu_deg"].as_f64().unwrap();
+            assert!(
+                (eta - tilt.eta_deg).abs() < 0.02 && (mu - tilt.mu_deg).abs() < 0.02,
+                "{message} vs {tilt:?}"
+            );
+        }
+    }
 }
 
 /// The plan of the fault and resume tests: every 4th position of each run of the seed's plan,

@@ -81,7 +81,10 @@ pub enum Outcome {
     },
 }
 
-/// What the sequencer reports after each position (for a progress bar).
+/// What the sequencer reports after each position (for a progress bar): the spread of the
+/// position's samples about their mean — the residuals of the readings themselves, which show
+/// a shaking table, a flickering spot or a drifting station at once (no model is fitted
+/// during the run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PositionSummary {
     /// The position.
@@ -90,6 +93,8 @@ pub struct PositionSummary {
     pub hz_std_arcsec: f64,
     /// The sensor's centroid spread (the larger axis), px, when it saw a spot.
     pub spot_std_px: Option<f64>,
+    /// The inclinometer's spread (the larger axis), degrees.
+    pub tilt_std_deg: f64,
     /// Station re-locks at this position.
     pub relocks: u32,
 }
@@ -151,7 +156,8 @@ struct InclinometerMessage {
     out_of_range: bool,
 }
 
-/// The `/sensor` message.
+/// The `/sensor` message: the spot and the sensor's own inclinometer ([G] Eq. 4, the tilt
+/// its observation frames carry), each averaged over the exposures that had one.
 #[derive(Debug, Serialize)]
 struct SensorMessage {
     timestamp: FoxgloveTime,
@@ -163,6 +169,11 @@ struct SensorMessage {
     v_px: Option<f64>,
     u_std_px: Option<f64>,
     v_std_px: Option<f64>,
+    tilt_samples: usize,
+    eta_deg: Option<f64>,
+    mu_deg: Option<f64>,
+    eta_std_deg: Option<f64>,
+    mu_std_deg: Option<f64>,
 }
 
 /// The `/sensor/raw_window` message (`foxglove.RawImage`).
@@ -350,6 +361,10 @@ impl Sequencer<'_> {
             },
         )?;
         let spot = average_spot(&exposures);
+        let own_tilts: Vec<_> = exposures.iter().filter_map(|s| s.tilt).collect();
+        let own_eta: Vec<f64> = own_tilts.iter().map(|t| t.eta.to_degrees()).collect();
+        let own_mu: Vec<f64> = own_tilts.iter().map(|t| t.mu.to_degrees()).collect();
+        let (own_eta, own_mu) = (average(&own_eta), average(&own_mu));
         recording.write_json(
             Topic::Sensor,
             t,
@@ -363,6 +378,11 @@ impl Sequencer<'_> {
                 v_px: spot.v.map(|a| a.mean),
                 u_std_px: spot.u.map(|a| a.std),
                 v_std_px: spot.v.map(|a| a.std),
+                tilt_samples: own_tilts.len(),
+                eta_deg: own_eta.map(|a| a.mean),
+                mu_deg: own_mu.map(|a| a.mean),
+                eta_std_deg: own_eta.map(|a| a.std),
+                mu_std_deg: own_mu.map(|a| a.std),
             },
         )?;
         if let Some(window) = &window {
@@ -403,6 +423,7 @@ impl Sequencer<'_> {
             label,
             hz_std_arcsec: station_record.hz.std * ARCSEC_PER_RAD,
             spot_std_px: spot.u.zip(spot.v).map(|(u, v)| u.std.max(v.std)),
+            tilt_std_deg: inclinometer.eta_std_deg.max(inclinometer.mu_std_deg),
             relocks,
         })
     }

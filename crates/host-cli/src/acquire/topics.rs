@@ -8,7 +8,7 @@
 //! | `/table` | `tscal.TableReading` | commanded and settled angles |
 //! | `/station` | `tscal.StationReading` | Hz, V, distance: mean and standard deviation of the samples, re-locks |
 //! | `/inclinometer` | `tscal.InclinometerReading` | η, μ: mean and standard deviation, out-of-range flag |
-//! | `/sensor` | `tscal.SensorReading` | the sensor's centroid (mean, standard deviation), spot count |
+//! | `/sensor` | `tscal.SensorReading` | the sensor's centroid and its own inclinometer's η, μ (mean, standard deviation), sample counts |
 //! | `/sensor/raw_window` | `foxglove.RawImage` | the pixels around the spot (`mono8`), when the sensor sends them |
 //! | `/position` | `tscal.Position` | the dataset record of the position (`docs/dataset.md`), written last |
 
@@ -98,6 +98,11 @@ impl Topic {
                 ("v_px", NULLABLE_NUMBER),
                 ("u_std_px", NULLABLE_NUMBER),
                 ("v_std_px", NULLABLE_NUMBER),
+                ("tilt_samples", INTEGER),
+                ("eta_deg", NULLABLE_NUMBER),
+                ("mu_deg", NULLABLE_NUMBER),
+                ("eta_std_deg", NULLABLE_NUMBER),
+                ("mu_std_deg", NULLABLE_NUMBER),
             ],
             Topic::RawWindow => {
                 return format!(

@@ -18,6 +18,12 @@ use crate::acquire::{
 
 /// `tscal acquire` options.
 #[derive(Debug, Args)]
+#[command(
+    after_help = "Progress: positions done of the plan, time elapsed and estimated time \
+left, and the last position's sample spread — the 1σ of its station Hz, spot centroid and \
+inclinometer samples about their own mean (the readings' residuals; no model is fitted during \
+the run), with the station's re-locks. Ctrl-C stops after the position in progress."
+)]
 pub struct AcquireArgs {
     /// The plan file (`tscal-acquire-plan`); default: the paper's 208 + 25 + 27 positions.
     #[arg(long, conflicts_with = "resume")]
@@ -57,8 +63,24 @@ pub struct AcquireArgs {
 /// Reply timeout of the simulated instruments without --config.
 const SIMULATED_TIMEOUT: Duration = Duration::from_secs(2);
 
-/// The indicatif bar: positions done, estimated time left, last spreads.
+/// The indicatif bar: positions done of the plan, time elapsed and estimated time left, and
+/// the last position's sample spread (its readings' residuals about their own mean).
 struct Bar(ProgressBar);
+
+/// The bar's template.
+const BAR_TEMPLATE: &str =
+    "{bar:30} {pos}/{len} positions, {elapsed} elapsed, {eta} left  {wide_msg}";
+
+/// The bar's message after a position: the spread (1 σ) of its samples of each instrument.
+fn position_message(summary: &PositionSummary) -> String {
+    let spot = summary
+        .spot_std_px
+        .map_or("no spot".to_owned(), |s| format!("spot σ {s:.3} px"));
+    format!(
+        "last: {}: Hz σ {:.2}″, {spot}, tilt σ {:.4}°, {} re-lock(s)",
+        summary.label, summary.hz_std_arcsec, summary.tilt_std_deg, summary.relocks
+    )
+}
 
 impl Progress for Bar {
     fn start(&mut self, total: usize, done: usize) {
@@ -69,13 +91,7 @@ impl Progress for Bar {
 
     fn position_done(&mut self, summary: &PositionSummary) {
         self.0.inc(1);
-        let spot = summary
-            .spot_std_px
-            .map_or("no spot".to_owned(), |s| format!("spot σ {s:.3} px"));
-        self.0.set_message(format!(
-            "{}: Hz σ {:.2}″, {spot}, {} re-lock(s)",
-            summary.label, summary.hz_std_arcsec, summary.relocks
-        ));
+        self.0.set_message(position_message(summary));
     }
 }
 
@@ -111,10 +127,7 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
             .context("cannot install the Ctrl-C handler")?;
     }
     let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} positions, {eta} left  {wide_msg}")
-            .context("progress template")?,
-    );
+    bar.set_style(ProgressStyle::with_template(BAR_TEMPLATE).context("progress template")?);
     let mut progress = Bar(bar.clone());
     if let Some(r) = &recovered
         && let Some(damage) = &r.damage
@@ -191,4 +204,30 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_bar_shows_the_last_positions_spread() {
+        let summary = PositionSummary {
+            label: "imaging #17 (α 5°, β -12°, γ 0°)".into(),
+            hz_std_arcsec: 0.61,
+            spot_std_px: Some(0.1234),
+            tilt_std_deg: 0.00251,
+            relocks: 1,
+        };
+        assert_eq!(
+            position_message(&summary),
+            "last: imaging #17 (α 5°, β -12°, γ 0°): Hz σ 0.61″, spot σ 0.123 px, tilt σ 0.0025°, 1 re-lock(s)"
+        );
+        let summary = PositionSummary {
+            spot_std_px: None,
+            ..summary
+        };
+        assert!(position_message(&summary).contains("no spot"));
+        assert!(ProgressStyle::with_template(BAR_TEMPLATE).is_ok());
+    }
 }
