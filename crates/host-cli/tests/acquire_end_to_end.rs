@@ -13,9 +13,14 @@
 //! ratio recording / JSON of two independent draws scatters by ≈ 21 % around its expectation,
 //! which is ≤ 1/√3 ≈ 0.58 when the noise floor dominates; a ratio above 1 is then ≥ 3.4 σ away.
 //! The residual RMS figures average over 416 (spot) and 50 (inclinometer) residuals and scatter
-//! far less: the spot residual RMS ratio is ≈ 1/√3 widened a little by the table's encoder
-//! error (0.61 measured for seed 7, ± 5 % from the residual count); a ratio above 0.75 would
-//! mean the samples were not averaged (1 without averaging).
+//! far less: the spot residual RMS ratio is ≈ 1/√3 ≈ 0.58 (± 5 % from the residual count;
+//! 0.54 for seed 7); a ratio above 0.75 would mean the samples were not averaged (1 without
+//! averaging).
+//!
+//! The simulated run is reproducible (each position's noise is keyed by the seed and the
+//! position's index), so these figures are too. Seed 7: the recording calibrates to mean
+//! |dev| 0.0023°, 0.0012°, 0.0013° (yaw, pitch, roll), spot RMS 0.119 px, inclinometer RMS
+//! 0.0024°; the JSON dataset to 0.0033°, 0.0024°, 0.0019°, 0.222 px, 0.0039°.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
