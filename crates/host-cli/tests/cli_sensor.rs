@@ -13,6 +13,22 @@ fn tscal(args: &[&str]) -> Output {
         .expect("the tscal binary runs")
 }
 
+/// Runs `tscal` and asserts it succeeded (printing its stderr if not).
+fn tscal_ok(args: &[&str]) -> Output {
+    let out = tscal(args);
+    assert!(
+        out.status.success(),
+        "tscal {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs `tscal … --json` and parses what it prints.
+fn tscal_json(args: &[&str]) -> serde_json::Value {
+    serde_json::from_slice(&tscal_ok(args).stdout).expect("--json prints JSON")
+}
+
 fn fixture(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../fixtures/sensor")
@@ -45,20 +61,13 @@ fn calibrate_verify_export_round_trip() {
     let dir = scratch("round-trip");
     let cal = dir.join("cal.json").display().to_string();
     let dataset = fixture("paper-seed42");
-    let out = tscal(&["calibrate", "sensor", &dataset, "--out", &cal, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value =
-        serde_json::from_slice(&out.stdout).expect("--json prints JSON");
+    let report = tscal_json(&["calibrate", "sensor", &dataset, "--out", &cal, "--json"]);
     let rms = report["spot_rms_px"].as_f64().expect("spot_rms_px");
     assert!((0.2..0.26).contains(&rms), "rms {rms}");
     assert_eq!(report["quality"]["good"], serde_json::Value::Bool(true));
     assert_eq!(report["parameters"].as_array().map(Vec::len), Some(16));
 
-    let out = tscal(&[
+    let verification = tscal_json(&[
         "verify",
         "sensor",
         &dataset,
@@ -66,12 +75,6 @@ fn calibrate_verify_export_round_trip() {
         &cal,
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let verification: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(verification["variants"].as_array().map(Vec::len), Some(3));
     assert_eq!(verification["variants"][0]["label"], "calibrated");
     let yaw = verification["variants"][0]["yaw"]["mean_abs_deg"]
@@ -80,12 +83,7 @@ fn calibrate_verify_export_round_trip() {
     assert!(yaw < 0.005, "calibrated yaw mean|dev| {yaw}°");
 
     let blob = dir.join("cal.bin").display().to_string();
-    let out = tscal(&["calibration", "export", &cal, "--blob", &blob]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    tscal_ok(&["calibration", "export", &cal, "--blob", &blob]);
     let bytes = std::fs::read(&blob).expect("blob written");
     assert_eq!(bytes.len(), BLOB_LEN);
     let record = SensorCalibration::decode(&bytes).expect("the core decodes the blob");
@@ -101,7 +99,7 @@ fn calibrate_verify_export_round_trip() {
 fn noise_free_fixture_calibrates_exactly() {
     let dir = scratch("noise-free");
     let cal = dir.join("cal.json").display().to_string();
-    let out = tscal(&[
+    let report = tscal_json(&[
         "calibrate",
         "sensor",
         &fixture("noise-free-seed42"),
@@ -109,12 +107,6 @@ fn noise_free_fixture_calibrates_exactly() {
         &cal,
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert!(report["spot_rms_px"].as_f64().expect("rms") < 1e-9);
 }
 
@@ -122,7 +114,7 @@ fn noise_free_fixture_calibrates_exactly() {
 fn a_mirrored_readout_is_refused_in_one_line() {
     let dir = scratch("mirrored");
     let run = dir.join("run").display().to_string();
-    let out = tscal(&[
+    tscal_ok(&[
         "simulate",
         "sensor",
         "--seed",
@@ -131,11 +123,6 @@ fn a_mirrored_readout_is_refused_in_one_line() {
         "--out",
         &run,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let dataset = dir.join("run/dataset.json").display().to_string();
     let cal = dir.join("cal.json");
     let out = tscal(&[
@@ -152,6 +139,47 @@ fn a_mirrored_readout_is_refused_in_one_line() {
         "{line}"
     );
     assert!(!cal.exists(), "no calibration is written for a refused run");
+}
+
+/// The beam correction switched off, through the data: every imaging position's station reading
+/// replaced by the default pose's, as if the beam never moved. The tool prints the χ² test,
+/// says the fit is bad in one line and writes no calibration.
+#[test]
+fn a_dataset_without_the_beam_correction_is_a_bad_fit() {
+    let dir = scratch("beam-off");
+    let mut dataset: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(fixture("paper-seed42")).expect("fixture readable"),
+    )
+    .expect("fixture is JSON");
+    let default_station = dataset["default_pose"]["station"].clone();
+    for position in dataset["runs"]["imaging"]
+        .as_array_mut()
+        .expect("imaging run")
+    {
+        position["station"] = default_station.clone();
+    }
+    let path = dir.join("dataset.json");
+    std::fs::write(&path, dataset.to_string()).expect("temp dir is writable");
+    let cal = dir.join("cal.json");
+    let out = tscal(&[
+        "calibrate",
+        "sensor",
+        &path.display().to_string(),
+        "--out",
+        &cal.display().to_string(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let line = stderr_line(&out);
+    assert!(
+        line.contains("the fit is bad") && line.contains("χ²"),
+        "{line}"
+    );
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        report.contains("χ² test") && report.contains("BAD FIT"),
+        "{report}"
+    );
+    assert!(!cal.exists(), "no calibration is written for a bad fit");
 }
 
 #[test]
@@ -190,13 +218,7 @@ fn every_command_has_help_with_units_and_defaults() {
 
 #[test]
 fn demo_runs_and_compares_with_the_paper() {
-    let out = tscal(&["demo", "--seed", "2", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let demo: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let demo = tscal_json(&["demo", "--seed", "2", "--json"]);
     assert_eq!(demo["seed"], 2);
     let paper = demo["paper"].as_array().expect("paper lines");
     assert!(
@@ -211,18 +233,13 @@ fn demo_runs_and_compares_with_the_paper() {
 fn report_writes_the_figures() {
     let dir = scratch("report");
     let plots = dir.join("plots");
-    let out = tscal(&[
+    tscal_ok(&[
         "report",
         "sensor",
         &fixture("paper-seed42"),
         "--plots",
         &plots.display().to_string(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     for name in [
         "spot_residuals.svg",
         "residuals_per_position.svg",

@@ -169,11 +169,47 @@ impl SpotResidual {
     }
 }
 
+/// The χ² test of the spot residuals against the stated spot noise: the normalised residual
+/// variance `s²/σ²` (χ²/dof), which is 1 ± √(2/dof) when the model describes the data.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ChiSquareTest {
+    /// Degrees of freedom of the final fit (2 × accepted positions − parameters).
+    pub dof: usize,
+    /// `s²/σ²` with `s²` the final fit's residual variance and σ the stated spot σ per axis.
+    pub variance_ratio: f64,
+    /// How many standard deviations `√(2/dof)` of its distribution the ratio lies above 1.
+    pub sigmas_above_noise: f64,
+    /// The ratio above which the fit is bad, `1 + k √(2/dof)`.
+    pub bad_above: f64,
+}
+
+impl ChiSquareTest {
+    /// The test of a fit with residual RMS `rms_px` over `dof` degrees of freedom, where the
+    /// stated noise explains `expected_rms_px`.
+    fn new(rms_px: f64, expected_rms_px: f64, dof: usize) -> Self {
+        let variance_ratio = (rms_px / expected_rms_px).powi(2);
+        let spread = libm::sqrt(2.0 / dof.max(1) as f64);
+        Self {
+            dof,
+            variance_ratio,
+            sigmas_above_noise: (variance_ratio - 1.0) / spread,
+            bad_above: 1.0 + BAD_FIT_CHI2_SIGMAS * spread,
+        }
+    }
+
+    /// Whether the residuals exceed what the stated noise explains.
+    pub fn failed(&self) -> bool {
+        self.variance_ratio > self.bad_above
+    }
+}
+
 /// The verdict on a fit.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FitQuality {
     /// Whether the fit is consistent with the stated noise.
     pub good: bool,
+    /// The χ² test of the spot residuals (one of the verdict's criteria).
+    pub chi_square: ChiSquareTest,
     /// The reasons it is not, one sentence each (empty when good).
     pub problems: Vec<String>,
 }
@@ -418,20 +454,27 @@ fn rotation_block(covariance: &lm::Covariance) -> Matrix3<f64> {
     Matrix3::from_fn(|j, k| covariance.matrix[(1 + j, 1 + k)])
 }
 
-/// Judges the fit against the stated noise (see [`BAD_FIT_RMS_RATIO`],
-/// [`BAD_FIT_REJECTED_SHARE`]).
+/// Judges the fit against the stated noise (see [`BAD_FIT_CHI2_SIGMAS`],
+/// [`MAX_MOUNTING_DEVIATION_RAD`], [`BAD_FIT_REJECTED_SHARE`]).
 fn judge(imaging: &ImagingFit, rejected: &[bool], nominal_c_from_r: &Matrix3<f64>) -> FitQuality {
     let mut problems = Vec::new();
-    let variance_ratio = (imaging.rms_px / imaging.expected_rms_px).powi(2);
-    let dof = imaging.covariance.dof.max(1) as f64;
-    if variance_ratio > 1.0 + BAD_FIT_CHI2_SIGMAS * libm::sqrt(2.0 / dof) {
+    let chi_square = ChiSquareTest::new(
+        imaging.rms_px,
+        imaging.expected_rms_px,
+        imaging.covariance.dof,
+    );
+    if chi_square.failed() {
         problems.push(format!(
             "the spot residual RMS {:.3} px is {:.2}× the {:.3} px the stated spot noise explains \
-             (χ² test over {dof} degrees of freedom): the model does not describe the data (beam \
-             correction, a sign convention of the table or station angles, or the stated noise)",
+             (χ²/dof {:.2}, {:.0} standard deviations above the noise's 1 over {} degrees of \
+             freedom): the model does not describe the data (beam correction, a sign convention \
+             of the table or station angles, or the stated noise)",
             imaging.rms_px,
             imaging.rms_px / imaging.expected_rms_px,
-            imaging.expected_rms_px
+            imaging.expected_rms_px,
+            chi_square.variance_ratio,
+            chi_square.sigmas_above_noise,
+            chi_square.dof
         ));
     }
     let mounting_deviation = so3::angle_between(&imaging.params.c_from_r, nominal_c_from_r);
@@ -458,6 +501,7 @@ fn judge(imaging: &ImagingFit, rejected: &[bool], nominal_c_from_r: &Matrix3<f64
     }
     FitQuality {
         good: problems.is_empty(),
+        chi_square,
         problems,
     }
 }

@@ -235,6 +235,12 @@ impl fmt::Display for CalibrationReport {
             writeln!(f, "  rejected:{}", list(&self.rejected))?;
         }
         writeln!(f, "  worst:{}", list(&self.worst))?;
+        let chi = &self.quality.chi_square;
+        writeln!(
+            f,
+            "  χ² test: s²/σ² = {:.3} over {} dof, {:+.1} standard deviations from the stated noise's 1 (bad above {:.3})",
+            chi.variance_ratio, chi.dof, chi.sigmas_above_noise, chi.bad_above
+        )?;
         if self.quality.good {
             writeln!(f, "  verdict: the fit is consistent with the stated noise")
         } else {
