@@ -230,7 +230,10 @@ pub fn solve_two_with_path(
         (beta, gamma - alpha)
     };
     let v = m * b3_x_r3 + n * b3_p_r3;
-    let rereferenced = attitude_matrix(&Vector4::new(v.x, v.y, v.z, m * c));
+    // |q|² = 2c (m² + n²) = 4 c γ (γ + |α|) in either branch (b3×r3 ⟂ b3+r3, |b3×r3|² =
+    // (2 − c) c, |b3+r3|² = 2c): known before q is, so the division is off the critical path.
+    let inv_norm_squared = 1.0 / (4.0 * c * gamma * (gamma + alpha.abs()));
+    let rereferenced = attitude_matrix(&Vector4::new(v.x, v.y, v.z, m * c), inv_norm_squared);
     // b' = F b with F the flip: A' = F A, so A = F A' (F is its own inverse).
     let ref_from_body = Matrix3::from_fn(|row, col| signs[row] * rereferenced[(row, col)]);
     let rereferenced_about = (axis < NO_FLIP).then_some(axis);
@@ -299,11 +302,11 @@ fn flip(v: &Vector3<f64>, axis: usize) -> Vector3<f64> {
 }
 
 /// Markley's attitude matrix of the quaternion `[q_v; q4]` scaled to unit length:
-/// `A = ((q4² − |q_v|²) I + 2 q_v q_vᵀ − 2 q4 [q_v×]) / |q|²`. `q` is the closed form's
-/// unnormalised quaternion, whose squared length `4γ(γ ± α)c` is > 0 for non-parallel pairs.
-fn attitude_matrix(q: &Vector4<f64>) -> Matrix3<f64> {
+/// `A = ((q4² − |q_v|²) I + 2 q_v q_vᵀ − 2 q4 [q_v×]) · scale` with `scale = 1 / |q|²`. `q` is
+/// the closed form's unnormalised quaternion, whose squared length `4γ(γ ± α)c` is > 0 for
+/// non-parallel pairs.
+fn attitude_matrix(q: &Vector4<f64>, scale: f64) -> Matrix3<f64> {
     let (x, y, z, w) = (q.x, q.y, q.z, q.w);
-    let scale = 1.0 / q.norm_squared();
     let (xx, yy, zz, ww) = (x * x, y * y, z * z, w * w);
     let (xy, xz, yz) = (x * y, x * z, y * z);
     let (wx, wy, wz) = (w * x, w * y, w * z);
