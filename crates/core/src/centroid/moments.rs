@@ -166,10 +166,17 @@ pub(crate) fn thresholded_moments<S: Sample>(
         if row_peak <= threshold_floor && row_peak < saturation {
             continue;
         }
+        if row_peak >= saturation {
+            let count = samples
+                .iter()
+                .filter(|&&sample| sample.into() >= saturation)
+                .count();
+            // At most a row of a window (≤ 65 samples): the count fits.
+            saturated += u32::try_from(count).unwrap_or(u32::MAX);
+        }
         let mut row_sums = Sums::default();
         for (offset, &sample) in samples.iter().enumerate() {
             let value: u16 = sample.into();
-            saturated += u32::from(value >= saturation);
             if value > threshold_floor {
                 row_sums.count += 1;
                 row_sums.value += u64::from(value);
