@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
-"""The imaging calibration of Gao 2017 (Eqs. 11-14) with scipy.optimize.least_squares(method="lm"),
-on the identical model, data and start as `tscal` (read from the problem file that
-`tscal calibrate sensor --write-problem` writes), plus the inclinometer Procrustes (Eqs. 15-20) and
-the covariance s^2 (J^T J)^-1: the same work as the `calibration` criterion bench.
+"""The imaging calibration of Gao 2017 (Eqs. 11-14) with scipy.optimize.least_squares, method="lm"
+(MINPACK) and method="trf", on the identical model, data and start as `tscal` (read from the
+problem file that `tscal calibrate sensor --write-problem` writes), plus the inclinometer
+Procrustes (Eqs. 15-20) and the covariance s^2 (J^T J)^-1: the same work as the `calibration`
+criterion bench.
 
 Usage: calibration_vs_scipy.py PROBLEM.json RUST_ESTIMATES.json [--repeat N]
-Prints the scipy time, the tool's time (criterion's mean estimate) and their ratio, and checks
-that both reach the same solution.
+Prints, per method, the final cost next to the tool's and their relative difference (target
+1e-9), the time (median and spread of N runs, excluding import and process start), the tool's time
+(criterion's median and its confidence interval) and the ratio, and how far the solutions differ.
 """
 import json
 import sys
@@ -55,11 +57,14 @@ def make_residual(c0, r_from_base, delta, elev, uv):
     return residual
 
 
-def calibrate(problem, r_from_base, delta, elev, uv):
+METHODS = ("lm", "trf")
+
+
+def calibrate(problem, r_from_base, delta, elev, uv, method):
     start = problem["start"]
     c0 = np.array(start["c_from_r"])
     x0 = np.concatenate([[start["phi_rad"]], np.zeros(3), start["intrinsics"]])
-    res = least_squares(make_residual(c0, r_from_base, delta, elev, uv), x0, method="lm",
+    res = least_squares(make_residual(c0, r_from_base, delta, elev, uv), x0, method=method,
                         xtol=1e-10, ftol=1e-10, gtol=1e-10)
     m, n = res.jac.shape
     s2 = 2 * res.cost / (m - n)
@@ -83,28 +88,39 @@ def main():
         del args[i:i + 2]
     problem_path, estimates_path = args
     problem, r_from_base, delta, elev, uv = load(problem_path)
-    res, sigma, c_from_r, _ = calibrate(problem, r_from_base, delta, elev, uv)
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        calibrate(problem, r_from_base, delta, elev, uv)
-        times.append(time.perf_counter() - t0)
-    scipy_s = float(np.median(times))
-
     sol = problem["solution"]
-    d_intr = np.max(np.abs(res.x[4:10] - np.array(sol["intrinsics"])) / np.maximum(np.abs(sol["intrinsics"]), 1e-2))
-    d_rot = np.linalg.norm(c_from_r - np.array(sol["c_from_r"]))
-    d_phi = abs(res.x[0] - sol["phi_rad"])
-    d_sigma = np.max(np.abs(sigma - np.array(problem["solution_sigma"])) / np.array(problem["solution_sigma"]))
+    tool_cost = problem["solution_cost_px2"]
     with open(estimates_path) as f:
-        rust_s = json.load(f)["mean"]["point_estimate"] * 1e-9
-    print(f"scipy {scipy.__version__}, numpy {np.__version__}: least_squares(method='lm', MINPACK, "
-          f"forward-difference Jacobian) + Procrustes + covariance on {len(uv)} + {len(problem['inclinometer'])} positions")
-    print(f"  scipy: {res.nfev} residual evaluations, status {res.status}; median of {repeat}: {scipy_s * 1e3:.3f} ms")
-    print(f"  tscal (criterion mean): {rust_s * 1e3:.4f} ms")
-    print(f"  ratio scipy / tscal: {scipy_s / rust_s:.1f}x")
-    print(f"  same solution: max relative intrinsics difference {d_intr:.2e}, |c_from_r difference| {d_rot:.2e}, "
-          f"phi difference {d_phi:.2e} rad, max relative sigma difference {d_sigma:.2e}")
+        estimates = json.load(f)
+    median = estimates["median"]
+    rust_s = median["point_estimate"] * 1e-9
+    rust_lo = median["confidence_interval"]["lower_bound"] * 1e-9
+    rust_hi = median["confidence_interval"]["upper_bound"] * 1e-9
+    print(f"scipy {scipy.__version__}, numpy {np.__version__}: least_squares (forward-difference "
+          f"Jacobian) + Procrustes + covariance on {len(uv)} + {len(problem['inclinometer'])} positions")
+    print(f"  tscal (criterion median, 95 % CI): {rust_s * 1e3:.4f} ms ({rust_lo * 1e3:.4f}-{rust_hi * 1e3:.4f}); "
+          f"final cost {tool_cost:.15e} px^2")
+    for method in METHODS:
+        res, sigma, c_from_r, _ = calibrate(problem, r_from_base, delta, elev, uv, method)
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            calibrate(problem, r_from_base, delta, elev, uv, method)
+            times.append(time.perf_counter() - t0)
+        t = np.array(times) * 1e3
+        q1, med, q3 = np.percentile(t, [25, 50, 75])
+        rel_cost = (res.cost - tool_cost) / tool_cost
+        d_intr = np.max(np.abs(res.x[4:10] - np.array(sol["intrinsics"])) / np.maximum(np.abs(sol["intrinsics"]), 1e-2))
+        d_rot = np.linalg.norm(c_from_r - np.array(sol["c_from_r"]))
+        d_phi = abs(res.x[0] - sol["phi_rad"])
+        d_sigma = np.max(np.abs(sigma - np.array(problem["solution_sigma"])) / np.array(problem["solution_sigma"]))
+        verdict = "met" if abs(rel_cost) <= 1e-9 else "MISSED"
+        print(f"  scipy method='{method}': {res.nfev} residual evaluations, status {res.status}")
+        print(f"    final cost {res.cost:.15e} px^2, relative to tscal's {rel_cost:+.2e} (|.| <= 1e-9: {verdict})")
+        print(f"    time of {repeat}: median {med:.3f} ms, quartiles {q1:.3f}-{q3:.3f}, min {t.min():.3f}, max {t.max():.3f}")
+        print(f"    ratio scipy / tscal (medians): {med * 1e-3 / rust_s:.1f}x")
+        print(f"    same solution: max relative intrinsics difference {d_intr:.2e}, |c_from_r difference| {d_rot:.2e}, "
+              f"phi difference {d_phi:.2e} rad, max relative sigma difference {d_sigma:.2e}")
 
 
 if __name__ == "__main__":

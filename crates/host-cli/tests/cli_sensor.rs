@@ -251,3 +251,38 @@ fn report_writes_the_figures() {
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{name}");
     }
 }
+
+/// `report sensor --calibration` reports on a stored calibration without refitting: on its own
+/// dataset the spot residual RMS is the calibration's.
+#[test]
+fn report_takes_a_stored_calibration() {
+    let dir = scratch("report-stored");
+    let cal = dir.join("cal.json").display().to_string();
+    let dataset = fixture("paper-seed42");
+    let calibrated = tscal_json(&["calibrate", "sensor", &dataset, "--out", &cal, "--json"]);
+    let plots = dir.join("plots").display().to_string();
+    let report = tscal_json(&[
+        "report",
+        "sensor",
+        &dataset,
+        "--calibration",
+        &cal,
+        "--plots",
+        &plots,
+        "--json",
+    ]);
+    assert!(report["calibration"].is_null(), "not refitted");
+    let (stored, recomputed) = (
+        calibrated["spot_rms_px"].as_f64().expect("spot_rms_px"),
+        report["spot_rms_px"].as_f64().expect("spot_rms_px"),
+    );
+    assert!(
+        (stored - recomputed).abs() < 1e-9 * stored,
+        "{stored} vs {recomputed}"
+    );
+    assert_eq!(
+        report["verification"]["variants"].as_array().map(Vec::len),
+        Some(3)
+    );
+    assert_eq!(report["plots"].as_array().map(Vec::len), Some(5));
+}

@@ -63,7 +63,7 @@ pub struct DemoReport {
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let report = demo(args.seed)?;
     if let Some(dir) = &args.plots {
-        crate::report::write_plots(dir, &report.calibration, &report.verification)?;
+        crate::report::write_plots(dir, (&report.calibration).into(), &report.verification)?;
     }
     if args.json {
         super::print_json(&report)

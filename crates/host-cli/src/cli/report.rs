@@ -1,11 +1,14 @@
-//! `tscal report sensor DATASET --plots DIR`: the calibration and verification reports of a
-//! dataset with their figures.
+//! `tscal report sensor DATASET --plots DIR [--calibration CAL.json]`: the calibration and
+//! verification reports of a dataset with their figures.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::sensor::calibrate::{CalibrationOptions, calibrate};
+use crate::report::SpotResiduals;
+use crate::sensor::calibrate::{
+    CalibrationOptions, SpotResidual, accepted_rms_px, calibrate, residuals_under,
+};
 use crate::sensor::file::CalibrationFile;
 use crate::sensor::report::{CalibrationReport, VerificationReport};
 use crate::sensor::verify::verify_variants;
@@ -13,10 +16,10 @@ use crate::sensor::verify::verify_variants;
 /// Calibration and verification reports of a dataset, with figures.
 ///
 /// Calibrates the dataset (as `tscal calibrate sensor` does, without writing a calibration
-/// file), verifies it at the dataset's verification positions, prints both reports and writes the
-/// figures as SVG: spot residual vectors over the image, residual per position, and the yaw,
-/// pitch, roll deviations per verification position for the calibration and for the ideal
-/// parameters ([G] Figs. 7–8).
+/// file), or with `--calibration` takes a stored one as it is; verifies it at the dataset's
+/// verification positions, prints the reports and writes the figures as SVG: spot residual
+/// vectors over the image, residual per position, and the yaw, pitch, roll deviations per
+/// verification position for the calibration and for the ideal parameters ([G] Figs. 7–8).
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReportSensorArgs {
     /// The dataset (`tscal-sensor-dataset` JSON).
@@ -25,15 +28,22 @@ pub struct ReportSensorArgs {
     /// Directory for the figures (created if needed).
     #[arg(long, value_name = "DIR")]
     pub plots: PathBuf,
+    /// A calibration file to report on instead of calibrating the dataset: the spot residuals
+    /// of the dataset's imaging positions under it (px) and its verification.
+    #[arg(long, value_name = "CAL.json")]
+    pub calibration: Option<PathBuf>,
     /// Print the reports as JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
-/// Both reports, for `--json`.
+/// The reports, for `--json`.
 #[derive(Debug, serde::Serialize)]
 struct Reports {
-    calibration: CalibrationReport,
+    /// The calibration's own report (absent with `--calibration`: the file is not refitted).
+    calibration: Option<CalibrationReport>,
+    /// The RMS of the dataset's spot residuals over the accepted positions, px.
+    spot_rms_px: f64,
     verification: Option<VerificationReport>,
     plots: Vec<String>,
 }
@@ -41,10 +51,32 @@ struct Reports {
 /// Runs the command.
 pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
     let loaded = super::load_run(&args.dataset)?;
-    let calibration = calibrate(&loaded.run, &CalibrationOptions::default())
-        .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
-    let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
-    let file = CalibrationFile::new(&calibration, &args.dataset.display().to_string(), 0);
+    let (file, report, residuals): (
+        CalibrationFile,
+        Option<CalibrationReport>,
+        Vec<SpotResidual>,
+    ) = match &args.calibration {
+        Some(path) => {
+            let file = CalibrationFile::load(path)?;
+            let residuals = residuals_under(&loaded.run, &file).with_context(|| {
+                format!(
+                    "{}: spot residuals under {}",
+                    args.dataset.display(),
+                    path.display()
+                )
+            })?;
+            (file, None, residuals)
+        }
+        None => {
+            let calibration = calibrate(&loaded.run, &CalibrationOptions::default())
+                .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
+            let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
+            let file = CalibrationFile::new(&calibration, &args.dataset.display().to_string(), 0);
+            let residuals = report.residuals.clone();
+            (file, Some(report), residuals)
+        }
+    };
+    let spot_rms_px = accepted_rms_px(&residuals);
     let verification = if loaded.run.verification.is_empty() {
         None
     } else {
@@ -56,24 +88,37 @@ pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
     };
     let plots = crate::report::write_plots(
         &args.plots,
-        &report,
+        SpotResiduals {
+            residuals: &residuals,
+            spot_rms_px,
+        },
         verification.as_ref().unwrap_or(&empty),
     )?;
     let plots: Vec<String> = plots.iter().map(|p| p.display().to_string()).collect();
     if args.json {
-        super::print_json(&Reports {
+        return super::print_json(&Reports {
             calibration: report,
+            spot_rms_px,
             verification,
             plots,
-        })
-    } else {
-        print!("{report}");
-        if let Some(v) = &verification {
-            print!("{v}");
-        }
-        for p in &plots {
-            println!("wrote {p}");
-        }
-        Ok(())
+        });
     }
+    match (&report, &args.calibration) {
+        (Some(report), _) => print!("{report}"),
+        (None, Some(path)) => println!(
+            "calibration {} (not refitted): spot residual RMS {spot_rms_px:.4} px over the {} accepted of {} imaging positions of {}",
+            path.display(),
+            residuals.iter().filter(|r| !r.rejected).count(),
+            residuals.len(),
+            args.dataset.display()
+        ),
+        (None, None) => {}
+    }
+    if let Some(v) = &verification {
+        print!("{v}");
+    }
+    for p in &plots {
+        println!("wrote {p}");
+    }
+    Ok(())
 }

@@ -106,21 +106,21 @@ pub struct SimulateSensorArgs {
     pub read_noise_dn: f64,
 
     /// Imaging sweep α (γ = 0): first, last, step, degrees.
-    #[arg(long, value_name = "FROM,TO,STEP", value_delimiter = ',',
-          default_values_t = grid(defaults().runs.imaging_alpha), allow_hyphen_values = true)]
-    pub imaging_alpha_deg: Vec<f64>,
+    #[arg(long, value_name = "FROM,TO,STEP", allow_hyphen_values = true,
+          default_value_t = GridArg(defaults().runs.imaging_alpha))]
+    pub imaging_alpha_deg: GridArg,
     /// Imaging sweep β: first, last, step, degrees.
-    #[arg(long, value_name = "FROM,TO,STEP", value_delimiter = ',',
-          default_values_t = grid(defaults().runs.imaging_beta), allow_hyphen_values = true)]
-    pub imaging_beta_deg: Vec<f64>,
+    #[arg(long, value_name = "FROM,TO,STEP", allow_hyphen_values = true,
+          default_value_t = GridArg(defaults().runs.imaging_beta))]
+    pub imaging_beta_deg: GridArg,
     /// Inclinometer sweep β (α = 0): first, last, step, degrees.
-    #[arg(long, value_name = "FROM,TO,STEP", value_delimiter = ',',
-          default_values_t = grid(defaults().runs.inclinometer_beta), allow_hyphen_values = true)]
-    pub inclinometer_beta_deg: Vec<f64>,
+    #[arg(long, value_name = "FROM,TO,STEP", allow_hyphen_values = true,
+          default_value_t = GridArg(defaults().runs.inclinometer_beta))]
+    pub inclinometer_beta_deg: GridArg,
     /// Inclinometer sweep γ: first, last, step, degrees.
-    #[arg(long, value_name = "FROM,TO,STEP", value_delimiter = ',',
-          default_values_t = grid(defaults().runs.inclinometer_gamma), allow_hyphen_values = true)]
-    pub inclinometer_gamma_deg: Vec<f64>,
+    #[arg(long, value_name = "FROM,TO,STEP", allow_hyphen_values = true,
+          default_value_t = GridArg(defaults().runs.inclinometer_gamma))]
+    pub inclinometer_gamma_deg: GridArg,
     /// Number of random verification positions (α, β, γ uniform in ±13°, ±10°, ±10°).
     #[arg(long, value_name = "N", default_value_t = defaults().runs.verification_count)]
     pub verification_count: u32,
@@ -151,15 +151,36 @@ fn render_defaults() -> RenderConfig {
     RenderConfig::default()
 }
 
-fn grid(g: Grid) -> [f64; 3] {
-    [g.from_deg, g.to_deg, g.step_deg]
+/// An angle grid on the command line: `FROM,TO,STEP` in degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridArg(pub Grid);
+
+impl std::str::FromStr for GridArg {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let values: Vec<f64> = text
+            .split(',')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("a grid is FROM,TO,STEP in degrees: {e}"))?;
+        match values.as_slice() {
+            [from, to, step] => Ok(Self(Grid::new(*from, *to, *step))),
+            _ => Err(format!(
+                "a grid is FROM,TO,STEP in degrees, got {} value(s)",
+                values.len()
+            )),
+        }
+    }
 }
 
-/// A grid from three values parsed by clap (`num_args = 3` guarantees the count).
-fn grid_arg(values: &[f64]) -> anyhow::Result<Grid> {
-    match values {
-        [from, to, step] => Ok(Grid::new(*from, *to, *step)),
-        _ => anyhow::bail!("a grid takes FROM,TO,STEP"),
+impl std::fmt::Display for GridArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{},{},{}",
+            self.0.from_deg, self.0.to_deg, self.0.step_deg
+        )
     }
 }
 
@@ -197,10 +218,10 @@ impl SimulateSensorArgs {
             gain_e_per_dn: self.gain_e_per_dn,
             read_noise_dn: self.read_noise_dn,
         });
-        c.runs.imaging_alpha = grid_arg(&self.imaging_alpha_deg)?;
-        c.runs.imaging_beta = grid_arg(&self.imaging_beta_deg)?;
-        c.runs.inclinometer_beta = grid_arg(&self.inclinometer_beta_deg)?;
-        c.runs.inclinometer_gamma = grid_arg(&self.inclinometer_gamma_deg)?;
+        c.runs.imaging_alpha = self.imaging_alpha_deg.0;
+        c.runs.imaging_beta = self.imaging_beta_deg.0;
+        c.runs.inclinometer_beta = self.inclinometer_beta_deg.0;
+        c.runs.inclinometer_gamma = self.inclinometer_gamma_deg.0;
         c.runs.verification_count = self.verification_count;
         Ok(if self.noise_free { c.noise_free() } else { c })
     }

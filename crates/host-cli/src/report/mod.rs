@@ -16,6 +16,7 @@ use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::sensor::calibrate::SpotResidual;
 use crate::sensor::report::{CalibrationReport, VerificationReport, VerificationVariant};
 
 /// Image size of the residual-vector plot's frame, px (the paper's sensor).
@@ -29,10 +30,29 @@ fn plot_error<E: std::error::Error + Send + Sync + 'static>(
     move |e| anyhow::anyhow!("drawing {}: {e}", path.display())
 }
 
+/// The spot residuals the figures show: every imaging position's, with their RMS over the
+/// accepted ones, px.
+#[derive(Debug, Clone, Copy)]
+pub struct SpotResiduals<'a> {
+    /// Every imaging position's residual, rejected ones marked.
+    pub residuals: &'a [SpotResidual],
+    /// RMS over the accepted positions, px.
+    pub spot_rms_px: f64,
+}
+
+impl<'a> From<&'a CalibrationReport> for SpotResiduals<'a> {
+    fn from(report: &'a CalibrationReport) -> Self {
+        Self {
+            residuals: &report.residuals,
+            spot_rms_px: report.spot_rms_px,
+        }
+    }
+}
+
 /// Writes every figure into `dir` (created if needed) and returns their paths.
 pub fn write_plots(
     dir: &Path,
-    calibration: &CalibrationReport,
+    calibration: SpotResiduals<'_>,
     verification: &VerificationReport,
 ) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -56,7 +76,7 @@ pub fn write_plots(
 }
 
 /// The spot residual vectors over the image, magnified so the largest accepted one is ~60 px.
-fn spot_residuals(path: &Path, report: &CalibrationReport) -> anyhow::Result<()> {
+fn spot_residuals(path: &Path, report: SpotResiduals<'_>) -> anyhow::Result<()> {
     let largest = report
         .residuals
         .iter()
@@ -90,7 +110,7 @@ fn spot_residuals(path: &Path, report: &CalibrationReport) -> anyhow::Result<()>
         .y_desc("v [px]")
         .draw()
         .map_err(plot_error(path))?;
-    for r in &report.residuals {
+    for r in report.residuals {
         let colour = if r.rejected { RED } else { BLUE };
         let (du, dv) = if r.rejected {
             // A gross error would leave the image: draw its direction at the largest length.
@@ -115,7 +135,7 @@ fn spot_residuals(path: &Path, report: &CalibrationReport) -> anyhow::Result<()>
 }
 
 /// |residual| per imaging position, rejected positions in red.
-fn residuals_per_position(path: &Path, report: &CalibrationReport) -> anyhow::Result<()> {
+fn residuals_per_position(path: &Path, report: SpotResiduals<'_>) -> anyhow::Result<()> {
     let root = SVGBackend::new(path, (1000, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_error(path))?;
     let n = report.residuals.len().max(1) as f64;

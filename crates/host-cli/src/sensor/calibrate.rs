@@ -23,6 +23,7 @@ use tscal_core::so3;
 use crate::lm::{self, CovarianceError, Loss, Robust, SolveError};
 
 use super::beam::BeamCorrection;
+use super::file::CalibrationFile;
 use super::imaging::{ImagingParams, ImagingPoint, TANGENT_DIM};
 use super::imaging_problem::ImagingProblem;
 use super::inclinometer::{InclinometerFit, InclinometerFitError, calibrate_inclinometer};
@@ -320,7 +321,7 @@ pub fn calibrate(
     let residuals = spot_residuals(&points, &params, &rejected)?;
     let accepted: Vec<&SpotResidual> = residuals.iter().filter(|r| !r.rejected).collect();
     let n_accepted = accepted.len() as f64;
-    let rms_px = libm::sqrt(accepted.iter().map(|r| r.norm_px().powi(2)).sum::<f64>() / n_accepted);
+    let rms_px = accepted_rms_px(&residuals);
     let rms_angle_rad = libm::sqrt(
         accepted
             .iter()
@@ -405,6 +406,46 @@ fn check_imaging_sweep(run: &CalibrationRun) -> Result<(), CalibrationError> {
             distinct: alphas,
         }),
     }
+}
+
+/// The spot residuals of `run`'s imaging positions under a stored calibration, without
+/// refitting: its intrinsics, `c_from_r` and link (φ, Hz₀) in the model of [G] Eqs. 11–14, the
+/// positions the file records as rejected marked so. How well a calibration explains a dataset
+/// (its own, or a later one of the same sensor on the same bench).
+pub fn residuals_under(
+    run: &CalibrationRun,
+    file: &CalibrationFile,
+) -> Result<Vec<SpotResidual>, CalibrationError> {
+    let hz0 = file.bench.hz0_deg.to_radians();
+    let points: Vec<ImagingPoint> = run
+        .imaging
+        .iter()
+        .map(|o| ImagingPoint::new(o, hz0, BeamCorrection::FromStation))
+        .collect();
+    let params = ImagingParams {
+        phi: file.bench.phi_deg.to_radians(),
+        c_from_r: file.bench.c_from_r.to_matrix(),
+        intrinsics: file.intrinsics.to_intrinsics(),
+    };
+    let rejected: Vec<bool> = run
+        .imaging
+        .iter()
+        .map(|o| file.fit.imaging_rejected.contains(&o.id.index))
+        .collect();
+    spot_residuals(&points, &params, &rejected)
+}
+
+/// The RMS residual distance over the accepted positions, px (0 when none is accepted).
+pub fn accepted_rms_px(residuals: &[SpotResidual]) -> f64 {
+    let accepted: Vec<f64> = residuals
+        .iter()
+        .filter(|r| !r.rejected)
+        .map(|r| r.norm_px().powi(2))
+        .collect();
+    if accepted.is_empty() {
+        return 0.0;
+    }
+    libm::sqrt(accepted.iter().sum::<f64>() / accepted.len() as f64)
 }
 
 /// Residuals in px and degrees at `params` for every position.

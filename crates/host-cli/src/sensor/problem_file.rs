@@ -79,6 +79,8 @@ pub struct ProblemFile {
     pub solution: ProblemParams,
     /// The tool's σ of the tangent coordinates `[φ, ω_x, ω_y, ω_z, ax, ay, u0, v0, k1, k2]`.
     pub solution_sigma: Vec<f64>,
+    /// The tool's final cost `½ Σ r²` over the spot residuals in px (scipy's convention), px².
+    pub solution_cost_px2: f64,
     /// The inclinometer sweep.
     pub inclinometer: Vec<ProblemTilt>,
 }
@@ -129,6 +131,13 @@ pub fn problem_file(
         start: ProblemParams::new(&start.params),
         solution: ProblemParams::new(&solution.imaging.params),
         solution_sigma: solution.imaging.covariance.std_dev.clone(),
+        solution_cost_px2: 0.5
+            * solution
+                .imaging
+                .residuals
+                .iter()
+                .map(|r| r.du_px * r.du_px + r.dv_px * r.dv_px)
+                .sum::<f64>(),
         inclinometer,
     })
 }
