@@ -125,8 +125,9 @@ impl Station {
     ///
     /// Rotation about the vertical axis keeps a point's height along the axis and its distance
     /// from it, so φ is a root of a scalar function (the beam's distance from the axis at the
-    /// target's height, minus the target's) found by scanning and bisection, and θ then follows
-    /// in closed form. Valid for any station; a beam perpendicular to the vertical axis at the
+    /// target's height, minus the target's) found by scanning and bisection — or, where the
+    /// beam's sweep is tangent to the target's cylinder and the function touches zero without
+    /// changing sign within a scan step, at its extremum — and θ then follows in closed form. Valid for any station; a beam perpendicular to the vertical axis at the
     /// root (height constant along it) is handled by the sign-free form below.
     pub fn aim(&self, target_mm: &Vector3<f64>) -> Result<Angles, AimError> {
         const SCAN_STEPS: usize = 1440;
@@ -147,26 +148,41 @@ impl Station {
             (perp(p) * a + perp(d) * b).norm_squared() - a * a * target_perp.norm_squared()
         };
         let mut best: Option<Angles> = None;
-        let step = std::f64::consts::TAU / SCAN_STEPS as f64;
-        let mut lo = -std::f64::consts::PI;
-        let mut g_lo = g(lo);
-        for k in 1..=SCAN_STEPS {
-            let hi = -std::f64::consts::PI + step * k as f64;
-            let g_hi = g(hi);
-            if g_lo.signum() != g_hi.signum() || g_hi == 0.0 {
-                let phi = bisect(&g, lo, hi, g_lo);
-                if let Some(angles) = self.theta_for(phi, target_mm) {
-                    let better = best.is_none_or(|b| {
-                        (angles.phi_rad.abs(), angles.theta_rad.abs())
-                            < (b.phi_rad.abs(), b.theta_rad.abs())
-                    });
-                    if better {
-                        best = Some(angles);
-                    }
+        let mut consider = |phi: f64| {
+            if let Some(angles) = self.theta_for(phi, target_mm) {
+                let better = best.is_none_or(|b| {
+                    (angles.phi_rad.abs(), angles.theta_rad.abs())
+                        < (b.phi_rad.abs(), b.theta_rad.abs())
+                });
+                if better {
+                    best = Some(angles);
                 }
             }
-            lo = hi;
-            g_lo = g_hi;
+        };
+        let step = std::f64::consts::TAU / SCAN_STEPS as f64;
+        let at = |k: usize| -std::f64::consts::PI + step * k as f64;
+        let (mut g_before, mut g_lo) = (f64::NAN, g(at(0)));
+        for k in 1..=SCAN_STEPS {
+            let (lo, hi) = (at(k - 1), at(k));
+            let g_hi = g(hi);
+            if g_lo.signum() != g_hi.signum() || g_hi == 0.0 {
+                consider(bisect(&g, lo, hi, g_lo));
+            } else if k >= 2 && (g_lo - g_before) * (g_hi - g_lo) < 0.0 {
+                // G turned back between at(k − 2) and hi without changing sign: near a tangency
+                // of the beam's sweep to the target's cylinder two roots can lie within a scan
+                // step of each other (or coincide). Find G's extremum: beyond zero, it splits
+                // the interval into two bracketed roots; at zero (rounding), it is the root.
+                let sign = g_lo.signum();
+                let (before, turn) = (at(k - 2), golden_min(&|phi| sign * g(phi), at(k - 2), hi));
+                let g_turn = g(turn);
+                if g_turn.signum() == sign && g_turn != 0.0 {
+                    consider(turn);
+                } else {
+                    consider(bisect(&g, before, turn, g_before));
+                    consider(bisect(&g, turn, hi, g_turn));
+                }
+            }
+            (g_before, g_lo) = (g_lo, g_hi);
         }
         best.ok_or(AimError::Unreachable)
     }
@@ -232,6 +248,28 @@ impl Station {
 }
 
 /// Bisection of a sign change of `f` on `[lo, hi]` (`f_lo = f(lo)`) to the resolution of f64.
+/// The minimiser of a unimodal `f` on `[lo, hi]` by golden-section search, to rounding.
+fn golden_min(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let ratio = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+    let (mut f_a, mut f_b) = (f(a), f(b));
+    for _ in 0..200 {
+        if !(lo < a && a < b && b < hi) {
+            break;
+        }
+        if f_a < f_b {
+            (hi, b, f_b) = (b, a, f_a);
+            a = hi - ratio * (hi - lo);
+            f_a = f(a);
+        } else {
+            (lo, a, f_a) = (a, b, f_b);
+            b = lo + ratio * (hi - lo);
+            f_b = f(b);
+        }
+    }
+    if f_a < f_b { a } else { b }
+}
+
 fn bisect(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, mut f_lo: f64) -> f64 {
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
@@ -369,6 +407,41 @@ pub(crate) mod tests {
             prop_assert!(same_line(&back.horizontal, &station.horizontal, 1e-15));
             prop_assert!(same_line(&back.sight, &station.sight, 1e-15));
         }
+    }
+
+    #[test]
+    fn a_target_where_the_sweep_is_nearly_tangent_is_reached() {
+        // A skewed station (proptest's find) whose two aims at this target lie 0.05° apart, well
+        // inside one scan step: the scan sees no sign change, only G's dip below zero.
+        let line = |point_mm: [f64; 3], direction: [f64; 3]| {
+            Line::new(
+                Vector3::from(point_mm),
+                Unit::new_normalize(Vector3::from(direction)),
+            )
+        };
+        let station = Station {
+            vertical: line(
+                [104.0229602802843, 34.77996363047007, -295.92652030696325],
+                [0.10625895697358491, 0.24159202866784224, 0.9645425474011202],
+            ),
+            horizontal: line(
+                [-200.00701383243668, -130.39034202074905, -93.79112246420443],
+                [0.9424701996201027, 0.08715845687024129, 0.32272794459736825],
+            ),
+            sight: line(
+                [-129.88301333816466, -287.86044016413865, 191.67592588598146],
+                [0.10173760463187685, 0.9740891006063084, -0.2019898113365155],
+            ),
+        };
+        let truth = Angles {
+            theta_rad: 0.0,
+            phi_rad: 1.0477865693465345,
+        };
+        let sight = station.sight_line(truth);
+        let target = sight.point_mm + sight.direction.into_inner() * 1026.9944386797101;
+        let aimed = station.sight_line(station.aim(&target).expect("reachable"));
+        assert!(aimed.distance_to(&target) < 1e-9);
+        assert!(aimed.station_of(&target) > 0.0);
     }
 
     #[test]
