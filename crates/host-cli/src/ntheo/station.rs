@@ -175,7 +175,7 @@ impl Station {
                 let sign = g_lo.signum();
                 let (before, turn) = (at(k - 2), golden_min(&|phi| sign * g(phi), at(k - 2), hi));
                 let g_turn = g(turn);
-                if g_turn.signum() == sign && g_turn != 0.0 {
+                if sign * g_turn > 0.0 {
                     consider(turn);
                 } else {
                     consider(bisect(&g, before, turn, g_before));
