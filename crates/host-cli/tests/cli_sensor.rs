@@ -241,14 +241,19 @@ fn report_writes_the_figures() {
         &plots.display().to_string(),
     ]);
     for name in [
-        "spot_residuals.svg",
-        "residuals_per_position.svg",
-        "fig7_calibrated.svg",
-        "fig8_ideal_nominal_link.svg",
-        "fig8_ideal_fitted_link.svg",
+        "spot_residuals",
+        "residuals_per_position",
+        "fig7_calibrated",
+        "fig8_ideal_nominal_link",
+        "fig8_ideal_fitted_link",
     ] {
-        let svg = std::fs::read_to_string(plots.join(name)).expect("figure written");
+        let svg = std::fs::read_to_string(plots.join(format!("{name}.svg"))).expect("SVG written");
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{name}");
+        let png = std::fs::read(plots.join(format!("{name}.png"))).expect("PNG written");
+        assert!(
+            png.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{name}.png signature"
+        );
     }
 }
 
@@ -284,5 +289,5 @@ fn report_takes_a_stored_calibration() {
         report["verification"]["variants"].as_array().map(Vec::len),
         Some(3)
     );
-    assert_eq!(report["plots"].as_array().map(Vec::len), Some(5));
+    assert_eq!(report["plots"].as_array().map(Vec::len), Some(10));
 }

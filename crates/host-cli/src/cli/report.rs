@@ -17,7 +17,7 @@ use crate::sensor::verify::verify_variants;
 ///
 /// Calibrates the dataset (as `tscal calibrate sensor` does, without writing a calibration
 /// file), or with `--calibration` takes a stored one as it is; verifies it at the dataset's
-/// verification positions, prints the reports and writes the figures as SVG: spot residual
+/// verification positions, prints the reports and writes the figures as SVG and PNG: spot residual
 /// vectors over the image, residual per position, and the yaw, pitch, roll deviations per
 /// verification position for the calibration and for the ideal parameters ([G] Figs. 7–8).
 #[derive(Debug, Clone, clap::Args)]

@@ -1,4 +1,5 @@
-//! Figures for the sensor calibration and verification (SVG, through plotters):
+//! Figures for the sensor calibration and verification, each as `NAME.svg` and `NAME.png`
+//! (through plotters; text in Noto Sans from the `notosans` crate, so no system font is needed):
 //!
 //! - `spot_residuals.svg`: the spot residual vectors over the image (magnified), rejected
 //!   positions in red;
@@ -6,9 +7,6 @@
 //! - `fig7_calibrated.svg`, `fig8_ideal_fitted_link.svg`, `fig8_ideal_nominal_link.svg`: the
 //!   yaw, pitch and roll deviations per verification position for each labelled variant, as
 //!   [G] Figs. 7–8.
-//!
-//! PNG is not written: plotters' bitmap backend needs a font rasteriser (`ttf` with system
-//! font libraries, or `ab_glyph` with a bundled font file) to draw any text.
 
 use std::path::{Path, PathBuf};
 
@@ -21,8 +19,6 @@ use crate::sensor::report::{CalibrationReport, VerificationReport, VerificationV
 
 /// Image size of the residual-vector plot's frame, px (the paper's sensor).
 const IMAGE_SIZE_PX: (f64, f64) = (1280.0, 1024.0);
-
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
 fn plot_error<E: std::error::Error + Send + Sync + 'static>(
     path: &Path,
@@ -56,27 +52,131 @@ pub fn write_plots(
     verification: &VerificationReport,
 ) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    register_font()?;
     let mut written = Vec::new();
-    let path = dir.join("spot_residuals.svg");
-    spot_residuals(&path, calibration)?;
-    written.push(path);
-    let path = dir.join("residuals_per_position.svg");
-    residuals_per_position(&path, calibration)?;
-    written.push(path);
+    written.extend(write_both(
+        dir,
+        "spot_residuals",
+        &SpotResidualFigure(calibration),
+    )?);
+    written.extend(write_both(
+        dir,
+        "residuals_per_position",
+        &PerPositionFigure(calibration),
+    )?);
     for (variant, name) in verification.variants.iter().zip([
-        "fig7_calibrated.svg",
-        "fig8_ideal_nominal_link.svg",
-        "fig8_ideal_fitted_link.svg",
+        "fig7_calibrated",
+        "fig8_ideal_nominal_link",
+        "fig8_ideal_fitted_link",
     ]) {
-        let path = dir.join(name);
-        deviations(&path, variant)?;
-        written.push(path);
+        written.extend(write_both(dir, name, &DeviationFigure(variant))?);
     }
     Ok(written)
 }
 
+/// Makes Noto Sans the figures' "sans-serif" (once per process).
+fn register_font() -> anyhow::Result<()> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, notosans::REGULAR_TTF)
+            .is_ok()
+    });
+    anyhow::ensure!(ok, "the bundled Noto Sans font could not be loaded");
+    Ok(())
+}
+
+/// A figure that draws on any plotters backend.
+trait Figure {
+    /// Its size, px.
+    const SIZE: (u32, u32);
+    /// Draws it on `root`; `path` names the file in errors.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+struct SpotResidualFigure<'a>(SpotResiduals<'a>);
+struct PerPositionFigure<'a>(SpotResiduals<'a>);
+struct DeviationFigure<'a>(&'a VerificationVariant);
+
+impl Figure for SpotResidualFigure<'_> {
+    const SIZE: (u32, u32) = (1000, 850);
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        spot_residuals(root, path, self.0)
+    }
+}
+
+impl Figure for PerPositionFigure<'_> {
+    const SIZE: (u32, u32) = (1000, 500);
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        residuals_per_position(root, path, self.0)
+    }
+}
+
+impl Figure for DeviationFigure<'_> {
+    const SIZE: (u32, u32) = (1000, 600);
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        deviations(root, path, self.0)
+    }
+}
+
+/// Draws `figure` as `dir/NAME.svg` and as `dir/NAME.png` (RGB, 8 bits, through `png`).
+fn write_both<F: Figure>(dir: &Path, name: &str, figure: &F) -> anyhow::Result<[PathBuf; 2]> {
+    let svg = dir.join(format!("{name}.svg"));
+    figure.draw(SVGBackend::new(&svg, F::SIZE).into_drawing_area(), &svg)?;
+    let png = dir.join(format!("{name}.png"));
+    let (width, height) = F::SIZE;
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    figure.draw(
+        BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area(),
+        &png,
+    )?;
+    let file =
+        std::fs::File::create(&png).with_context(|| format!("creating {}", png.display()))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder
+        .write_header()
+        .and_then(|mut writer| writer.write_image_data(&pixels))
+        .with_context(|| format!("writing {}", png.display()))?;
+    Ok([svg, png])
+}
+
 /// The spot residual vectors over the image, magnified so the largest accepted one is ~60 px.
-fn spot_residuals(path: &Path, report: SpotResiduals<'_>) -> anyhow::Result<()> {
+fn spot_residuals<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+    report: SpotResiduals<'_>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let largest = report
         .residuals
         .iter()
@@ -88,7 +188,6 @@ fn spot_residuals(path: &Path, report: SpotResiduals<'_>) -> anyhow::Result<()> 
     } else {
         1.0
     };
-    let root = SVGBackend::new(path, (1000, 850)).into_drawing_area();
     let fail = plot_error(path);
     root.fill(&WHITE).map_err(plot_error(path))?;
     let mut chart = ChartBuilder::on(&root)
@@ -135,8 +234,14 @@ fn spot_residuals(path: &Path, report: SpotResiduals<'_>) -> anyhow::Result<()> 
 }
 
 /// |residual| per imaging position, rejected positions in red.
-fn residuals_per_position(path: &Path, report: SpotResiduals<'_>) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, (1000, 500)).into_drawing_area();
+fn residuals_per_position<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+    report: SpotResiduals<'_>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     root.fill(&WHITE).map_err(plot_error(path))?;
     let n = report.residuals.len().max(1) as f64;
     let top = report
@@ -175,8 +280,14 @@ fn residuals_per_position(path: &Path, report: SpotResiduals<'_>) -> anyhow::Res
 }
 
 /// Yaw, pitch, roll deviations per verification position ([G] Figs. 7–8).
-fn deviations(path: &Path, variant: &VerificationVariant) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, (1000, 600)).into_drawing_area();
+fn deviations<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+    variant: &VerificationVariant,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     root.fill(&WHITE).map_err(plot_error(path))?;
     let n = variant.positions.len().max(1) as f64;
     let largest = variant
@@ -198,14 +309,17 @@ fn deviations(path: &Path, variant: &VerificationVariant) -> anyhow::Result<()> 
     Ok(())
 }
 
-fn draw_deviation_chart(
-    root: &Area<'_>,
+fn draw_deviation_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     path: &Path,
     title: &str,
     n: f64,
     largest: f64,
     variant: &VerificationVariant,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 20))
         .margin(15)
