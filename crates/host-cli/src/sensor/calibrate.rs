@@ -27,7 +27,7 @@ use super::file::CalibrationFile;
 use super::imaging::{ImagingParams, ImagingPoint, TANGENT_DIM};
 use super::imaging_problem::ImagingProblem;
 use super::inclinometer::{InclinometerFit, InclinometerFitError, calibrate_inclinometer};
-use super::initial::{StartError, closed_form_start};
+use super::initial::{Start, StartError, closed_form_start};
 use super::run::{CalibrationRun, PositionId};
 
 /// How gross spot errors are treated.
@@ -264,17 +264,7 @@ pub fn calibrate(
     options: &CalibrationOptions,
 ) -> Result<Calibration, CalibrationError> {
     check_imaging_sweep(run)?;
-    let hz0 = run.station_at_default.hz;
-    let points: Vec<ImagingPoint> = run
-        .imaging
-        .iter()
-        .map(|o| ImagingPoint::new(o, hz0, options.beam_correction))
-        .collect();
-    let start = closed_form_start(
-        &points,
-        run.design.ideal_intrinsics(),
-        &run.design.nominal_c_from_r,
-    )?;
+    let (points, start) = imaging_start(run, options.beam_correction)?;
     let spot_sigma_px = run.accuracy.spot_sigma_px.max(NOISE_FREE_SPOT_SIGMA_PX);
     let sigma_block = spot_sigma_px * core::f64::consts::SQRT_2;
 
@@ -362,7 +352,7 @@ pub fn calibrate(
             c_from_r: params.c_from_r,
             i_from_r: inclinometer.i_from_r,
             phi_rad: params.phi,
-            hz0_rad: hz0,
+            hz0_rad: run.station_at_default.hz,
         },
         inclinometer_range_rad: run.design.inclinometer_range_rad,
         imaging,
@@ -373,6 +363,26 @@ pub fn calibrate(
 }
 
 /// Refuses imaging sweeps that cannot determine the model (before any fitting).
+/// The imaging positions of `run` as the LM sees them (the beam corrected by `correction`, the
+/// deviations taken from the default pose's reading) and the closed-form start from them.
+pub(crate) fn imaging_start(
+    run: &CalibrationRun,
+    correction: BeamCorrection,
+) -> Result<(Vec<ImagingPoint>, Start), CalibrationError> {
+    let hz0 = run.station_at_default.hz;
+    let points: Vec<ImagingPoint> = run
+        .imaging
+        .iter()
+        .map(|o| ImagingPoint::new(o, hz0, correction))
+        .collect();
+    let start = closed_form_start(
+        &points,
+        run.design.ideal_intrinsics(),
+        &run.design.nominal_c_from_r,
+    )?;
+    Ok((points, start))
+}
+
 fn check_imaging_sweep(run: &CalibrationRun) -> Result<(), CalibrationError> {
     if run.imaging.len() < TANGENT_DIM {
         return Err(CalibrationError::TooFewPositions {

@@ -11,9 +11,8 @@ use tscal_core::table::up_in_table;
 use tscal_dataset::RotationRows;
 
 use super::beam::BeamCorrection;
-use super::calibrate::{Calibration, CalibrationError};
-use super::imaging::{ImagingParams, ImagingPoint};
-use super::initial::closed_form_start;
+use super::calibrate::{Calibration, CalibrationError, imaging_start};
+use super::imaging::ImagingParams;
 use super::run::CalibrationRun;
 
 /// The `format` field.
@@ -90,17 +89,7 @@ pub fn problem_file(
     run: &CalibrationRun,
     solution: &Calibration,
 ) -> Result<ProblemFile, CalibrationError> {
-    let hz0 = run.station_at_default.hz;
-    let points: Vec<ImagingPoint> = run
-        .imaging
-        .iter()
-        .map(|o| ImagingPoint::new(o, hz0, BeamCorrection::FromStation))
-        .collect();
-    let start = closed_form_start(
-        &points,
-        run.design.ideal_intrinsics(),
-        &run.design.nominal_c_from_r,
-    )?;
+    let (points, start) = imaging_start(run, BeamCorrection::FromStation)?;
     let instrument = tscal_core::inclinometer::Inclinometer {
         range_rad: run.design.inclinometer_range_rad,
     };
