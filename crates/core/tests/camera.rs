@@ -215,8 +215,10 @@ proptest! {
         let unprojector = Unprojector::new(&cam).unwrap();
         let mut beams = vec![Err(UnprojectError::NotFinite); pixels.len() + spare];
         prop_assert_eq!(unprojector.unproject_many(&pixels, &mut beams), pixels.len());
+        // Compared as bits: `==` would take -0.0 for 0.0.
+        let bits = |beam: Result<Vector3<f64>, UnprojectError>| beam.map(|b| b.map(f64::to_bits));
         for (pixel, beam) in pixels.iter().zip(&beams) {
-            prop_assert_eq!(*beam, unprojector.unproject(*pixel));
+            prop_assert_eq!(bits(*beam), bits(unprojector.unproject(*pixel)));
         }
         // The shorter slice bounds the work.
         let mut short = vec![Err(UnprojectError::NotFinite); pixels.len() / 2];
