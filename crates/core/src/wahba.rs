@@ -89,7 +89,7 @@ fn unit(obs: &VectorObservation, index: usize) -> Result<VectorObservation, Wahb
 }
 
 /// `v / |v|`, or `None` for a zero or non-finite vector. One division (a reciprocal) rather than
-/// three: the closed form's time is mostly its chain of square roots and divisions.
+/// three.
 fn unit_vector(v: &Vector3<f64>) -> Option<Vector3<f64>> {
     let norm_squared = v.norm_squared();
     // Also false for NaN and for an infinite component (norm² = ∞).
@@ -175,6 +175,10 @@ pub struct ClosedFormPath {
 /// c < 1 the reference frame is first rotated by 180° about the coordinate axis that makes c
 /// largest (one always gives c ≥ 1), solved there, and rotated back: exact, no fallback.
 /// Fails when either pair of vectors is parallel.
+///
+/// The loss is the optimum's own (Markley & Crassidis 2014, the two-observation case): `a1 + a2 − λmax` with
+/// `λmax² = a1² + a2² + 2 a1 a2 cos(θb − θr)`, θb and θr the angles between the two
+/// observations in each frame, evaluated without cancellation (see [`two_vector_loss`]).
 pub fn solve_two(
     first: &VectorObservation,
     second: &VectorObservation,
@@ -183,40 +187,98 @@ pub fn solve_two(
 }
 
 /// [`solve_two`], also returning which branch of the formula was taken.
+///
+/// Works on the vectors as given, not normalised: each unit vector the formula names is its
+/// vector times a reciprocal length folded into a scalar (`a1 b̂1×r̂1 = a1/(|b1||r1|) · b1×r1`),
+/// so no product waits for a normalisation, four roots and divisions of the eight a
+/// normalisation costs are saved, and fewer vectors are live at once (the solve is short enough
+/// that register spills showed in its time).
 pub fn solve_two_with_path(
     first: &VectorObservation,
     second: &VectorObservation,
 ) -> Result<(WahbaSolution, ClosedFormPath), WahbaError> {
-    let o1 = unit(first, 0)?;
-    let o2 = unit(second, 1)?;
-    let (b_cross, b_scale) =
-        plane_normal([&first.in_ref, &second.in_ref], [&o1.in_ref, &o2.in_ref]);
-    let (r_cross, r_scale) = plane_normal(
-        [&first.in_body, &second.in_body],
-        [&o1.in_body, &o2.in_body],
+    if usable_as_given(first) && usable_as_given(second) {
+        closed_form(first, second)
+    } else {
+        closed_form_normalised(first, second)
+    }
+}
+
+/// Squared lengths inside which the closed form uses a vector as given: the product of four of
+/// them stays inside the normal range of `f64`.
+const RAW_LENGTH_SQ: core::ops::RangeInclusive<f64> = 1e-75..=1e75;
+
+/// Whether an observation can go into [`closed_form`] as it is: a positive finite weight and
+/// both squared lengths in [`RAW_LENGTH_SQ`] (which also excludes zero, NaN and ∞).
+#[inline(always)]
+fn usable_as_given(obs: &VectorObservation) -> bool {
+    obs.weight.is_finite()
+        && obs.weight > 0.0
+        && RAW_LENGTH_SQ.contains(&obs.in_ref.norm_squared())
+        && RAW_LENGTH_SQ.contains(&obs.in_body.norm_squared())
+}
+
+/// [`solve_two_with_path`]'s rare path: each observation validated ([`unit`]'s errors) and
+/// normalised, then the same closed form. Out of line, so that the common path stays short.
+#[cold]
+#[inline(never)]
+fn closed_form_normalised(
+    first: &VectorObservation,
+    second: &VectorObservation,
+) -> Result<(WahbaSolution, ClosedFormPath), WahbaError> {
+    closed_form(&unit(first, 0)?, &unit(second, 1)?)
+}
+
+/// Markley 2002's formula on two valid observations whose lengths are in [`RAW_LENGTH_SQ`].
+#[inline(always)]
+fn closed_form(
+    first: &VectorObservation,
+    second: &VectorObservation,
+) -> Result<(WahbaSolution, ClosedFormPath), WahbaError> {
+    let (b1, b2, r1, r2) = (
+        &first.in_ref,
+        &second.in_ref,
+        &first.in_body,
+        &second.in_body,
     );
-    let (b_norm_squared, r_norm_squared) = (b_cross.norm_squared(), r_cross.norm_squared());
-    // |b̂1 × b̂2|² = |b1 × b2|² / (|b1|² |b2|²), compared without dividing.
+    let (a1, a2) = (first.weight, second.weight);
+    let (b1_sq, b2_sq, r1_sq, r2_sq) = (
+        b1.norm_squared(),
+        b2.norm_squared(),
+        r1.norm_squared(),
+        r2.norm_squared(),
+    );
+    let (b_cross, r_cross) = (b1.cross(b2), r1.cross(r2));
+    let (b_cross_sq, r_cross_sq) = (b_cross.norm_squared(), r_cross.norm_squared());
+    // |b1 × b2|² / (|b1|² |b2|²) is the squared sine of the angle between b1 and b2.
+    let (b_scale, r_scale) = (b1_sq * b2_sq, r1_sq * r2_sq);
     let parallel_squared = PARALLEL_SINE * PARALLEL_SINE;
-    if b_norm_squared < parallel_squared * b_scale || r_norm_squared < parallel_squared * r_scale {
+    if b_cross_sq < parallel_squared * b_scale || r_cross_sq < parallel_squared * r_scale {
         return Err(WahbaError::ParallelObservations);
     }
-    // Both reciprocal roots are independent: they overlap in the pipeline.
-    let r3 = r_cross * (1.0 / libm::sqrt(r_norm_squared));
-    let b3 = b_cross * (1.0 / libm::sqrt(b_norm_squared));
-    let (axis, c) = rereference_axis(&b3, &r3);
+    let (b_cross_len, r_cross_len) = (libm::sqrt(b_cross_sq), libm::sqrt(r_cross_sq));
+    // The loss's ingredients (see [`two_vector_loss`]), taken before the flip.
+    let (dot_b, dot_r) = (b1.dot(b2), r1.dot(r2));
+    let lengths = libm::sqrt(b_scale * r_scale);
+    // The flip is chosen on the raw normals (its criterion is invariant to their lengths), in
+    // parallel with their roots; everything after it sees the re-referenced b's.
+    let (axis, flipped_dot) = rereference_axis(&b_cross, &r_cross);
     let signs = Vector3::from(FLIP_SIGNS[axis]);
-    let b3 = b3.component_mul(&signs);
-    let (b1, b2) = (
-        o1.in_ref.component_mul(&signs),
-        o2.in_ref.component_mul(&signs),
+    let (b1, b2, b_cross) = (
+        b1.component_mul(&signs),
+        b2.component_mul(&signs),
+        b_cross.component_mul(&signs),
     );
-    let (r1, r2) = (o1.in_body, o2.in_body);
-    let (a1, a2) = (o1.weight, o2.weight);
-    let s = a1 * b1.cross(&r1) + a2 * b2.cross(&r2);
-    let b3_x_r3 = b3.cross(&r3);
-    let b3_p_r3 = b3 + r3;
-    let alpha = c * (a1 * b1.dot(&r1) + a2 * b2.dot(&r2)) + b3_x_r3.dot(&s);
+    let (inv_b_len, inv_r_len) = (1.0 / b_cross_len, 1.0 / r_cross_len);
+    let inv_normals = inv_b_len * inv_r_len;
+    let c = 1.0 + flipped_dot * inv_normals;
+    // a/(|b||r|): the weight with the observation's lengths folded in.
+    let k1 = a1 / libm::sqrt(b1_sq * r1_sq);
+    let k2 = a2 / libm::sqrt(b2_sq * r2_sq);
+    let s = k1 * b1.cross(r1) + k2 * b2.cross(r2);
+    let b3_x_r3 = b_cross.cross(&r_cross) * inv_normals;
+    let b3_p_r3 = b_cross * inv_b_len + r_cross * inv_r_len;
+    let alpha = c * (k1 * b1.dot(r1) + k2 * b2.dot(r2)) + b3_x_r3.dot(&s);
     let beta = b3_p_r3.dot(&s);
     // sqrt of the sum rather than hypot: α, β are bounded by the weights, and hypot is slow.
     let gamma = libm::sqrt(alpha * alpha + beta * beta);
@@ -232,12 +294,20 @@ pub fn solve_two_with_path(
     let v = m * b3_x_r3 + n * b3_p_r3;
     // |q|² = 2c (m² + n²) = 4 c γ (γ + |α|) in either branch (b3×r3 ⟂ b3+r3, |b3×r3|² =
     // (2 − c) c, |b3+r3|² = 2c): known before q is, so the division is off the critical path.
+    // b' = F b with F the flip: A' = F A, so A = F A' (F is its own inverse): row k of A is
+    // row k of A' times the flip's sign, folded into the scale.
     let inv_norm_squared = 1.0 / (4.0 * c * gamma * (gamma + alpha.abs()));
-    let rereferenced = attitude_matrix(&Vector4::new(v.x, v.y, v.z, m * c), inv_norm_squared);
-    // b' = F b with F the flip: A' = F A, so A = F A' (F is its own inverse).
-    let ref_from_body = Matrix3::from_fn(|row, col| signs[row] * rereferenced[(row, col)]);
-    let rereferenced_about = (axis < NO_FLIP).then_some(axis);
-    let loss = loss_of(&ref_from_body, &[o1, o2]);
+    let ref_from_body = attitude_matrix(
+        &Vector4::new(v.x, v.y, v.z, m * c),
+        &(signs * inv_norm_squared),
+    );
+    let loss = two_vector_loss(
+        [a1, a2],
+        [dot_b, b_cross_len],
+        [dot_r, r_cross_len],
+        lengths,
+        [gamma, c],
+    );
     Ok((
         WahbaSolution {
             ref_from_body,
@@ -245,24 +315,41 @@ pub fn solve_two_with_path(
         },
         ClosedFormPath {
             alpha_non_negative: alpha >= 0.0,
-            rereferenced_about,
+            rereferenced_about: (axis < NO_FLIP).then_some(axis),
         },
     ))
 }
 
-/// The normal `v1 × v2` of the plane of two directions, and `|v1|² |v2|²`, the squared length
-/// it has when the two are perpendicular (so `|v1 × v2|² / scale` is the squared sine of their
-/// angle). Taken from the `raw` vectors whenever their lengths keep it far from overflow and
-/// underflow: the cross product then need not wait for the normalisation (the closed form is one
-/// chain of roots and divisions, and this takes one root and one division off it); otherwise
-/// from the `unit` vectors, with scale 1.
-fn plane_normal(raw: [&Vector3<f64>; 2], unit: [&Vector3<f64>; 2]) -> (Vector3<f64>, f64) {
-    let scale = raw[0].norm_squared() * raw[1].norm_squared();
-    if (1e-150..=1e150).contains(&scale) {
-        (raw[0].cross(raw[1]), scale)
+/// The loss `½ Σ aᵢ |b̂ᵢ − A r̂ᵢ|²` at the optimum of a two-observation problem, without
+/// cancellation. It is `a1 + a2 − λmax` with `λmax² = (a1 + a2)² − 2 a1 a2 (1 − cos Δ)`,
+/// Δ = θb − θr (Markley & Crassidis 2014, the two-observation case), so `a1 + a2 − λmax = 2 a1 a2 (1 − cos Δ) /
+/// (a1 + a2 + λmax)`; and λmax = γ / c of the closed form (the quaternion's normalisation;
+/// invariant to the re-referencing flip), so no root is needed. The proptest
+/// `closed_form_loss_is_the_loss_at_its_rotation` checks it against the loss evaluated at the
+/// returned rotation.
+/// `ref_pair` and `body_pair` are `[v1·v2, |v1 × v2|]` of each frame's (unnormalised) vectors and
+/// `lengths` the product of the four lengths, so that `cos Δ = (P_b P_r + S_b S_r) / lengths`; for
+/// |Δ| < 90° `1 − cos Δ = sin² Δ / (1 + cos Δ)` with `sin Δ = (S_b P_r − P_b S_r) / lengths`.
+/// One division in all.
+fn two_vector_loss(
+    weights: [f64; 2],
+    ref_pair: [f64; 2],
+    body_pair: [f64; 2],
+    lengths: f64,
+    [gamma, c]: [f64; 2],
+) -> f64 {
+    let [a1, a2] = weights;
+    let ([dot_b, sin_b], [dot_r, sin_r]) = (ref_pair, body_pair);
+    let cos_delta = dot_b * dot_r + sin_b * sin_r;
+    let sin_delta = sin_b * dot_r - dot_b * sin_r;
+    // 1 − cos Δ = numerator / denominator.
+    let (numerator, denominator) = if cos_delta > 0.0 {
+        (sin_delta * sin_delta, lengths * (lengths + cos_delta))
     } else {
-        (unit[0].cross(unit[1]), 1.0)
-    }
+        (lengths - cos_delta, lengths)
+    };
+    // 2 a1 a2 (1 − cos Δ) / (a1 + a2 + γ/c), multiplied through by c.
+    2.0 * a1 * a2 * numerator * c / (denominator * ((a1 + a2) * c + gamma))
 }
 
 /// Index into [`FLIP_SIGNS`] for "no re-referencing".
@@ -276,22 +363,23 @@ const FLIP_SIGNS: [[f64; 3]; 4] = [
     [1.0, 1.0, 1.0],
 ];
 
-/// Which 180° re-referencing the closed form needs, and its `c = 1 + b3·r3` after it.
+/// Which 180° re-referencing the closed form needs, and `F b_n · r_n` after it, for the plane
+/// normals `b_n`, `r_n` (any lengths) and F the flip: `c = 1 + F b_n · r_n / (|b_n| |r_n|)`.
 ///
-/// `c` is used as is when it is ≥ 1; otherwise the coordinate axis whose flip makes it largest
-/// is taken (one always gives c > 1: flipping axis k gives `1 − b3·r3 + 2 b3ₖ r3ₖ`, and the three
-/// sum to `3 − b3·r3 > 3` when `b3·r3 < 0`). Selects rather than branches, as the need is random
-/// from solve to solve.
-fn rereference_axis(b3: &Vector3<f64>, r3: &Vector3<f64>) -> (usize, f64) {
-    let unflipped = 1.0 + b3.dot(r3);
-    let (mut axis, mut c) = (NO_FLIP, unflipped);
+/// No flip when `b_n · r_n ≥ 0` (c ≥ 1); otherwise the coordinate axis whose flip makes c
+/// largest (one always gives c > 1: flipping axis k gives `c = 1 − b3·r3 + 2 b3ₖ r3ₖ`, and the
+/// three sum to `3 − b3·r3 > 3` when `b3·r3 < 0`). Selects rather than branches, as the need is
+/// random from solve to solve.
+fn rereference_axis(b_normal: &Vector3<f64>, r_normal: &Vector3<f64>) -> (usize, f64) {
+    let unflipped = b_normal.dot(r_normal);
+    let (mut axis, mut dot) = (NO_FLIP, unflipped);
     for candidate in 0..3 {
-        let flipped = 1.0 + flip(b3, candidate).dot(r3);
-        let better = unflipped < 1.0 && flipped > c;
+        let flipped = flip(b_normal, candidate).dot(r_normal);
+        let better = unflipped < 0.0 && flipped > dot;
         axis = if better { candidate } else { axis };
-        c = if better { flipped } else { c };
+        dot = if better { flipped } else { dot };
     }
-    (axis, c)
+    (axis, dot)
 }
 
 /// A vector rotated by 180° about coordinate axis `axis`: the other two components negated.
@@ -301,25 +389,26 @@ fn flip(v: &Vector3<f64>, axis: usize) -> Vector3<f64> {
     out
 }
 
-/// Markley's attitude matrix of the quaternion `[q_v; q4]` scaled to unit length:
-/// `A = ((q4² − |q_v|²) I + 2 q_v q_vᵀ − 2 q4 [q_v×]) · scale` with `scale = 1 / |q|²`. `q` is
-/// the closed form's unnormalised quaternion, whose squared length `4γ(γ ± α)c` is > 0 for
-/// non-parallel pairs.
-fn attitude_matrix(q: &Vector4<f64>, scale: f64) -> Matrix3<f64> {
+/// Markley's attitude matrix of the quaternion `[q_v; q4]` with row k scaled by `row_scale[k]`:
+/// `diag(row_scale) · ((q4² − |q_v|²) I + 2 q_v q_vᵀ − 2 q4 [q_v×])`. With every scale
+/// `±1 / |q|²` this is the rotation of the unnormalised quaternion, rows flipped; the closed
+/// form's `|q|² = 4γ(γ ± α)c` is > 0 for non-parallel pairs.
+fn attitude_matrix(q: &Vector4<f64>, row_scale: &Vector3<f64>) -> Matrix3<f64> {
     let (x, y, z, w) = (q.x, q.y, q.z, q.w);
     let (xx, yy, zz, ww) = (x * x, y * y, z * z, w * w);
     let (xy, xz, yz) = (x * y, x * z, y * z);
     let (wx, wy, wz) = (w * x, w * y, w * z);
     let diagonal = ww - xx - yy - zz;
+    let (s0, s1, s2) = (row_scale.x, row_scale.y, row_scale.z);
     Matrix3::new(
-        diagonal + 2.0 * xx,
-        2.0 * (xy + wz),
-        2.0 * (xz - wy),
-        2.0 * (xy - wz),
-        diagonal + 2.0 * yy,
-        2.0 * (yz + wx),
-        2.0 * (xz + wy),
-        2.0 * (yz - wx),
-        diagonal + 2.0 * zz,
-    ) * scale
+        (diagonal + 2.0 * xx) * s0,
+        2.0 * (xy + wz) * s0,
+        2.0 * (xz - wy) * s0,
+        2.0 * (xy - wz) * s1,
+        (diagonal + 2.0 * yy) * s1,
+        2.0 * (yz + wx) * s1,
+        2.0 * (xz + wy) * s2,
+        2.0 * (yz - wx) * s2,
+        (diagonal + 2.0 * zz) * s2,
+    )
 }

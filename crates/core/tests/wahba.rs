@@ -98,6 +98,30 @@ proptest! {
         prop_assert!((svd.ref_from_body.determinant() - 1.0).abs() < 1e-12);
     }
 
+    /// The closed form's loss is the optimum's analytic value (a1 + a2 − λmax without
+    /// cancellation); it must equal the loss evaluated directly at the rotation it returns, for
+    /// small and for large misfits (|θb − θr| past 90° takes the other branch of 1 − cos Δ).
+    #[test]
+    fn closed_form_loss_is_the_loss_at_its_rotation(
+        truth in rotation(), (r1, r2) in two_directions(), (n1, n2) in (direction(), direction()),
+        noise in prop_oneof![0.0..1e-4f64, 0.0..2.0f64], w1 in 0.01..100.0f64, w2 in 0.01..100.0f64,
+        (l1, l2, l3, l4) in (0.01..100.0f64, 0.01..100.0f64, 0.01..100.0f64, 0.01..100.0f64),
+    ) {
+        let (b1, b2) = (truth * r1 + n1 * noise, truth * r2 + n2 * noise);
+        prop_assume!(b1.cross(&b2).norm() > 1e-2 * b1.norm() * b2.norm());
+        let o1 = obs(b1 * l1, r1 * l2, w1);
+        let o2 = obs(b2 * l3, r2 * l4, w2);
+        let two = solve_two(&o1, &o2).unwrap();
+        let direct: f64 = [o1, o2].iter()
+            .map(|o| 0.5 * o.weight * (o.in_ref.normalize() - two.ref_from_body * o.in_body.normalize()).norm_squared())
+            .sum();
+        // Each residual vector e carries a rounding error of a few ε, so ½ Σ a|e|² carries
+        // ≈ Σ a|e|·ε ≤ ε √(2 loss Σ a): a bound absolute in √loss, not relative to the loss.
+        let tolerance = 16.0 * f64::EPSILON * (2.0 * direct * (w1 + w2)).sqrt() + 1e-12 * direct;
+        prop_assert!((two.loss - direct).abs() <= tolerance,
+            "closed form {:e}, direct {:e}", two.loss, direct);
+    }
+
     #[test]
     fn svd_invariants_hold_on_wahba_matrices(
         truth in rotation(), dirs in proptest::collection::vec(direction(), 2..6),
@@ -276,4 +300,14 @@ fn vector_length_is_not_a_weight() {
     )
     .unwrap();
     assert!(so3::angle_between(&unit.ref_from_body, &scaled.ref_from_body) < 1e-14);
+    // Lengths far outside the range the closed form uses as given (they are normalised first):
+    // the same attitude and loss, no overflow or underflow.
+    let extreme = solve_two(
+        &obs(b1 * 1e100, r1 * 1e-100, 1.0),
+        &obs(b2 * 1e-120, r2 * 1e140, 3.0),
+    )
+    .unwrap();
+    assert!(so3::angle_between(&unit.ref_from_body, &extreme.ref_from_body) < 1e-14);
+    assert!((unit.loss - extreme.loss).abs() <= 1e-12 * unit.loss);
+    assert!((unit.loss - scaled.loss).abs() <= 1e-12 * unit.loss);
 }
