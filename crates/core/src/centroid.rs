@@ -105,8 +105,7 @@ pub struct SpotQuality {
 ///
 /// Reads every sample once in the search pass, then only small windows. No allocation; the
 /// largest stack buffers are the search's strip of column levels (2 KiB for `u16`) and the ring
-/// statistics' 4 KiB of samples and differences with their two 512-byte histograms (for the
-/// largest, 65-px window).
+/// statistics' 3 KiB of samples and differences (for the largest, 65-px window).
 ///
 /// # Errors
 /// [`CentroidError::InvalidConfig`], [`CentroidError::ImageSmallerThanWindow`],
@@ -126,14 +125,15 @@ pub fn find_spot<S: Sample>(
             window_side_px,
         });
     }
-    let (candidates, len) = search(image).into_sorted();
-    let candidates = &candidates[..len];
+    // Brightest first; the spot's test stops at the first that passes, the second-spot test
+    // takes the rest.
+    let mut candidates = search(image);
     let mut brightest = None;
-    for (index, candidate) in candidates.iter().enumerate() {
-        let look = Look::at(image, candidate, config);
+    while let Some(candidate) = candidates.next() {
+        let look = Look::at(image, &candidate, config);
         if look.is_spot(config) {
             let spot = measure(image, look, config)?;
-            refuse_second_spot(image, &spot, &candidates[index + 1..], config)?;
+            refuse_second_spot(image, &spot, candidates, config)?;
             return Ok(spot);
         }
         brightest.get_or_insert(look);
@@ -306,13 +306,13 @@ fn spot_of(look: &Look, moments: &Moments) -> Spot {
 fn refuse_second_spot<S: Sample>(
     image: &ImageView<'_, S>,
     spot: &Spot,
-    others: &[Candidate],
+    others: impl Iterator<Item = Candidate>,
     config: &CentroidConfig,
 ) -> Result<(), CentroidError> {
     let quality = &spot.quality;
     for other in others {
         if f64::from(other.level) <= quality.threshold_adu {
-            // Sorted brightest first: no later block has a pair above the threshold either.
+            // Brightest first: no later block has a pair above the threshold either.
             break;
         }
         let block = other.rect(image.width(), image.height());

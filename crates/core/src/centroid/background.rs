@@ -24,8 +24,8 @@ const RING_CAPACITY: usize = {
 /// Neighbour differences of the largest ring: `2 · ring` rows and `2 · ring` columns of 64 each.
 const DIFFERENCE_CAPACITY: usize = 4 * MAX_RING_PX as usize * 2 * MAX_HALF_WINDOW_PX as usize;
 
-/// Side samples of the largest window: 65 rows of 2 × 4.
-const SIDES_CAPACITY: usize = 2 * MAX_RING_PX as usize * (2 * MAX_HALF_WINDOW_PX as usize + 1);
+/// Side of the largest window: 65 samples down one of its columns.
+const SIDE_CAPACITY: usize = 2 * MAX_HALF_WINDOW_PX as usize + 1;
 
 /// Gaussian sigma over the median absolute deviation.
 const SIGMA_PER_MAD: f64 = 1.4826;
@@ -53,39 +53,41 @@ pub(crate) fn ring_background<S: Sample>(
     config: &CentroidConfig,
 ) -> Background {
     let ring_px = usize::from(config.ring_px);
+    // Rows and columns of the ring, relative to the window; a narrow (clipped) window's bands
+    // may meet, and then no row or column is taken twice.
+    let top = 0..ring_px.min(rect.height);
+    let bottom = rect.height.saturating_sub(ring_px).max(top.end)..rect.height;
+    let middle = top.end..bottom.start;
+    let left = 0..ring_px.min(rect.width);
+    let right = rect.width.saturating_sub(ring_px).max(left.end)..rect.width;
     let mut ring = Buffer::<RING_CAPACITY>::new();
     let mut differences = Buffer::<DIFFERENCE_CAPACITY>::new();
-    // The side columns (`ring_px` on the left, `ring_px` on the right) of every row, one row
-    // after the other at a fixed stride, so the vertical differences and the middle rows' ring
-    // samples are each one contiguous, vectorised loop.
-    let mut sides = Buffer::<SIDES_CAPACITY>::new();
-    let mut stride = 0;
-    let mut rows = 0;
-    for (row, samples) in image.rows_of(rect) {
-        let from_top = row - rect.row;
-        let from_bottom = rect.row + rect.height - 1 - row;
-        if from_top < ring_px || from_bottom < ring_px {
-            ring.extend(samples);
-            differences.extend_differences(samples, samples.get(1..).unwrap_or(&[]));
+    // The top and bottom rows whole, with the differences along them.
+    for row in top.chain(bottom) {
+        let samples = image
+            .row(rect.row + row)
+            .and_then(|samples| samples.get(rect.col..rect.col + rect.width))
+            .unwrap_or(&[]);
+        ring.extend(samples);
+        differences.extend_differences(samples, samples.get(1..).unwrap_or(&[]));
+    }
+    // Each side column gathered down the whole window once: the differences down it, and its
+    // samples of the middle rows (the top and bottom rows are in already).
+    let mut column = [0u16; SIDE_CAPACITY];
+    for col in left.chain(right) {
+        let mut len = 0;
+        for (slot, sample) in
+            column
+                .iter_mut()
+                .zip(image.column(rect.col + col, rect.row, rect.height))
+        {
+            *slot = sample.into();
+            len += 1;
         }
-        let left = ring_px.min(samples.len());
-        let right = samples.len().saturating_sub(ring_px).max(left);
-        sides.extend(&samples[..left]);
-        sides.extend(&samples[right..]);
-        stride = left + samples.len() - right;
-        rows += 1;
+        let column = column.get(..len).unwrap_or(&[]);
+        differences.extend_differences(column, column.get(1..).unwrap_or(&[]));
+        ring.extend(column.get(middle.clone()).unwrap_or(&[]));
     }
-    let sides = sides.values();
-    if let (Some(lower), Some(upper)) = (sides.get(stride..), sides.get(..sides.len() - stride)) {
-        differences.extend_differences(lower, upper);
-    }
-    // The middle rows' side samples; the ring's first and last `ring_px` rows are in already.
-    let middle = ring_px.min(rows)..rows.saturating_sub(ring_px).max(ring_px.min(rows));
-    ring.extend(
-        sides
-            .get(middle.start * stride..middle.end * stride)
-            .unwrap_or(&[]),
-    );
 
     let ring = ring.values();
     if ring.is_empty() {
@@ -110,9 +112,14 @@ pub(crate) fn ring_background<S: Sample>(
     // `|value − median| ≤ ⌊3σ⌋`: an integer test, and an exact integer sum.
     let clip = libm::floor((CLIP_SIGMA * noise_adu).min(f64::from(u16::MAX))) as u16;
     let (low, high) = (median.saturating_sub(clip), median.saturating_add(clip));
+    // `low ≤ value ≤ high` as one unsigned compare, and a mask rather than a branch, so the
+    // loop vectorises; at most 976 samples of 65 535 ADU, so the sum fits in 32 bits.
     let (sum, count) = ring.iter().fold((0u32, 0u32), |(sum, count), &value| {
-        let inside = u32::from(low <= value && value <= high);
-        (sum + inside * u32::from(value), count + inside)
+        let inside = u32::from(value.wrapping_sub(low) <= high - low);
+        (
+            sum + (u32::from(value) & 0u32.wrapping_sub(inside)),
+            count + inside,
+        )
     });
     // The median itself is always within the clip, so `count` ≥ 1.
     let level_adu = if count > 0 {
@@ -123,10 +130,7 @@ pub(crate) fn ring_background<S: Sample>(
     let threshold_adu = level_adu + config.threshold_sigma * noise_adu;
     // `value > T` exactly when `value > ⌊T⌋` for whole-ADU samples (T ≥ 0).
     let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
-    let above = ring
-        .iter()
-        .filter(|&&value| value > threshold_floor)
-        .count();
+    let above = ring.len() - count_at_most(ring, threshold_floor);
     Background {
         level_adu,
         noise_adu,
@@ -176,53 +180,39 @@ impl<const N: usize> Buffer<N> {
     }
 }
 
-/// The `k`-th smallest (from 0) of `values` (`k < values.len()`), by two counting passes: a
-/// histogram of the high bytes finds the bin holding it, a histogram of the low bytes within
-/// that bin finds it there. The same value as a sort would give, in linear time.
+/// The `k`-th smallest (from 0) of `values` (`k < values.len()`), by bisection on the value:
+/// the answer is the least `t` with more than `k` values `≤ t`, and each step halves the range
+/// `min ..= max` with one branch-free counting pass that vectorises. The same value as a sort
+/// would give, in `⌈log₂(max − min + 1)⌉` passes — about 4 for an 8-bit ring of noise, at most
+/// 16 — with no histogram to clear or scan.
 fn kth_smallest(values: &[u16], k: usize) -> u16 {
-    let (low, high) = values
+    let (mut low, mut high) = values
         .iter()
         .fold((u16::MAX, 0), |(low, high), &v| (low.min(v), high.max(v)));
-    // The usual case (8-bit samples, or a background far from a multiple of 256) has every
-    // value in one high-byte bin, found without the first histogram.
-    let all_in_one_bin = low >> 8 == high >> 8;
-    let (high, rank) = if all_in_one_bin {
-        (high >> 8, k)
-    } else {
-        let mut histogram = [0u16; 256];
-        for &value in values {
-            histogram[usize::from(value >> 8)] += 1;
-        }
-        bin_of_rank(&histogram, k)
-    };
-    let mut histogram = [0u16; 256];
-    if all_in_one_bin {
-        for &value in values {
-            histogram[usize::from(value & 0xFF)] += 1;
-        }
-    } else {
-        for &value in values {
-            if value >> 8 == high {
-                histogram[usize::from(value & 0xFF)] += 1;
-            }
+    // Invariant: at most `k` values lie below `low`, more than `k` are `≤ high`.
+    while low < high {
+        let mid = low + (high - low) / 2;
+        if count_at_most(values, mid) > k {
+            high = mid;
+        } else {
+            low = mid + 1;
         }
     }
-    let (low, _) = bin_of_rank(&histogram, rank);
-    (high << 8) | low
+    low
 }
 
-/// The bin holding the `k`-th counted value (from 0), and that value's rank within the bin.
-fn bin_of_rank(histogram: &[u16; 256], k: usize) -> (u16, usize) {
-    let mut before = 0;
-    for (bin, &count) in (0u16..).zip(histogram) {
-        let count = usize::from(count);
-        if k < before + count {
-            return (bin, k - before);
-        }
-        before += count;
-    }
-    // Only for k ≥ the total count, which the callers rule out.
-    (u8::MAX.into(), 0)
+/// How many of `values` are `≤ limit`: 16-bit counters over chunks short enough not to
+/// overflow them, so the compare-and-count loop runs in 16-bit vector lanes.
+fn count_at_most(values: &[u16], limit: u16) -> usize {
+    values
+        .chunks(usize::from(u16::MAX))
+        .map(|chunk| {
+            let count = chunk
+                .iter()
+                .fold(0u16, |count, &value| count + u16::from(value <= limit));
+            usize::from(count)
+        })
+        .sum()
 }
 
 #[cfg(test)]

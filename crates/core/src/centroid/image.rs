@@ -127,6 +127,30 @@ impl<'a, S: Sample> ImageView<'a, S> {
         self.samples.get(start..start + self.width)
     }
 
+    /// Up to `count` samples down column `col` from row `first_row`, one per row (fewer past
+    /// the last row, none for a column outside the view).
+    pub(crate) fn column(
+        &self,
+        col: usize,
+        first_row: usize,
+        count: usize,
+    ) -> impl Iterator<Item = S> + 'a {
+        let start = if col < self.width {
+            first_row.saturating_mul(self.stride).saturating_add(col)
+        } else {
+            usize::MAX
+        };
+        let rows_left = self.height.saturating_sub(first_row);
+        // `stride ≥ width ≥ 1` (checked by `new`), so the step is never zero.
+        self.samples
+            .get(start..)
+            .unwrap_or(&[])
+            .iter()
+            .step_by(self.stride)
+            .take(count.min(rows_left))
+            .copied()
+    }
+
     /// The samples of `rect`, row by row. `rect` must lie inside the view (callers clip first);
     /// rows or columns outside it are skipped rather than read.
     pub(crate) fn rows_of(&self, rect: WindowRect) -> impl Iterator<Item = (usize, &'a [S])> + '_ {

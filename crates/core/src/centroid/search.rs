@@ -52,12 +52,23 @@ impl Candidate {
 /// hold several entries (up to 16 for σ = 3 px), which the window stage recognises as inside the
 /// spot's window, so merging could only hide a second spot next to the first.
 ///
-/// Kept as a binary min-heap on the level (the weakest at the root), so a brighter block
-/// replaces the weakest in log₂ 32 = 5 steps.
+/// Iterating yields them brightest first and, among equal levels, in the order they were
+/// offered. They are kept unsorted — entering is an append, or once the list is full an
+/// overwrite of the weakest — and each step of the iteration takes the brightest left: the
+/// window stage usually stops after a few, so sorting all of them would be wasted.
 #[derive(Debug)]
 pub(crate) struct Candidates {
-    items: [Candidate; MAX_CANDIDATES],
+    /// One key per kept block, `level · 2³² + (2³² − 1 − arrival)`: the largest key is the
+    /// brightest block and, of equal levels, the first offered; the smallest is the weakest and
+    /// the last offered.
+    keys: [u64; MAX_CANDIDATES],
+    /// (block column, block row) of each key.
+    places: [(usize, usize); MAX_CANDIDATES],
     len: usize,
+    /// Slot of the smallest key once the list is full.
+    weakest: usize,
+    /// Blocks taken so far (saturating; only the order of ties depends on it).
+    arrivals: u32,
     /// A block must beat this level to enter: the weakest kept level once the list is full,
     /// else 0 (so an all-zero frame yields no candidate).
     floor: u16,
@@ -66,8 +77,11 @@ pub(crate) struct Candidates {
 impl Candidates {
     pub(crate) fn new() -> Self {
         Self {
-            items: [Candidate::default(); MAX_CANDIDATES],
+            keys: [0; MAX_CANDIDATES],
+            places: [(0, 0); MAX_CANDIDATES],
             len: 0,
+            weakest: 0,
+            arrivals: 0,
             floor: 0,
         }
     }
@@ -82,61 +96,79 @@ impl Candidates {
     #[inline]
     pub(crate) fn offer(&mut self, level: u16, block_col: usize, block_row: usize) {
         if self.would_take(level) {
-            self.insert(Candidate {
-                level,
-                block_col,
-                block_row,
-            });
+            self.insert(level, (block_col, block_row));
         }
     }
 
-    fn insert(&mut self, entry: Candidate) {
-        if self.len < MAX_CANDIDATES {
-            // Append and sift up.
-            let mut child = self.len;
-            self.items[child] = entry;
+    /// Keeps a block brighter than the floor, in place of the weakest once the list is full.
+    fn insert(&mut self, level: u16, place: (usize, usize)) {
+        let key = (u64::from(level) << 32) | u64::from(u32::MAX - self.arrivals);
+        self.arrivals = self.arrivals.saturating_add(1);
+        let slot = if self.len < MAX_CANDIDATES {
             self.len += 1;
-            while child > 0 {
-                let parent = (child - 1) / 2;
-                if self.items[parent].level <= self.items[child].level {
-                    break;
-                }
-                self.items.swap(parent, child);
-                child = parent;
-            }
+            self.len - 1
         } else {
-            // Replace the weakest (the root) and sift down.
-            self.items[0] = entry;
-            let mut parent = 0;
-            loop {
-                let left = 2 * parent + 1;
-                if left >= MAX_CANDIDATES {
-                    break;
-                }
-                let right = left + 1;
-                let weaker =
-                    if right < MAX_CANDIDATES && self.items[right].level < self.items[left].level {
-                        right
-                    } else {
-                        left
-                    };
-                if self.items[parent].level <= self.items[weaker].level {
-                    break;
-                }
-                self.items.swap(parent, weaker);
-                parent = weaker;
-            }
-        }
+            self.weakest
+        };
+        self.keys[slot] = key;
+        self.places[slot] = place;
         if self.len == MAX_CANDIDATES {
-            self.floor = self.items[0].level;
+            self.weakest = smallest_slot(&self.keys);
+            self.floor = level_of(self.keys[self.weakest]);
         }
     }
+}
 
-    /// The kept candidates, brightest first.
-    pub(crate) fn into_sorted(mut self) -> ([Candidate; MAX_CANDIDATES], usize) {
-        self.items[..self.len].sort_unstable_by_key(|c| core::cmp::Reverse(c.level));
-        (self.items, self.len)
+impl Iterator for Candidates {
+    type Item = Candidate;
+
+    /// The brightest block not yet yielded.
+    fn next(&mut self) -> Option<Candidate> {
+        let kept = self.keys.get(..self.len)?;
+        if kept.is_empty() {
+            return None;
+        }
+        let slot = largest_slot(kept);
+        let (block_col, block_row) = self.places[slot];
+        let candidate = Candidate {
+            level: level_of(self.keys[slot]),
+            block_col,
+            block_row,
+        };
+        // Fill the hole with the last kept block.
+        self.len -= 1;
+        self.keys[slot] = self.keys[self.len];
+        self.places[slot] = self.places[self.len];
+        Some(candidate)
     }
+}
+
+/// Index of the largest key of `keys` (0 for an empty slice; keys are distinct).
+fn largest_slot(keys: &[u64]) -> usize {
+    let mut best = (0, 0);
+    for (slot, &key) in keys.iter().enumerate() {
+        if key > best.1 {
+            best = (slot, key);
+        }
+    }
+    best.0
+}
+
+/// Index of the smallest key of `keys` (0 for an empty slice; keys are distinct).
+fn smallest_slot(keys: &[u64]) -> usize {
+    let mut best = (0, u64::MAX);
+    for (slot, &key) in keys.iter().enumerate() {
+        if key < best.1 {
+            best = (slot, key);
+        }
+    }
+    best.0
+}
+
+/// The block level held in a key's upper half.
+fn level_of(key: u64) -> u16 {
+    // The upper half was a `u16` level.
+    u16::try_from(key >> 32).unwrap_or(u16::MAX)
 }
 
 /// Runs the streaming pass over the whole of `image` and returns the brightest places.
@@ -237,18 +269,61 @@ fn block_max<S: Sample>(levels: &[S]) -> S {
 mod tests {
     use super::*;
 
+    impl Candidates {
+        /// Every candidate, in the order the iteration yields them, and how many there are.
+        fn drain_all(self) -> ([Candidate; MAX_CANDIDATES], usize) {
+            let mut all = [Candidate::default(); MAX_CANDIDATES];
+            let mut len = 0;
+            for (slot, candidate) in all.iter_mut().zip(self) {
+                *slot = candidate;
+                len += 1;
+            }
+            (all, len)
+        }
+    }
+
     #[test]
     fn full_list_keeps_the_brightest_blocks() {
         let mut candidates = Candidates::new();
         for i in 0..(2 * MAX_CANDIDATES) {
             candidates.offer(u16::try_from(i + 1).unwrap_or(u16::MAX), i, 0);
         }
-        let (sorted, len) = candidates.into_sorted();
+        let (sorted, len) = candidates.drain_all();
         assert_eq!(len, MAX_CANDIDATES);
         let levels: [u16; MAX_CANDIDATES] = core::array::from_fn(|i| sorted[i].level);
         let expected: [u16; MAX_CANDIDATES] =
             core::array::from_fn(|i| u16::try_from(2 * MAX_CANDIDATES - i).unwrap_or(0));
         assert_eq!(levels, expected);
+    }
+
+    #[test]
+    fn equal_levels_keep_the_order_offered() {
+        let mut candidates = Candidates::new();
+        for (level, col) in [(5, 0), (9, 1), (5, 2), (9, 3), (7, 4), (5, 5)] {
+            candidates.offer(level, col, 0);
+        }
+        let (sorted, len) = candidates.drain_all();
+        let order: [(u16, usize); 6] =
+            core::array::from_fn(|i| (sorted[i].level, sorted[i].block_col));
+        assert_eq!(len, 6);
+        assert_eq!(order, [(9, 1), (9, 3), (7, 4), (5, 0), (5, 2), (5, 5)]);
+    }
+
+    #[test]
+    fn full_list_drops_the_weakest_and_the_last_offered_of_a_tie() {
+        let mut candidates = Candidates::new();
+        for col in 0..MAX_CANDIDATES {
+            candidates.offer(10, col, 0);
+        }
+        // Not above the floor: ignored. Above it: enters first, and the last 10 leaves.
+        candidates.offer(10, 99, 0);
+        candidates.offer(11, 100, 0);
+        let (sorted, len) = candidates.drain_all();
+        assert_eq!(len, MAX_CANDIDATES);
+        assert_eq!((sorted[0].level, sorted[0].block_col), (11, 100));
+        let rest: [usize; MAX_CANDIDATES - 1] = core::array::from_fn(|i| sorted[i + 1].block_col);
+        let expected: [usize; MAX_CANDIDATES - 1] = core::array::from_fn(|i| i);
+        assert_eq!(rest, expected);
     }
 
     #[test]
@@ -262,7 +337,7 @@ mod tests {
         let Ok(image) = ImageView::new(&frame, 32, 16, 32) else {
             panic!("valid view");
         };
-        let (sorted, len) = search(&image).into_sorted();
+        let (sorted, len) = search(&image).drain_all();
         assert!(len > 0);
         assert_eq!(
             sorted[0],
@@ -281,7 +356,7 @@ mod tests {
         let Ok(image) = ImageView::new(&frame, 40, 40, 40) else {
             panic!("valid view");
         };
-        assert_eq!(search(&image).into_sorted().1, 0);
+        assert_eq!(search(&image).drain_all().1, 0);
     }
 
     #[test]
@@ -300,7 +375,7 @@ mod tests {
         let Ok(image) = ImageView::new(&frame, width, height, width) else {
             panic!("valid view");
         };
-        let (sorted, len) = search(&image).into_sorted();
+        let (sorted, len) = search(&image).drain_all();
         assert_eq!(len, 3);
         let found: [(u16, usize, usize); 3] =
             core::array::from_fn(|i| (sorted[i].level, sorted[i].block_col, sorted[i].block_row));
