@@ -219,14 +219,16 @@ fn usable_as_given(obs: &VectorObservation) -> bool {
 }
 
 /// [`solve_two_with_path`]'s rare path: each observation validated ([`unit`]'s errors) and
-/// normalised, then the same closed form. Out of line, so that the common path stays short.
+/// normalised, then solved again — unit vectors are usable as given, so that call takes the
+/// common path (one level of recursion, no second copy of the formula in the sensor's flash).
+/// Out of line, so that the common path stays short.
 #[cold]
 #[inline(never)]
 fn closed_form_normalised(
     first: &VectorObservation,
     second: &VectorObservation,
 ) -> Result<(WahbaSolution, ClosedFormPath), WahbaError> {
-    closed_form(&unit(first, 0)?, &unit(second, 1)?)
+    solve_two_with_path(&unit(first, 0)?, &unit(second, 1)?)
 }
 
 /// Markley 2002's formula on two valid observations whose lengths are in [`RAW_LENGTH_SQ`].
