@@ -25,10 +25,11 @@ use tscal_drivers::inclinometer::bwsensing::BwConfig;
 use tscal_sim::SimConfig;
 
 const SEED: u64 = 7;
-/// Per-exchange timeout: generous for a loaded 2-core machine (a healthy reply that timed out
-/// would be retried and draw new noise, so the run would no longer match the reference), short
-/// enough for the drop tests.
-const TIMEOUT: Duration = Duration::from_secs(1);
+/// Per-exchange timeout. A healthy reply that timed out would be retried and draw new noise, so
+/// the run would no longer match the reference: at 1 s that happened on a 2-core machine at load
+/// 8–12 (debug builds of several crates compiling beside the tests), so 3 s. The drop tests wait
+/// for it (a few timeouts each).
+const TIMEOUT: Duration = Duration::from_secs(3);
 const ARCSEC: f64 = 1.0 / 3600.0;
 
 fn out_path(name: &str) -> PathBuf {
