@@ -1,9 +1,10 @@
-//! The arithmetic of the unprojection's fast path, on one `f64` or on two at once.
+//! The arithmetic of the unprojection's fast path, on one `f64` or on several at once.
 //!
 //! [`Unprojector`](super::Unprojector) writes its fast path once, generic over [`Lanes`]: a
 //! single pixel runs it on `f64`, [`Unprojector::unproject_many`](super::Unprojector::unproject_many)
-//! on [`F64x2`], two pixels per instruction. Every operation here is one correctly rounded IEEE
-//! operation per lane (no fused multiply-add, no reassociation), so both give the same bits.
+//! on a [`Packed`] register of two (SSE2) or four (AVX) pixels. Every operation here is one
+//! correctly rounded IEEE operation per lane (no fused multiply-add, no reassociation), so all
+//! of them give the same bits.
 
 use core::ops::{Add, BitAnd, Div, Mul, Sub};
 
@@ -23,6 +24,21 @@ pub(super) trait Lanes:
     fn lt(self, other: Self) -> Self::Mask;
     /// `self <= other` (false where either is NaN).
     fn le(self, other: Self) -> Self::Mask;
+}
+
+/// A register of [`Self::WIDTH`] lanes, filled from and spilled to memory.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+pub(super) trait Packed: Lanes {
+    /// The number of lanes.
+    const WIDTH: usize;
+    /// The lanes as an array, `[f64; WIDTH]`.
+    type Array: Copy + Default + core::ops::IndexMut<usize, Output = f64>;
+    /// The lanes `values`.
+    fn from_array(values: Self::Array) -> Self;
+    /// The lanes.
+    fn to_array(self) -> Self::Array;
+    /// Bit `i` set where lane `i` of `mask` is true.
+    fn mask_bits(mask: Self::Mask) -> u32;
 }
 
 impl Lanes for f64 {
@@ -54,116 +70,135 @@ impl Lanes for f64 {
     }
 }
 
+/// Defines a [`Packed`] type `$name` (with its comparison mask `$mask`) over the x86 register
+/// `$register` of `$width` lanes, from the packed intrinsics named. Each intrinsic is an
+/// `unsafe fn` only because its instructions may be missing: the module that invokes this macro
+/// must document why they are present wherever the type is used.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+macro_rules! packed {
+    (
+        $(#[$meta:meta])*
+        $name:ident, $mask:ident, $register:ty, $width:literal;
+        $loadu:ident, $storeu:ident, $set1:ident, $add:ident, $sub:ident, $mul:ident, $div:ident,
+        $sqrt:ident, $and:ident, $andnot:ident, $lt:expr, $le:expr, $movemask:ident
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy)]
+        pub(in crate::camera) struct $name($register);
+
+        /// Per-lane comparison outcomes: all bits set where true.
+        #[derive(Debug, Clone, Copy)]
+        pub(in crate::camera) struct $mask($register);
+
+        packed!(@op $name, Add, add, $add);
+        packed!(@op $name, Sub, sub, $sub);
+        packed!(@op $name, Mul, mul, $mul);
+        packed!(@op $name, Div, div, $div);
+
+        impl core::ops::BitAnd for $mask {
+            type Output = Self;
+            #[inline(always)]
+            fn bitand(self, other: Self) -> Self {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                Self(unsafe { $and(self.0, other.0) })
+            }
+        }
+
+        impl $crate::camera::lanes::Lanes for $name {
+            type Mask = $mask;
+
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                Self(unsafe { $set1(x) })
+            }
+
+            #[inline(always)]
+            fn abs(self) -> Self {
+                // Clears the sign bit, as `f64::abs` does.
+                // SAFETY: register-only instructions, present (see the macro's docs).
+                Self(unsafe { $andnot($set1(-0.0), self.0) })
+            }
+
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                Self(unsafe { $sqrt(self.0) })
+            }
+
+            #[inline(always)]
+            fn lt(self, other: Self) -> $mask {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                $mask(unsafe { $lt(self.0, other.0) })
+            }
+
+            #[inline(always)]
+            fn le(self, other: Self) -> $mask {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                $mask(unsafe { $le(self.0, other.0) })
+            }
+        }
+
+        impl $crate::camera::lanes::Packed for $name {
+            const WIDTH: usize = $width;
+            type Array = [f64; $width];
+
+            #[inline(always)]
+            fn from_array(values: [f64; $width]) -> Self {
+                // SAFETY: reads the `$width` f64 of `values`; the instruction is present.
+                Self(unsafe { $loadu(values.as_ptr()) })
+            }
+
+            #[inline(always)]
+            fn to_array(self) -> [f64; $width] {
+                let mut values = [0.0; $width];
+                // SAFETY: writes the `$width` f64 of `values`; the instruction is present.
+                unsafe { $storeu(values.as_mut_ptr(), self.0) };
+                values
+            }
+
+            #[inline(always)]
+            fn mask_bits(mask: $mask) -> u32 {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                let bits = unsafe { $movemask(mask.0) };
+                // One bit per lane, the rest zero: the sign cannot be set.
+                bits.unsigned_abs()
+            }
+        }
+    };
+    (@op $name:ident, $trait:ident, $method:ident, $intrinsic:ident) => {
+        impl core::ops::$trait for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                // SAFETY: register-only instruction, present (see the macro's docs).
+                Self(unsafe { $intrinsic(self.0, other.0) })
+            }
+        }
+    };
+}
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+pub(super) use packed;
+
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 pub(super) use sse2::F64x2;
 
-/// Two lanes in one SSE2 register. SSE2 is part of the x86-64 baseline, so these instructions
-/// exist on every x86-64 processor and no run-time detection is needed.
+/// Two lanes in one SSE2 register. SSE2 is part of the x86-64 baseline (`target_feature =
+/// "sse2"` is on for every x86-64 target), so these instructions are present on every processor
+/// this code can run on, and no run-time detection is needed.
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-#[allow(unsafe_code)] // The SSE2 intrinsics are `unsafe fn`s; each use is sound, see `sse2!`.
+#[allow(unsafe_code)] // The SSE2 intrinsics are `unsafe fn`s; present, see above.
 mod sse2 {
     use core::arch::x86_64::{
-        __m128d, _mm_add_pd, _mm_and_pd, _mm_andnot_pd, _mm_cmple_pd, _mm_cmplt_pd, _mm_cvtsd_f64,
-        _mm_div_pd, _mm_movemask_pd, _mm_mul_pd, _mm_set_pd, _mm_set1_pd, _mm_sqrt_pd, _mm_sub_pd,
-        _mm_unpackhi_pd,
+        __m128d, _mm_add_pd, _mm_and_pd, _mm_andnot_pd, _mm_cmple_pd, _mm_cmplt_pd, _mm_div_pd,
+        _mm_loadu_pd, _mm_movemask_pd, _mm_mul_pd, _mm_set1_pd, _mm_sqrt_pd, _mm_storeu_pd,
+        _mm_sub_pd,
     };
-    use core::ops::{Add, BitAnd, Div, Mul, Sub};
 
-    /// Calls an SSE2 intrinsic.
-    macro_rules! sse2 {
-        ($call:expr) => {
-            // SAFETY: this module is compiled only where `target_feature = "sse2"` is on (every
-            // x86-64 target), and these intrinsics are register-only: no memory is accessed.
-            unsafe { $call }
-        };
-    }
-
-    /// Two `f64` lanes.
-    #[derive(Debug, Clone, Copy)]
-    pub struct F64x2(__m128d);
-
-    /// Per-lane comparison outcomes: all bits set where true.
-    #[derive(Debug, Clone, Copy)]
-    pub struct Mask2(__m128d);
-
-    impl F64x2 {
-        /// Lanes `[a, b]`.
-        #[inline(always)]
-        pub fn new(a: f64, b: f64) -> Self {
-            Self(sse2!(_mm_set_pd(b, a)))
-        }
-
-        /// The two lanes.
-        #[inline(always)]
-        pub fn to_array(self) -> [f64; 2] {
-            [
-                sse2!(_mm_cvtsd_f64(self.0)),
-                sse2!(_mm_cvtsd_f64(_mm_unpackhi_pd(self.0, self.0))),
-            ]
-        }
-    }
-
-    impl Mask2 {
-        /// The two lanes' outcomes.
-        #[inline(always)]
-        pub fn to_array(self) -> [bool; 2] {
-            let bits = sse2!(_mm_movemask_pd(self.0));
-            [bits & 1 != 0, bits & 2 != 0]
-        }
-    }
-
-    /// `impl $trait for F64x2` by the packed intrinsic `$intrinsic`.
-    macro_rules! packed_op {
-        ($trait:ident, $method:ident, $intrinsic:ident) => {
-            impl $trait for F64x2 {
-                type Output = Self;
-                #[inline(always)]
-                fn $method(self, other: Self) -> Self {
-                    Self(sse2!($intrinsic(self.0, other.0)))
-                }
-            }
-        };
-    }
-    packed_op!(Add, add, _mm_add_pd);
-    packed_op!(Sub, sub, _mm_sub_pd);
-    packed_op!(Mul, mul, _mm_mul_pd);
-    packed_op!(Div, div, _mm_div_pd);
-
-    impl BitAnd for Mask2 {
-        type Output = Self;
-        #[inline(always)]
-        fn bitand(self, other: Self) -> Self {
-            Self(sse2!(_mm_and_pd(self.0, other.0)))
-        }
-    }
-
-    impl super::Lanes for F64x2 {
-        type Mask = Mask2;
-
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            Self(sse2!(_mm_set1_pd(x)))
-        }
-
-        #[inline(always)]
-        fn abs(self) -> Self {
-            // Clears the sign bit, as `f64::abs` does.
-            Self(sse2!(_mm_andnot_pd(_mm_set1_pd(-0.0), self.0)))
-        }
-
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            Self(sse2!(_mm_sqrt_pd(self.0)))
-        }
-
-        #[inline(always)]
-        fn lt(self, other: Self) -> Mask2 {
-            Mask2(sse2!(_mm_cmplt_pd(self.0, other.0)))
-        }
-
-        #[inline(always)]
-        fn le(self, other: Self) -> Mask2 {
-            Mask2(sse2!(_mm_cmple_pd(self.0, other.0)))
-        }
-    }
+    super::packed!(
+        /// Two `f64` lanes (SSE2).
+        F64x2, Mask2, __m128d, 2;
+        _mm_loadu_pd, _mm_storeu_pd, _mm_set1_pd, _mm_add_pd, _mm_sub_pd, _mm_mul_pd, _mm_div_pd,
+        _mm_sqrt_pd, _mm_and_pd, _mm_andnot_pd, _mm_cmplt_pd, _mm_cmple_pd, _mm_movemask_pd
+    );
 }

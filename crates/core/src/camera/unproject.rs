@@ -2,10 +2,13 @@
 
 use nalgebra::Vector3;
 
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-use super::lanes::F64x2;
 use super::lanes::Lanes;
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+use super::lanes::{F64x2, Packed};
 use super::{Intrinsics, Pixel, UnprojectError};
+
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod avx;
 
 /// The inverse camera model, with the invertible radius and a starting series worked out once.
 ///
@@ -20,8 +23,9 @@ use super::{Intrinsics, Pixel, UnprojectError};
 ///   below 1e-17 (quadratic convergence: rounding has then been reached) and the root lies on
 ///   the increasing branch (`r < r_max`). Over the paper's image this holds at every pixel up
 ///   to |k1| = 0.5, |k2| = 0.2; the work is then the same at every pixel, with no data-dependent
-///   branch, so many pixels pipeline, and [`Unprojector::unproject_many`] runs it on two pixels
-///   per instruction (SSE2, the x86-64 baseline) with the same rounding.
+///   branch, so many pixels pipeline, and on x86-64 [`Unprojector::unproject_many`] runs it on
+///   four pixels per instruction (AVX, detected at run time) or two (SSE2, the baseline) with
+///   the same rounding.
 /// - **fallback** elsewhere: a safeguarded Newton iteration on r, started from one fixed-point
 ///   step and bracketed in `[0, r_max]`, with r_max the smallest positive root of
 ///   `1 + 3 k1 r² + 5 k2 r⁴` ([`Intrinsics::invertible_radius`]).
@@ -114,9 +118,9 @@ impl Unprojector {
         {
             // The step count as a constant, so the steps are unrolled.
             if self.fast_newton_steps == 1 {
-                self.unproject_pairs::<1>(pixels, beams);
+                self.unproject_packed::<1>(pixels, beams);
             } else {
-                self.unproject_pairs::<2>(pixels, beams);
+                self.unproject_packed::<2>(pixels, beams);
             }
         }
         #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
@@ -126,39 +130,53 @@ impl Unprojector {
         count
     }
 
-    /// [`Self::unproject_many`] on slices of equal length, two pixels at a time.
+    /// [`Self::unproject_many`] on slices of equal length: four pixels at a time where the
+    /// processor has AVX, else two (SSE2, always present on x86-64).
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-    fn unproject_pairs<const STEPS: usize>(
+    fn unproject_packed<const STEPS: usize>(
         &self,
         pixels: &[Pixel],
         beams: &mut [Result<Vector3<f64>, UnprojectError>],
     ) {
-        let mut pixel_pairs = pixels.chunks_exact(2);
-        let mut beam_pairs = beams.chunks_exact_mut(2);
-        for (pixel_pair, beam_pair) in (&mut pixel_pairs).zip(&mut beam_pairs) {
-            let (a, b) = (pixel_pair[0], pixel_pair[1]);
+        if !avx::unproject_many::<STEPS>(self, pixels, beams) {
+            self.unproject_chunks::<F64x2, STEPS>(pixels, beams);
+        }
+    }
+
+    /// [`Self::unproject_many`] on slices of equal length, `P::WIDTH` pixels at a time through
+    /// the fast path, and per pixel through the fallback where it does not accept them.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[inline(always)]
+    fn unproject_chunks<P: Packed, const STEPS: usize>(
+        &self,
+        pixels: &[Pixel],
+        beams: &mut [Result<Vector3<f64>, UnprojectError>],
+    ) {
+        let mut pixel_chunks = pixels.chunks_exact(P::WIDTH);
+        let mut beam_chunks = beams.chunks_exact_mut(P::WIDTH);
+        let all_accepted = (1 << P::WIDTH) - 1;
+        for (pixel_chunk, beam_chunk) in (&mut pixel_chunks).zip(&mut beam_chunks) {
+            let (mut u, mut v) = (P::Array::default(), P::Array::default());
+            for (lane, pixel) in pixel_chunk.iter().enumerate() {
+                (u[lane], v[lane]) = (pixel.u, pixel.v);
+            }
             let ([x, y, z], accepted) =
-                self.fast_beam::<F64x2, STEPS>(F64x2::new(a.u, b.u), F64x2::new(a.v, b.v));
+                self.fast_beam::<P, STEPS>(P::from_array(u), P::from_array(v));
             let [x, y, z] = [x.to_array(), y.to_array(), z.to_array()];
-            let beam = |lane: usize| Ok(Vector3::new(x[lane], y[lane], z[lane]));
-            match accepted.to_array() {
-                [true, true] => (beam_pair[0], beam_pair[1]) = (beam(0), beam(1)),
-                accepted => {
-                    for (lane, (pixel, out)) in pixel_pair.iter().zip(beam_pair).enumerate() {
-                        *out = if accepted[lane] {
-                            beam(lane)
-                        } else {
-                            self.unproject_safeguarded(*pixel)
-                        };
-                    }
-                }
+            let accepted = P::mask_bits(accepted);
+            for (lane, (pixel, beam)) in pixel_chunk.iter().zip(beam_chunk).enumerate() {
+                *beam = if accepted == all_accepted || accepted & (1 << lane) != 0 {
+                    Ok(Vector3::new(x[lane], y[lane], z[lane]))
+                } else {
+                    self.unproject_safeguarded(*pixel)
+                };
             }
         }
-        for (pixel, beam) in pixel_pairs
+        let rest = pixel_chunks
             .remainder()
             .iter()
-            .zip(beam_pairs.into_remainder())
-        {
+            .zip(beam_chunks.into_remainder());
+        for (pixel, beam) in rest {
             *beam = self.unproject(*pixel);
         }
     }
@@ -406,6 +424,54 @@ mod tests {
                     };
                     let fast = Vector3::new(x, y, z);
                     assert!((fast - fallback).amax() <= 4.0 * f64::EPSILON, "{pixel:?}");
+                }
+            }
+        }
+    }
+
+    /// Every packed width on this processor against the scalar path, bit for bit, on pixels
+    /// on and far beyond the image (the fallback and its refusals in the same chunks as the
+    /// fast path) and a non-finite one, in an odd count (a remainder after the chunks).
+    #[test]
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    fn every_packed_width_gives_the_scalar_bits() {
+        extern crate std;
+        use std::vec::Vec;
+        let mut pixels: Vec<Pixel> = (-2000..4000)
+            .step_by(37)
+            .flat_map(|u| {
+                (-1500..2500).step_by(41).map(move |v| Pixel {
+                    u: f64::from(u) + 0.25,
+                    v: f64::from(v) - 0.5,
+                })
+            })
+            .collect();
+        pixels.push(Pixel {
+            u: f64::NAN,
+            v: 1.0,
+        });
+        assert_eq!(pixels.len() % 4, 3);
+        let bits = |beam: &Result<Vector3<f64>, UnprojectError>| beam.map(|b| b.map(f64::to_bits));
+        for (k1, k2) in [CASES[0], CASES[1], (-0.5, 0.0)] {
+            let unprojector = unprojector(k1, k2);
+            let expected: Vec<_> = pixels.iter().map(|p| unprojector.unproject(*p)).collect();
+            assert!(expected.iter().any(Result::is_err) && expected.iter().any(Result::is_ok));
+            let mut sse2 = std::vec![Err(UnprojectError::NotFinite); pixels.len()];
+            let mut avx = sse2.clone();
+            let has_avx = match unprojector.fast_newton_steps {
+                1 => {
+                    unprojector.unproject_chunks::<F64x2, 1>(&pixels, &mut sse2);
+                    avx::unproject_many::<1>(&unprojector, &pixels, &mut avx)
+                }
+                _ => {
+                    unprojector.unproject_chunks::<F64x2, 2>(&pixels, &mut sse2);
+                    avx::unproject_many::<2>(&unprojector, &pixels, &mut avx)
+                }
+            };
+            for (i, expected) in expected.iter().enumerate() {
+                assert_eq!(bits(&sse2[i]), bits(expected), "SSE2, {:?}", pixels[i]);
+                if has_avx {
+                    assert_eq!(bits(&avx[i]), bits(expected), "AVX, {:?}", pixels[i]);
                 }
             }
         }
