@@ -2,9 +2,18 @@
 
 use faer::MatMut;
 use tscal::lm::{
-    CovarianceError, EvalError, Loss, Options, Problem, Robust, Solution, SolveError, Termination,
-    solve,
+    CovarianceError, EvalError, Loss, Options, Problem, Robust, Solution, SolveError, StepSolver,
+    Termination, solve,
 };
+
+/// The step solver a property test draws.
+fn step_solver(normal_equations: bool) -> StepSolver {
+    if normal_equations {
+        StepSolver::NormalEquations
+    } else {
+        StepSolver::Svd
+    }
+}
 
 /// A curve `y = f(b, x)` fitted to (x, y) samples, with the model's analytic gradient in `b`.
 struct CurveFit {
@@ -328,11 +337,13 @@ proptest::proptest! {
         offset in -1.0..1.0f64,
         factors in proptest::array::uniform3(0.7..1.3f64),
         robust in proptest::bool::ANY,
+        normal_equations in proptest::bool::ANY,
     ) {
         let truth = [amplitude, rate, offset];
         let start: Vec<f64> = truth.iter().zip(factors).map(|(t, f)| t * f).collect();
         let robust = robust.then(|| Robust::new(Loss::Cauchy, 0.01));
-        let solution = solve(&exponential(&truth), start, &Options { robust, ..Options::default() }).unwrap();
+        let options = Options { robust, step_solver: step_solver(normal_equations), ..Options::default() };
+        let solution = solve(&exponential(&truth), start, &options).unwrap();
         proptest::prop_assert!(solution.termination.converged(), "{:?}", solution.termination);
         for (got, want) in solution.params.iter().zip(&truth) {
             proptest::prop_assert!((got - want).abs() <= 1e-10 * (1.0 + want.abs()), "{got} vs {want}");
@@ -477,6 +488,7 @@ proptest::proptest! {
         start_axis in proptest::array::uniform3(-1.4..1.4f64),
         scale in 0.5..2.0f64,
         seed in 0u64..1000,
+        normal_equations in proptest::bool::ANY,
     ) {
         proptest::prop_assume!(Vector3::from(start_axis).norm() <= 2.0);
         let truth = RotationState { a_from_b: Rotation3::from_scaled_axis(Vector3::from(axis) * 1.5), scale };
@@ -485,7 +497,8 @@ proptest::proptest! {
             a_from_b: Rotation3::from_scaled_axis(Vector3::from(start_axis)) * truth.a_from_b,
             scale: 1.0,
         };
-        let solution = solve(&problem, start, &Options::default()).unwrap();
+        let options = Options { step_solver: step_solver(normal_equations), ..Options::default() };
+        let solution = solve(&problem, start, &options).unwrap();
         proptest::prop_assert!(solution.termination.converged(), "{:?}", solution.termination);
         // ‖ΔR‖_F ≈ √2·angle, without the √ε floor of an acos-based angle.
         let rotation_error = (solution.params.a_from_b.matrix() - truth.a_from_b.matrix()).norm();
@@ -516,7 +529,18 @@ fn sum_only(x: Vec<f64>) -> CurveFit {
 #[test]
 fn parameters_entering_only_as_a_sum_are_named_undeterminable() {
     let problem = sum_only((1..=10).map(f64::from).collect());
-    let solution = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
+    // The normal equations cannot give the Gauss–Newton step here; damped steps still converge.
+    for step_solver in [StepSolver::Svd, StepSolver::NormalEquations] {
+        let options = Options {
+            step_solver,
+            ..Options::default()
+        };
+        let solution = solve(&problem, vec![0.0, 0.0, 0.0], &options).unwrap();
+        undeterminable_sum_is_named(&solution);
+    }
+}
+
+fn undeterminable_sum_is_named(solution: &Solution<Vec<f64>>) {
     // The fit itself still converges: the sum and the curvature are determined.
     assert!(
         solution.termination.converged(),

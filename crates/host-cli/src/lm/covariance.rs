@@ -6,10 +6,13 @@
 //! If the residuals are already divided by their known standard deviations, `s²` should come out
 //! near 1, and [`Covariance::unscaled`] is the covariance that trusts those σ instead.
 //!
-//! Everything is computed from the SVD of the column-normalised Jacobian `J D⁻¹ = U Σ Vᵀ`
-//! (`D` the column norms): `(JᵀJ)⁻¹ = D⁻¹ V Σ⁻² Vᵀ D⁻¹`, never by inverting `JᵀJ`. A singular
-//! value below `singular_tolerance · σ_max` marks a direction the data do not constrain; the
-//! parameters taking part in it (`|v_j| ≥ 0.2 max |v|`) are named in the error.
+//! Everything is computed from the Householder QR of the column-normalised Jacobian
+//! `J D⁻¹ = Q R` (`D` the column norms), never by forming or inverting `JᵀJ`: the singular
+//! values `Σ` of R (those of `J D⁻¹`) decide whether the covariance exists, and then
+//! `(JᵀJ)⁻¹ = D⁻¹ R⁻¹ R⁻ᵀ D⁻¹` (MINPACK `covar`). A singular value below
+//! `singular_tolerance · σ_max` marks a direction the data do not constrain; the parameters
+//! taking part in it (`|v_j| ≥ 0.2 max |v|`, `v` its right singular vector) are named in the
+//! error.
 
 use faer::Mat;
 
@@ -105,8 +108,10 @@ pub(crate) fn analyze(
             column.iter_mut().for_each(|a| *a /= norm);
         }
     }
+    // Singular values only: the vectors are needed only to name the parameters of a null
+    // direction, and the covariance comes from R directly.
     factor
-        .factor()
+        .factor(false, false)
         .map_err(|_| CovarianceError::Decomposition)?;
     let sigma: Vec<f64> = (0..n).map(|i| factor.sigma[i]).collect();
     // J's own singular values, from R·D of the same factorisation.
@@ -122,6 +127,12 @@ pub(crate) fn analyze(
         .filter(|&i| sigma[i] <= singular_tolerance * sigma_max)
         .collect();
     if !null.is_empty() {
+        factor
+            .svd_of_r(false, true)
+            .map_err(|_| CovarianceError::Decomposition)?;
+        let null: Vec<usize> = (0..n)
+            .filter(|&i| factor.sigma[i] <= singular_tolerance * sigma_max)
+            .collect();
         let null_directions: Vec<Vec<f64>> = null
             .iter()
             .map(|&i| (0..n).map(|j| factor.v[(j, i)]).collect())
@@ -152,12 +163,12 @@ pub(crate) fn analyze(
         });
     }
 
-    let unscaled = Mat::from_fn(n, n, |j, k| {
-        let vv: f64 = (0..n)
-            .map(|i| factor.v[(j, i)] * factor.v[(k, i)] / (sigma[i] * sigma[i]))
-            .sum();
-        vv / (scale[j] * scale[k])
-    });
+    let mut unscaled = factor.inverse_gram();
+    for k in 0..n {
+        for (j, u) in unscaled.col_as_slice_mut(k).iter_mut().enumerate() {
+            *u /= scale[j] * scale[k];
+        }
+    }
     let dof = m - n;
     let s2 = residual_norm2 / dof as f64;
     let matrix = Mat::from_fn(n, n, |j, k| s2 * unscaled[(j, k)]);

@@ -62,18 +62,53 @@ impl Factor {
         }
     }
 
-    /// QR of `a` (applying `Qᵀ` to `rhs`), then the SVD of R into `sigma`, `v`.
-    pub fn factor(&mut self) -> Result<(), SvdError> {
+    /// QR of `a` (applying `Qᵀ` to `rhs`), then the SVD of R into `sigma`, into `u` if `left`
+    /// (which [`Factor::projected_rhs`] needs) and into `v` if `right`.
+    pub fn factor(&mut self, left: bool, right: bool) -> Result<(), SvdError> {
         self.householder_qr();
+        self.svd_of_r(left, right)
+    }
+
+    /// The SVD of the R last computed, again (e.g. for the vectors a first pass did not need).
+    pub fn svd_of_r(&mut self, left: bool, right: bool) -> Result<(), SvdError> {
         svd(
             self.r.as_ref(),
             self.sigma.as_diagonal_mut(),
-            Some(self.u.as_mut()),
-            Some(self.v.as_mut()),
+            left.then_some(self.u.as_mut()),
+            right.then_some(self.v.as_mut()),
             Par::Seq,
             MemStack::new(&mut self.memory),
             Default::default(),
         )
+    }
+
+    /// `(aᵀa)⁻¹ = R⁻¹ R⁻ᵀ` for the `a` last factored (MINPACK `covar`'s route, without the
+    /// SVD's vectors), n × n. Valid when R is non-singular: the caller has checked the singular
+    /// values.
+    pub fn inverse_gram(&self) -> Mat<f64> {
+        let n = self.r.ncols();
+        // X = R⁻¹ (upper triangular), column by column by back substitution.
+        let mut x = vec![0.0; n * n];
+        for j in 0..n {
+            x[j * n + j] = 1.0 / self.r[(j, j)];
+            for i in (0..j).rev() {
+                let row = self.r.row(i);
+                let s: f64 = (i + 1..=j).map(|k| row[k] * x[j * n + k]).sum();
+                x[j * n + i] = -s / self.r[(i, i)];
+            }
+        }
+        // X Xᵀ: entry (i, l) = Σ_{k ≥ max(i, l)} X_ik X_lk.
+        let mut gram = Mat::zeros(n, n);
+        for k in 0..n {
+            let column = &x[k * n..k * n + k + 1];
+            for l in 0..=k {
+                let xl = column[l];
+                for i in 0..=k {
+                    gram[(i, l)] += column[i] * xl;
+                }
+            }
+        }
+        gram
     }
 
     /// `b = (Q U)ᵀ rhs` for the `rhs` given before [`Factor::factor`] (length n).

@@ -11,7 +11,8 @@
 //!   Newton iteration on the secular equation ([`step`]); the damped system
 //!   `min ‖J δ + r‖² + λ ‖D δ‖²` is solved exactly for each λ from one SVD of `J D⁻¹` per
 //!   Jacobian (a Householder QR, then the SVD of the n × n triangle), which never forms `JᵀJ`
-//!   and so never squares the condition number;
+//!   and so never squares the condition number (or, for well-conditioned problems such as the
+//!   bundle adjustment, from the normal equations by one Cholesky per λ: [`StepSolver`]);
 //! - Δ follows the gain ratio ρ (actual / predicted reduction); a step is accepted iff ρ ≥ 1e-4;
 //! - the stopping tests (gradient, step, cost reduction, caps, no progress) are distinct and
 //!   reported as a [`Termination`].
@@ -70,7 +71,7 @@ mod solve;
 pub mod step;
 
 pub use covariance::{Covariance, CovarianceError};
-pub use options::{Options, Termination};
+pub use options::{Options, StepSolver, Termination};
 pub use problem::{BlockLayout, EvalError, Problem};
 pub use robust::{BlockWeight, Loss, Robust, RobustReport};
 pub use solve::{Solution, SolveError, solve};

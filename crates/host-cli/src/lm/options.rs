@@ -39,6 +39,26 @@ pub struct Options {
     pub singular_tolerance: f64,
     /// Compute the covariance at the solution (one extra SVD).
     pub covariance: bool,
+    /// How each damped step is solved.
+    pub step_solver: StepSolver,
+}
+
+/// How the damped system `(AᵀA + λ I) z = −Aᵀ r` of each iteration is solved (`A` the scaled
+/// Jacobian; [`super::step`]). Both give the same step up to rounding; they differ in cost and
+/// in the conditioning they tolerate. The covariance at the solution is always from the SVD.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepSolver {
+    /// One SVD of `A` per Jacobian, every λ from it at O(n): exact at any conditioning (the
+    /// sensor calibration's raw Jacobian has condition ~1e5). Costs one QR and one n × n SVD per
+    /// iteration.
+    #[default]
+    Svd,
+    /// The normal matrix `AᵀA` and one Cholesky factorisation per λ: O(m n²/2 + n³/6) per
+    /// iteration, several times cheaper than the SVD at n ≈ 30. Valid when the scaled Jacobian
+    /// is well conditioned (κ ≲ 1e6; the step then keeps ≥ 4 digits, and the solution, the zero
+    /// of the gradient, does not depend on them). A Gauss–Newton step the normal matrix cannot
+    /// give is replaced by damped steps.
+    NormalEquations,
 }
 
 impl Default for Options {
@@ -54,6 +74,7 @@ impl Default for Options {
             robust: None,
             singular_tolerance: 1e-10,
             covariance: true,
+            step_solver: StepSolver::Svd,
         }
     }
 }

@@ -5,8 +5,8 @@ use faer::Mat;
 use super::covariance::{self, Covariance, CovarianceError};
 use super::factor::Factor;
 use super::robust::{self, RobustReport};
-use super::step::ScaledModel;
-use super::{EvalError, Options, Problem, Robust, Termination};
+use super::step::{DampedSystem, NormalModel, ScaledModel, levenberg_parameter};
+use super::{EvalError, Options, Problem, Robust, StepSolver, Termination};
 
 /// A step is accepted iff its gain ratio ρ = actual / predicted reduction is at least this
 /// (MINPACK's 1e-4).
@@ -160,20 +160,27 @@ pub fn solve<P: Problem>(
                 options.step_bound
             };
         }
-        if ws.factor_scaled().is_err() {
+        if ws.linearise(options.step_solver).is_err() {
             break Termination::NoProgress;
         }
 
         loop {
-            let model = ScaledModel {
-                sigma: &ws.sigma,
-                b: &ws.b,
+            let (new_lambda, predicted, descent, attainable) = match options.step_solver {
+                StepSolver::Svd => {
+                    let mut model = ScaledModel {
+                        sigma: &ws.sigma,
+                        b: &ws.b,
+                        v: ws.factor.v.as_ref(),
+                    };
+                    damped_step(&mut model, radius, lambda, &mut ws.z)
+                }
+                StepSolver::NormalEquations => {
+                    damped_step(&mut ws.normal, radius, lambda, &mut ws.z)
+                }
             };
-            lambda = model.levenberg_parameter(radius, lambda);
-            model.coefficients(lambda, &mut ws.c);
-            let (predicted, descent) = model.predicted(&ws.c);
-            let attainable = model.gauss_newton_reduction() / cost;
-            let step_norm = ws.c.iter().map(|c| c * c).sum::<f64>().sqrt();
+            lambda = new_lambda;
+            let attainable = attainable / cost;
+            let step_norm = ws.z.iter().map(|z| z * z).sum::<f64>().sqrt();
             if iterations == 0 {
                 radius = radius.min(step_norm);
             }
@@ -286,6 +293,22 @@ pub fn solve<P: Problem>(
     })
 }
 
+/// The damped step for trust radius `radius` (warm-started at the last λ) into `z`, with the
+/// new λ, the predicted reduction, `−gᵀz`, and the reduction the Gauss–Newton step would
+/// predict (infinite when the system cannot give that step, so the cost test waits).
+fn damped_step(
+    system: &mut dyn DampedSystem,
+    radius: f64,
+    lambda: f64,
+    z: &mut [f64],
+) -> (f64, f64, f64, f64) {
+    let lambda = levenberg_parameter(system, radius, lambda);
+    system.step(lambda, z);
+    let (predicted, descent) = system.predicted(z);
+    let attainable = system.gauss_newton_reduction().unwrap_or(f64::INFINITY);
+    (lambda, predicted, descent, attainable)
+}
+
 fn check_options(options: &Options) -> Result<(), SolveError> {
     let non_negative = [
         ("ftol", options.ftol),
@@ -381,8 +404,10 @@ struct Workspace {
     sigma: Vec<f64>,
     /// `Uᵀ (√w ⊙ r)`.
     b: Vec<f64>,
-    /// Scaled-step coefficients (`z = −V c`).
-    c: Vec<f64>,
+    /// The normal equations of `√w J D⁻¹` (for [`StepSolver::NormalEquations`]).
+    normal: NormalModel,
+    /// The scaled step `z = D δ`.
+    z: Vec<f64>,
     /// The tangent step `δ = D⁻¹ z`.
     delta: Vec<f64>,
 }
@@ -399,7 +424,8 @@ impl Workspace {
             factor: Factor::new(m, n),
             sigma: vec![0.0; n],
             b: vec![0.0; n],
-            c: vec![0.0; n],
+            normal: NormalModel::new(n),
+            z: vec![0.0; n],
             delta: vec![0.0; n],
         }
     }
@@ -481,8 +507,9 @@ impl Workspace {
             .sqrt()
     }
 
-    /// Scales `factor.a`'s columns by `D⁻¹`, factors it, and forms `b = Uᵀ (√w r)`.
-    fn factor_scaled(&mut self) -> Result<(), faer::linalg::svd::SvdError> {
+    /// Scales `factor.a`'s columns by `D⁻¹` and prepares the damped system: the SVD (`sigma`,
+    /// `b = Uᵀ (√w r)`, `V` in `factor`) or the normal equations.
+    fn linearise(&mut self, solver: StepSolver) -> Result<(), faer::linalg::svd::SvdError> {
         for (j, &d) in self.scaling.iter().enumerate() {
             self.factor
                 .a
@@ -490,8 +517,13 @@ impl Workspace {
                 .iter_mut()
                 .for_each(|a| *a /= d);
         }
+        if solver == StepSolver::NormalEquations {
+            self.normal
+                .load(self.factor.a.as_ref(), &self.weighted_residuals);
+            return Ok(());
+        }
         self.factor.rhs.copy_from_slice(&self.weighted_residuals);
-        self.factor.factor()?;
+        self.factor.factor(true, true)?;
         self.factor.projected_rhs(&mut self.b);
         for (i, sigma) in self.sigma.iter_mut().enumerate() {
             *sigma = self.factor.sigma[i];
@@ -499,11 +531,9 @@ impl Workspace {
         Ok(())
     }
 
-    /// `δ = D⁻¹ z` with `z = −V c`.
+    /// `δ = D⁻¹ z`.
     fn unscale_step(&mut self) {
-        let v = &self.factor.v;
-        for (j, (delta, d)) in self.delta.iter_mut().zip(&self.scaling).enumerate() {
-            let z: f64 = self.c.iter().enumerate().map(|(i, c)| -v[(j, i)] * c).sum();
+        for ((delta, z), d) in self.delta.iter_mut().zip(&self.z).zip(&self.scaling) {
             *delta = z / d;
         }
     }

@@ -45,7 +45,10 @@ pub struct BundleOptions {
     /// the residual covariance), is beyond this many σ (the χ² of a two-dimensional residual is
     /// compared with the quantile of the same tail probability).
     pub reject_aim_sigma: f64,
-    /// The solver's options.
+    /// The solver's options. The default solves each step by the normal equations
+    /// ([`lm::StepSolver::NormalEquations`]): the whitened, column-scaled bundle Jacobian is well
+    /// conditioned (κ ≈ 7e3 on [W]'s setup, so the step keeps ~8 digits), and the SVD per
+    /// iteration was most of the time.
     pub lm: Options,
 }
 
@@ -57,7 +60,10 @@ impl Default for BundleOptions {
             reject_mm: None,
             min_bars: 1,
             reject_aim_sigma: 4.0,
-            lm: Options::default(),
+            lm: Options {
+                step_solver: lm::StepSolver::NormalEquations,
+                ..Options::default()
+            },
         }
     }
 }
