@@ -529,7 +529,7 @@ fn sum_only(x: Vec<f64>) -> CurveFit {
 #[test]
 fn parameters_entering_only_as_a_sum_are_named_undeterminable() {
     let problem = sum_only((1..=10).map(f64::from).collect());
-    // The normal equations cannot give the Gauss–Newton step here; damped steps still converge.
+    // The normal matrix is singular here: its Gauss–Newton step is the minimum-norm one too.
     for step_solver in [StepSolver::Svd, StepSolver::NormalEquations] {
         let options = Options {
             step_solver,

@@ -56,8 +56,8 @@ pub enum StepSolver {
     /// The normal matrix `AᵀA` and one Cholesky factorisation per λ: O(m n²/2 + n³/6) per
     /// iteration, several times cheaper than the SVD at n ≈ 30. Valid when the scaled Jacobian
     /// is well conditioned (κ ≲ 1e6; the step then keeps ≥ 4 digits, and the solution, the zero
-    /// of the gradient, does not depend on them). A Gauss–Newton step the normal matrix cannot
-    /// give is replaced by damped steps.
+    /// of the gradient, does not depend on them). Where the normal matrix is singular to working
+    /// precision, its Gauss–Newton step is the minimum-norm one through a tiny damping.
     NormalEquations,
 }
 

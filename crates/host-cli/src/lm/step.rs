@@ -150,9 +150,9 @@ impl DampedSystem for ScaledModel<'_> {
 ///
 /// Valid where `A` is well conditioned: forming `AᵀA` squares the condition number, so the
 /// step keeps about `16 − 2 log₁₀ κ(A)` digits (8 at κ = 1e4), which is ample for the step of
-/// an iteration whose fixed point (`Aᵀ r = 0`) does not depend on it. The λ = 0 step is refused
-/// (`None`) when a Cholesky pivot falls below `16 n ε max H_jj`: the problem is then too badly
-/// conditioned for the normal equations and only damped steps are taken.
+/// an iteration whose fixed point (`Aᵀ r = 0`) does not depend on it. When a Cholesky pivot of
+/// `H` itself falls below `16 n ε max H_jj` (κ(A) ≳ 1e7, or rank deficient), the λ = 0 step is
+/// taken with a damping of 1e3 times that floor instead: the minimum-norm step, as the SVD's.
 #[derive(Debug, Clone)]
 pub struct NormalModel {
     n: usize,
@@ -236,7 +236,8 @@ impl NormalModel {
             for k in 0..j {
                 d -= self.l[k * n + j] * self.l[k * n + j];
             }
-            if !(d > floor) {
+            // (Also refuses a NaN pivot.)
+            if d.partial_cmp(&floor) != Some(std::cmp::Ordering::Greater) {
                 return false;
             }
             let d = d.sqrt();
@@ -267,10 +268,8 @@ impl NormalModel {
             (Some(&self.z), &mut self.work)
         };
         for i in 0..n {
-            let mut s = source.map_or(target[i], |z| z[i]);
-            for k in 0..i {
-                s -= self.l[k * n + i] * target[k];
-            }
+            let s = source.map_or(target[i], |z| z[i])
+                - (0..i).map(|k| self.l[k * n + i] * target[k]).sum::<f64>();
             target[i] = s / self.l[i * n + i];
         }
     }
@@ -301,15 +300,37 @@ impl NormalModel {
         (norm, -q2 / norm)
     }
 
+    /// The damping used in place of λ = 0 when `H` is singular to working precision: `g = Aᵀr`
+    /// has no component in `H`'s null space, so `−(H + μ I)⁻¹ g` is then the minimum-norm
+    /// Gauss–Newton step (the SVD's) to working precision.
+    fn singular_shift(&self) -> f64 {
+        let n = self.n;
+        let max_diagonal = (0..n).map(|j| self.h[j * n + j]).fold(0.0, f64::max);
+        1e3 * 16.0 * n as f64 * f64::EPSILON * max_diagonal
+    }
+
+    /// Factors for the requested λ, at λ = 0 falling back to [`NormalModel::singular_shift`];
+    /// whether the factorisation used is the full-rank one at λ.
+    fn factor_or_shift(&mut self, lambda: f64) -> Option<bool> {
+        if self.factor(lambda) {
+            Some(true)
+        } else if lambda == 0.0 && self.factor(self.singular_shift()) {
+            Some(false)
+        } else {
+            None
+        }
+    }
+
     /// The λ = 0 quantities, computed once per `H`.
     fn gauss_newton(&mut self) -> Option<(f64, f64, f64)> {
         if let Some(cached) = self.gauss_newton {
             return cached;
         }
-        let result = self.factor(0.0).then(|| {
+        let result = self.factor_or_shift(0.0).map(|full_rank| {
             let (norm, derivative) = self.factored_norm();
             let reduction = -0.5 * self.g.iter().zip(&self.z).map(|(g, z)| g * z).sum::<f64>();
-            (norm, derivative, reduction)
+            // The right derivative at 0⁺ is that of the full-rank step only.
+            (norm, if full_rank { derivative } else { 0.0 }, reduction)
         });
         self.gauss_newton = Some(result);
         result
@@ -331,7 +352,7 @@ impl DampedSystem for NormalModel {
     }
 
     fn step(&mut self, lambda: f64, z: &mut [f64]) {
-        if self.factor(lambda) {
+        if self.factor_or_shift(lambda).is_some() {
             z.copy_from_slice(&self.z);
         } else {
             z.fill(0.0);
@@ -429,10 +450,10 @@ mod tests {
 
     #[test]
     fn lambda_puts_the_step_on_the_trust_region_boundary() {
-        // κ = 1e7 for the SVD; the normal equations refuse the Gauss–Newton step beyond
-        // κ ≈ 1e7 (a pivot below 16 n ε max H_jj), so they get κ = 1e3.
+        // κ = 1e7 for the SVD; the normal equations take their Gauss–Newton step regularised
+        // beyond κ ≈ 1e7 (a pivot below 16 n ε max H_jj), so they get κ = 1e5.
         let b = [2.0, -1.0, 0.5];
-        let (sigma_svd, sigma_normal) = ([1e4, 3.0, 1e-3], [1e2, 3.0, 1e-1]);
+        let (sigma_svd, sigma_normal) = ([1e4, 3.0, 1e-3], [1e2, 3.0, 1e-3]);
         let (v, _) = both(&sigma_svd, &b);
         let (_, mut normal) = both(&sigma_normal, &b);
         let mut svd = ScaledModel {
@@ -529,9 +550,11 @@ mod tests {
         let lambda = levenberg_parameter(&mut model, 1.0, 0.0);
         model.step(lambda, &mut z);
         assert!((z.iter().map(|z| z * z).sum::<f64>().sqrt() - 1.0).abs() <= 0.1);
-        // The normal equations refuse the Gauss–Newton step but still give damped ones.
+        // The normal equations give the same minimum-norm step through the singular shift.
         let (_, mut normal) = both(&sigma, &b);
-        assert!(normal.step_norm(0.0).is_none() && normal.gauss_newton_reduction().is_none());
+        normal.step(0.0, &mut z);
+        assert!((z[0] + 2.0).abs() < 1e-9 && z[1].abs() < 1e-9, "{z:?}");
+        assert!((normal.gauss_newton_reduction().unwrap() - 8.0).abs() < 1e-9);
         let lambda = levenberg_parameter(&mut normal, 1.0, 0.0);
         normal.step(lambda, &mut z);
         assert!((z.iter().map(|z| z * z).sum::<f64>().sqrt() - 1.0).abs() <= 0.1);
