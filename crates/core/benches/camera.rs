@@ -5,7 +5,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use tscal_core::camera::{Intrinsics, Pixel, UnprojectError, Unprojector};
 
-/// Every 16th pixel corner of the 1280 × 1024 image (6 561 points: the full grid's statistics
+/// Every 16th pixel corner of the 1280 × 1024 image (81 × 65 = 5 265 points: the full grid's statistics
 /// at a bench-friendly size).
 fn corners() -> Vec<Pixel> {
     let mut out = Vec::new();
