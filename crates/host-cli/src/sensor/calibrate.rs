@@ -362,7 +362,6 @@ pub fn calibrate(
     })
 }
 
-/// Refuses imaging sweeps that cannot determine the model (before any fitting).
 /// The imaging positions of `run` as the LM sees them (the beam corrected by `correction`, the
 /// deviations taken from the default pose's reading) and the closed-form start from them.
 pub(crate) fn imaging_start(
@@ -383,6 +382,7 @@ pub(crate) fn imaging_start(
     Ok((points, start))
 }
 
+/// Refuses imaging sweeps that cannot determine the model (before any fitting).
 fn check_imaging_sweep(run: &CalibrationRun) -> Result<(), CalibrationError> {
     if run.imaging.len() < TANGENT_DIM {
         return Err(CalibrationError::TooFewPositions {
