@@ -105,7 +105,8 @@ pub struct SpotQuality {
 ///
 /// Reads every sample once in the search pass, then only small windows. No allocation; the
 /// largest stack buffers are the search's strip of column levels (2 KiB for `u16`) and the ring
-/// statistics' 3 KiB of samples and differences (for the largest, 65-px window).
+/// statistics' samples, neighbour differences and side bands (5 KiB for `u16`, half that for
+/// `u8`, for the largest, 65-px window).
 ///
 /// # Errors
 /// [`CentroidError::InvalidConfig`], [`CentroidError::ImageSmallerThanWindow`],
@@ -127,7 +128,7 @@ pub fn find_spot<S: Sample>(
     }
     // Brightest first; the spot's test stops at the first that passes, the second-spot test
     // takes the rest.
-    let mut candidates = search(image);
+    let mut candidates = search(image).into_iter();
     let mut brightest = None;
     while let Some(candidate) = candidates.next() {
         let look = Look::at(image, &candidate, config);

@@ -24,8 +24,8 @@ const RING_CAPACITY: usize = {
 /// Neighbour differences of the largest ring: `2 · ring` rows and `2 · ring` columns of 64 each.
 const DIFFERENCE_CAPACITY: usize = 4 * MAX_RING_PX as usize * 2 * MAX_HALF_WINDOW_PX as usize;
 
-/// Side of the largest window: 65 samples down one of its columns.
-const SIDE_CAPACITY: usize = 2 * MAX_HALF_WINDOW_PX as usize + 1;
+/// Samples of the side bands of the largest ring: `2 · ring` columns down 65 rows.
+const SIDES_CAPACITY: usize = 2 * MAX_RING_PX as usize * (2 * MAX_HALF_WINDOW_PX as usize + 1);
 
 /// Gaussian sigma over the median absolute deviation.
 const SIGMA_PER_MAD: f64 = 1.4826;
@@ -60,8 +60,8 @@ pub(crate) fn ring_background<S: Sample>(
     let middle = top.end..bottom.start;
     let left = 0..ring_px.min(rect.width);
     let right = rect.width.saturating_sub(ring_px).max(left.end)..rect.width;
-    let mut ring = Buffer::<RING_CAPACITY>::new();
-    let mut differences = Buffer::<DIFFERENCE_CAPACITY>::new();
+    let mut ring = Buffer::<S, RING_CAPACITY>::new();
+    let mut differences = Buffer::<S, DIFFERENCE_CAPACITY>::new();
     // The top and bottom rows whole, with the differences along them.
     for row in top.chain(bottom) {
         let samples = image
@@ -71,23 +71,35 @@ pub(crate) fn ring_background<S: Sample>(
         ring.extend(samples);
         differences.extend_differences(samples, samples.get(1..).unwrap_or(&[]));
     }
-    // Each side column gathered down the whole window once: the differences down it, and its
-    // samples of the middle rows (the top and bottom rows are in already).
-    let mut column = [0u16; SIDE_CAPACITY];
-    for col in left.chain(right) {
-        let mut len = 0;
-        for (slot, sample) in
-            column
-                .iter_mut()
-                .zip(image.column(rect.col + col, rect.row, rect.height))
-        {
-            *slot = sample.into();
-            len += 1;
+    // The side bands, gathered row by row into `band`-wide rows: a column's neighbour down it
+    // is `band` samples on, so the differences down every side column are one pass, and the
+    // middle rows' samples (the top and bottom rows are in already) one copy.
+    let band = left.len() + right.len();
+    let mut sides = [S::default(); SIDES_CAPACITY];
+    let gathered = match ring_px {
+        1 if band == 2 => gather_sides::<S, 1>(image, rect, &mut sides),
+        2 if band == 4 => gather_sides::<S, 2>(image, rect, &mut sides),
+        3 if band == 6 => gather_sides::<S, 3>(image, rect, &mut sides),
+        4 if band == 8 => gather_sides::<S, 4>(image, rect, &mut sides),
+        _ => false,
+    };
+    if !gathered {
+        // A window narrower than two bands: its bands meet.
+        for ((_, samples), slots) in image.rows_of(rect).zip(sides.chunks_exact_mut(band.max(1))) {
+            let left = samples.get(left.clone()).unwrap_or(&[]);
+            let right = samples.get(right.clone()).unwrap_or(&[]);
+            for (slot, &sample) in slots.iter_mut().zip(left.iter().chain(right)) {
+                *slot = sample;
+            }
         }
-        let column = column.get(..len).unwrap_or(&[]);
-        differences.extend_differences(column, column.get(1..).unwrap_or(&[]));
-        ring.extend(column.get(middle.clone()).unwrap_or(&[]));
     }
+    let sides = sides.get(..rect.height * band).unwrap_or(&[]);
+    differences.extend_differences(sides, sides.get(band..).unwrap_or(&[]));
+    ring.extend(
+        sides
+            .get(middle.start * band..middle.end * band)
+            .unwrap_or(&[]),
+    );
 
     let ring = ring.values();
     if ring.is_empty() {
@@ -98,12 +110,12 @@ pub(crate) fn ring_background<S: Sample>(
             ring_fraction_above: 0.0,
         };
     }
-    let median = kth_smallest(ring, ring.len() / 2);
+    let median: u16 = kth_smallest(ring, ring.len() / 2).into();
     let differences = differences.values();
-    let median_difference = if differences.is_empty() {
+    let median_difference: u16 = if differences.is_empty() {
         0
     } else {
-        kth_smallest(differences, differences.len() / 2)
+        kth_smallest(differences, differences.len() / 2).into()
     };
     let noise_adu =
         (SIGMA_PER_MAD * f64::from(median_difference) / SQRT_2).max(config.min_noise_adu);
@@ -115,6 +127,7 @@ pub(crate) fn ring_background<S: Sample>(
     // `low ≤ value ≤ high` as one unsigned compare, and a mask rather than a branch, so the
     // loop vectorises; at most 976 samples of 65 535 ADU, so the sum fits in 32 bits.
     let (sum, count) = ring.iter().fold((0u32, 0u32), |(sum, count), &value| {
+        let value: u16 = value.into();
         let inside = u32::from(value.wrapping_sub(low) <= high - low);
         (
             sum + (u32::from(value) & 0u32.wrapping_sub(inside)),
@@ -130,7 +143,7 @@ pub(crate) fn ring_background<S: Sample>(
     let threshold_adu = level_adu + config.threshold_sigma * noise_adu;
     // `value > T` exactly when `value > ⌊T⌋` for whole-ADU samples (T ≥ 0).
     let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
-    let above = ring.len() - count_at_most(ring, threshold_floor);
+    let above = ring.len() - S::count_at_most(ring, S::saturating_from(threshold_floor));
     Background {
         level_adu,
         noise_adu,
@@ -139,43 +152,67 @@ pub(crate) fn ring_background<S: Sample>(
     }
 }
 
-/// A fixed-capacity list of 16-bit values (ring samples, or differences of neighbours).
-struct Buffer<const N: usize> {
-    values: [u16; N],
+/// Copies the first and the last `R` samples of every row of `rect` (at least `2R` wide) into
+/// `sides`, `2R` per row; false (and nothing copied) if `sides` is too short.
+fn gather_sides<S: Sample, const R: usize>(
+    image: &ImageView<'_, S>,
+    rect: WindowRect,
+    sides: &mut [S],
+) -> bool {
+    let Some(sides) = sides.get_mut(..rect.height * 2 * R) else {
+        return false;
+    };
+    for ((_, samples), slots) in image.rows_of(rect).zip(sides.chunks_exact_mut(2 * R)) {
+        let (Some(left), Some(right)) = (samples.first_chunk::<R>(), samples.last_chunk::<R>())
+        else {
+            continue;
+        };
+        if let Some((left_slots, rest)) = slots.split_first_chunk_mut::<R>() {
+            *left_slots = *left;
+            if let Some(right_slots) = rest.first_chunk_mut::<R>() {
+                *right_slots = *right;
+            }
+        }
+    }
+    true
+}
+
+/// A fixed-capacity list of samples (of the ring, or differences of neighbours), in the
+/// sample type, so the counting passes over it run in as many lanes as the samples fill.
+struct Buffer<S, const N: usize> {
+    values: [S; N],
     len: usize,
 }
 
-impl<const N: usize> Buffer<N> {
+impl<S: Sample, const N: usize> Buffer<S, N> {
     fn new() -> Self {
         Self {
-            values: [0; N],
+            values: [S::default(); N],
             len: 0,
         }
     }
 
     /// Appends `samples`. The capacities hold the largest ring a valid config gives, so nothing
     /// is ever left out; a segment that would not fit is skipped rather than indexed past.
-    fn extend<S: Sample>(&mut self, samples: &[S]) {
+    fn extend(&mut self, samples: &[S]) {
         if let Some(slots) = self.values.get_mut(self.len..self.len + samples.len()) {
-            for (slot, &sample) in slots.iter_mut().zip(samples) {
-                *slot = sample.into();
-            }
+            slots.copy_from_slice(samples);
             self.len += samples.len();
         }
     }
 
     /// Appends `|a[i] − b[i]|` for the common length.
-    fn extend_differences<S: Sample>(&mut self, a: &[S], b: &[S]) {
+    fn extend_differences(&mut self, a: &[S], b: &[S]) {
         let count = a.len().min(b.len());
         if let Some(slots) = self.values.get_mut(self.len..self.len + count) {
             for ((slot, &a), &b) in slots.iter_mut().zip(a).zip(b) {
-                *slot = a.into().abs_diff(b.into());
+                *slot = a.abs_diff(b);
             }
             self.len += count;
         }
     }
 
-    fn values(&self) -> &[u16] {
+    fn values(&self) -> &[S] {
         &self.values[..self.len]
     }
 }
@@ -185,34 +222,23 @@ impl<const N: usize> Buffer<N> {
 /// `min ..= max` with one branch-free counting pass that vectorises. The same value as a sort
 /// would give, in `⌈log₂(max − min + 1)⌉` passes — about 4 for an 8-bit ring of noise, at most
 /// 16 — with no histogram to clear or scan.
-fn kth_smallest(values: &[u16], k: usize) -> u16 {
-    let (mut low, mut high) = values
+fn kth_smallest<S: Sample>(values: &[S], k: usize) -> S {
+    let (low, high) = values
         .iter()
-        .fold((u16::MAX, 0), |(low, high), &v| (low.min(v), high.max(v)));
+        .fold((S::MAX, S::default()), |(low, high), &v| {
+            (low.min(v), high.max(v))
+        });
+    let (mut low, mut high): (u16, u16) = (low.into(), high.into());
     // Invariant: at most `k` values lie below `low`, more than `k` are `≤ high`.
     while low < high {
         let mid = low + (high - low) / 2;
-        if count_at_most(values, mid) > k {
+        if S::count_at_most(values, S::saturating_from(mid)) > k {
             high = mid;
         } else {
             low = mid + 1;
         }
     }
-    low
-}
-
-/// How many of `values` are `≤ limit`: 16-bit counters over chunks short enough not to
-/// overflow them, so the compare-and-count loop runs in 16-bit vector lanes.
-fn count_at_most(values: &[u16], limit: u16) -> usize {
-    values
-        .chunks(usize::from(u16::MAX))
-        .map(|chunk| {
-            let count = chunk
-                .iter()
-                .fold(0u16, |count, &value| count + u16::from(value <= limit));
-            usize::from(count)
-        })
-        .sum()
+    S::saturating_from(low)
 }
 
 #[cfg(test)]
@@ -220,6 +246,7 @@ mod tests {
     extern crate std;
 
     use super::*;
+    use crate::centroid::image::sealed::Sealed;
 
     /// Background of the ring of a whole `side` × `side` frame.
     fn ring_of_frame(frame: &[u8], side: usize, ring_px: u16) -> Background {
@@ -254,6 +281,26 @@ mod tests {
             let mut sorted = values.clone();
             sorted.sort_unstable();
             proptest::prop_assert_eq!(kth_smallest(&values, k), sorted[k]);
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn counts_agree_in_both_sample_widths(
+            values in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..1200),
+            limit in proptest::prelude::any::<u8>(),
+        ) {
+            // Past 255 (u8) values the counters restart per chunk.
+            let expected = values.iter().filter(|&&v| v <= limit).count();
+            let wide: std::vec::Vec<u16> = values.iter().map(|&v| u16::from(v) * 257).collect();
+            proptest::prop_assert_eq!(u8::count_at_most(&values, limit), expected);
+            proptest::prop_assert_eq!(u16::count_at_most(&wide, u16::from(limit) * 257), expected);
+            let k = values.len() / 2;
+            if !values.is_empty() {
+                let mut sorted = values.clone();
+                sorted.sort_unstable();
+                proptest::prop_assert_eq!(kth_smallest(&values, k), sorted[k]);
+            }
         }
     }
 

@@ -2,11 +2,51 @@
 
 use super::CentroidError;
 
-mod sealed {
-    /// Only the sample types below may implement [`super::Sample`].
-    pub trait Sealed {}
-    impl Sealed for u8 {}
-    impl Sealed for u16 {}
+pub(crate) mod sealed {
+    /// Only the sample types below may implement [`super::Sample`]. The per-type kernels of the
+    /// ring statistics, which run in lanes of the sample's own width, live here, out of the
+    /// public API.
+    pub trait Sealed: Sized {
+        /// `value` clamped into the type's range.
+        fn saturating_from(value: u16) -> Self;
+        /// `|self − other|`.
+        fn abs_diff(self, other: Self) -> Self;
+        /// How many of `values` are `≤ limit`: counters of the sample's width over chunks
+        /// short enough not to overflow them, so the compare-and-count loop runs in as many
+        /// vector lanes as the samples fill.
+        fn count_at_most(values: &[Self], limit: Self) -> usize;
+    }
+
+    /// The kernels for one sample type: counters of its own width over chunks of at most its
+    /// largest value, so no counter overflows.
+    macro_rules! sealed_sample {
+        ($sample:ty) => {
+            impl Sealed for $sample {
+                fn saturating_from(value: u16) -> Self {
+                    <$sample>::try_from(value).unwrap_or(<$sample>::MAX)
+                }
+
+                fn abs_diff(self, other: Self) -> Self {
+                    <$sample>::abs_diff(self, other)
+                }
+
+                fn count_at_most(values: &[Self], limit: Self) -> usize {
+                    values
+                        .chunks(usize::from(<$sample>::MAX))
+                        .map(|chunk| {
+                            let count = chunk.iter().fold(0 as $sample, |count, &value| {
+                                count + <$sample>::from(value <= limit)
+                            });
+                            usize::from(count)
+                        })
+                        .sum()
+                }
+            }
+        };
+    }
+
+    sealed_sample!(u8);
+    sealed_sample!(u16);
 }
 
 /// A pixel sample the centroid accepts: `u8` for 8-bit cameras, `u16` for 10- to 16-bit cameras
@@ -127,37 +167,34 @@ impl<'a, S: Sample> ImageView<'a, S> {
         self.samples.get(start..start + self.width)
     }
 
-    /// Up to `count` samples down column `col` from row `first_row`, one per row (fewer past
-    /// the last row, none for a column outside the view).
-    pub(crate) fn column(
-        &self,
-        col: usize,
-        first_row: usize,
-        count: usize,
-    ) -> impl Iterator<Item = S> + 'a {
-        let start = if col < self.width {
-            first_row.saturating_mul(self.stride).saturating_add(col)
+    /// The samples of `rect`, row by row. `rect` must lie inside the view (callers clip first);
+    /// rows or columns outside it are skipped rather than read.
+    pub(crate) fn rows_of(&self, rect: WindowRect) -> impl Iterator<Item = (usize, &'a [S])> + 'a {
+        let fits = rect
+            .col
+            .checked_add(rect.width)
+            .is_some_and(|end| end <= self.width)
+            && rect.row <= self.height;
+        let count = if fits {
+            rect.height.min(self.height - rect.row)
         } else {
-            usize::MAX
+            0
         };
-        let rows_left = self.height.saturating_sub(first_row);
-        // `stride ≥ width ≥ 1` (checked by `new`), so the step is never zero.
+        let start = rect
+            .row
+            .saturating_mul(self.stride)
+            .saturating_add(rect.col);
+        let width = rect.width;
+        // `stride ≥ width ≥ 1` (checked by `new`), so the chunks are never empty; `new` proved
+        // that every row below the height holds `width` samples, so no chunk is short.
         self.samples
             .get(start..)
             .unwrap_or(&[])
-            .iter()
-            .step_by(self.stride)
-            .take(count.min(rows_left))
-            .copied()
-    }
-
-    /// The samples of `rect`, row by row. `rect` must lie inside the view (callers clip first);
-    /// rows or columns outside it are skipped rather than read.
-    pub(crate) fn rows_of(&self, rect: WindowRect) -> impl Iterator<Item = (usize, &'a [S])> + '_ {
-        (rect.row..rect.row + rect.height).filter_map(move |row| {
-            let samples = self.row(row)?.get(rect.col..rect.col + rect.width)?;
-            Some((row, samples))
-        })
+            .chunks(self.stride)
+            .take(count)
+            .filter_map(move |samples| samples.get(..width))
+            .zip(rect.row..)
+            .map(|(samples, row)| (row, samples))
     }
 }
 

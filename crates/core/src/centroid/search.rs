@@ -52,21 +52,19 @@ impl Candidate {
 /// hold several entries (up to 16 for σ = 3 px), which the window stage recognises as inside the
 /// spot's window, so merging could only hide a second spot next to the first.
 ///
-/// Iterating yields them brightest first and, among equal levels, in the order they were
-/// offered. They are kept unsorted — entering is an append, or once the list is full an
-/// overwrite of the weakest — and each step of the iteration takes the brightest left: the
-/// window stage usually stops after a few, so sorting all of them would be wasted.
+/// Until the list is full, entering is an append; from then on the list is a binary min-heap
+/// (the weakest at the root), and a brighter block replaces the root and sinks to its place in
+/// at most `log₂ 32 = 5` steps. Iterating ([`Candidates::into_iter`]) yields the kept blocks
+/// brightest first and, among equal levels, in the order they were offered.
 #[derive(Debug)]
 pub(crate) struct Candidates {
     /// One key per kept block, `level · 2³² + (2³² − 1 − arrival)`: the largest key is the
     /// brightest block and, of equal levels, the first offered; the smallest is the weakest and
-    /// the last offered.
+    /// the last offered. A min-heap once `len == MAX_CANDIDATES`.
     keys: [u64; MAX_CANDIDATES],
     /// (block column, block row) of each key.
     places: [(usize, usize); MAX_CANDIDATES],
     len: usize,
-    /// Slot of the smallest key once the list is full.
-    weakest: usize,
     /// Blocks taken so far (saturating; only the order of ties depends on it).
     arrivals: u32,
     /// A block must beat this level to enter: the weakest kept level once the list is full,
@@ -80,7 +78,6 @@ impl Candidates {
             keys: [0; MAX_CANDIDATES],
             places: [(0, 0); MAX_CANDIDATES],
             len: 0,
-            weakest: 0,
             arrivals: 0,
             floor: 0,
         }
@@ -104,65 +101,80 @@ impl Candidates {
     fn insert(&mut self, level: u16, place: (usize, usize)) {
         let key = (u64::from(level) << 32) | u64::from(u32::MAX - self.arrivals);
         self.arrivals = self.arrivals.saturating_add(1);
-        let slot = if self.len < MAX_CANDIDATES {
+        if self.len < MAX_CANDIDATES {
+            self.keys[self.len] = key;
+            self.places[self.len] = place;
             self.len += 1;
-            self.len - 1
+            if self.len < MAX_CANDIDATES {
+                return;
+            }
+            for parent in (0..MAX_CANDIDATES / 2).rev() {
+                self.sink(parent);
+            }
         } else {
-            self.weakest
-        };
-        self.keys[slot] = key;
-        self.places[slot] = place;
-        if self.len == MAX_CANDIDATES {
-            self.weakest = smallest_slot(&self.keys);
-            self.floor = level_of(self.keys[self.weakest]);
+            // The new key is larger than the root's: its level is above the floor.
+            self.keys[0] = key;
+            self.places[0] = place;
+            self.sink(0);
+        }
+        self.floor = level_of(self.keys[0]);
+    }
+
+    /// Moves the key at `slot` down the (full) heap until no child is smaller.
+    fn sink(&mut self, mut slot: usize) {
+        loop {
+            let left = 2 * slot + 1;
+            let Some(&left_key) = self.keys.get(left) else {
+                return;
+            };
+            let (child, child_key) = match self.keys.get(left + 1) {
+                Some(&right_key) if right_key < left_key => (left + 1, right_key),
+                _ => (left, left_key),
+            };
+            if child_key >= self.keys[slot] {
+                return;
+            }
+            self.keys.swap(slot, child);
+            self.places.swap(slot, child);
+            slot = child;
         }
     }
 }
 
-impl Iterator for Candidates {
+impl IntoIterator for Candidates {
+    type Item = Candidate;
+    type IntoIter = BrightestFirst;
+
+    /// The kept blocks, brightest first.
+    fn into_iter(self) -> BrightestFirst {
+        BrightestFirst(self)
+    }
+}
+
+/// The kept candidates, taken brightest first: the window stage usually stops after a few, so
+/// each step picks the largest key left rather than sorting them all.
+#[derive(Debug)]
+pub(crate) struct BrightestFirst(Candidates);
+
+impl Iterator for BrightestFirst {
     type Item = Candidate;
 
     /// The brightest block not yet yielded.
     fn next(&mut self) -> Option<Candidate> {
-        let kept = self.keys.get(..self.len)?;
-        if kept.is_empty() {
-            return None;
-        }
-        let slot = largest_slot(kept);
-        let (block_col, block_row) = self.places[slot];
-        let candidate = Candidate {
-            level: level_of(self.keys[slot]),
+        let list = &mut self.0;
+        let kept = list.keys.get(..list.len)?;
+        let (slot, &key) = kept.iter().enumerate().max_by_key(|&(_, &key)| key)?;
+        let (block_col, block_row) = list.places[slot];
+        // Fill the hole with the last kept block (no block is offered any more).
+        list.len -= 1;
+        list.keys[slot] = list.keys[list.len];
+        list.places[slot] = list.places[list.len];
+        Some(Candidate {
+            level: level_of(key),
             block_col,
             block_row,
-        };
-        // Fill the hole with the last kept block.
-        self.len -= 1;
-        self.keys[slot] = self.keys[self.len];
-        self.places[slot] = self.places[self.len];
-        Some(candidate)
+        })
     }
-}
-
-/// Index of the largest key of `keys` (0 for an empty slice; keys are distinct).
-fn largest_slot(keys: &[u64]) -> usize {
-    let mut best = (0, 0);
-    for (slot, &key) in keys.iter().enumerate() {
-        if key > best.1 {
-            best = (slot, key);
-        }
-    }
-    best.0
-}
-
-/// Index of the smallest key of `keys` (0 for an empty slice; keys are distinct).
-fn smallest_slot(keys: &[u64]) -> usize {
-    let mut best = (0, u64::MAX);
-    for (slot, &key) in keys.iter().enumerate() {
-        if key < best.1 {
-            best = (slot, key);
-        }
-    }
-    best.0
 }
 
 /// The block level held in a key's upper half.
