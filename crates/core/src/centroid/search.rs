@@ -194,13 +194,15 @@ pub(crate) fn search<S: Sample>(image: &ImageView<'_, S>) -> Candidates {
             // The band's rows and the one below it: pairs (row, row + 1) exist for
             // row < height − 1.
             let mut rows: [&[S]; BLOCK_PX + 1] = [&[]; BLOCK_PX + 1];
+            let band = WindowRect {
+                col: strip_start,
+                row: band_start,
+                width: len,
+                height: BLOCK_PX + 1,
+            };
             let mut row_count = 0;
-            for (slot, row) in rows.iter_mut().zip(band_start..image.height()) {
-                // The view proved every row below the height holds `width` samples.
-                *slot = image
-                    .row(row)
-                    .and_then(|samples| samples.get(strip_start..strip_start + len))
-                    .unwrap_or(&[]);
+            for (slot, (_, samples)) in rows.iter_mut().zip(image.rows_of(band)) {
+                *slot = samples;
                 row_count += 1;
             }
             if row_count == BLOCK_PX + 1 {
