@@ -1,8 +1,15 @@
 """Side-by-side benchmarks of tscal-core against OpenCV, NumPy and SciPy on the same inputs.
 
 Run through bench/peers/run.sh (which makes the virtual environment and builds tscal). Writes the
-inputs once into OUT, runs the tscal example on them, times the peers in this process (imports
-and process start excluded), and prints a Markdown table.
+inputs once into OUT, then measures in ROUNDS interleaved rounds: each round runs the tscal
+example on them (its figures are medians of REPEATS runs inside that process) and then times the
+peers in this process the same way (imports and process start excluded). A row's ratio is the
+median of its per-round ratios, each pairing the two sides measured within seconds of each other,
+so a drift of the machine's speed between the two sides (this shared machine's throughput-bound
+timings swing by ±40 % over minutes) does not enter it. Prints a Markdown table with the spread
+over the rounds.
+
+Usage: peers.py OUT EXAMPLE [ROUNDS]   (ROUNDS default 5)
 """
 
 import json
@@ -16,6 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 REPEATS = 15
+ROUNDS = 5
 CASES = {
     "paper": (2269.28, 2269.53, 628.28, 509.80, 0.045, -0.007),
     "strong": (2269.28, 2269.53, 628.28, 509.80, 0.3, -0.1),
@@ -99,16 +107,21 @@ def main():
     w = np.stack([np.full(n_pairs, 0.28), np.full(n_pairs, 0.72)], axis=1)
     np.concatenate([b1, r1, b2, r2, w], axis=1).astype("<f8").tofile(out / "pairs.f64")
 
-    # tscal.
-    lines = subprocess.run([example, str(out), str(REPEATS)], check=True, capture_output=True, text=True).stdout
-    ours = {r["name"]: r for r in map(json.loads, lines.splitlines())}
+    rounds = int(sys.argv[3]) if len(sys.argv) > 3 else ROUNDS
 
+    def run_tscal():
+        lines = subprocess.run([example, str(out), str(REPEATS)], check=True, capture_output=True, text=True).stdout
+        return {r["name"]: r for r in map(json.loads, lines.splitlines())}
+
+    # Work that is timed: one entry per row, (work, tscal name, tscal figure of a tscal run,
+    # peer name, peer timing in this process, quality). Figures are ns (or µs where the work
+    # says so) per item.
     rows = []
 
-    def row(work, tscal_name, tscal_ns, peer_name, peer_ns, quality, target_ratio=5.0):
-        ratio = peer_ns / tscal_ns
-        verdict = "met" if ratio >= target_ratio else f"MISSED (target {target_ratio:g}x)"
-        rows.append((work, tscal_name, f"{tscal_ns:.1f}", peer_name, f"{peer_ns:.1f}", f"{ratio:.1f}x", verdict, quality))
+    def row(work, tscal_name, tscal_fig, peer_name, peer_fig, quality):
+        rows.append((work, tscal_name, tscal_fig, peer_name, peer_fig, quality))
+
+    run_tscal()  # writes the outputs checked below
 
     # Distortion inversion.
     pts = pixels.reshape(-1, 1, 2)
@@ -121,7 +134,6 @@ def main():
         bu, bv = project(intr, beams[ok, 0], beams[ok, 1])
         ours_err = np.max(np.hypot(bu - pixels[ok, 0], bv - pixels[ok, 1]))
         refused = int((~ok).sum())
-        t = ours[f"unproject_{case}"]["ns_per_item_median"]
         for label, fn in [
             ("cv2.undistortPoints (default: 5 iterations)", lambda: cv2.undistortPoints(pts, k, dist)),
             (
@@ -135,31 +147,26 @@ def main():
             pu, pv = project(intr, und[:, 0], und[:, 1])
             err = np.hypot(pu - pixels[:, 0], pv - pixels[:, 1])
             peer_err = np.nanmax(np.where(ok, err, np.nan))
-            peer_ns = timed(fn)[1] / len(pixels) * 1e9
             quality = (
                 f"max round trip: tscal {ours_err:.1e} px, peer {peer_err:.1e} px"
                 + (f"; tscal refused {refused} px outside the invertible radius" if refused else "")
             )
-            row(f"unproject, {case} (k1={k1}, k2={k2})", "unproject", t, label, peer_ns, quality)
+            row(f"unproject, {case} (k1={k1}, k2={k2})", "unproject",
+                lambda o, case=case: o[f"unproject_{case}"]["ns_per_item_median"],
+                label, lambda fn=fn: timed(fn)[1] / len(pixels) * 1e9, quality)
 
     # Centroid.
     centroids = np.fromfile(out / "centroids.f64", dtype="<f8").reshape(-1, 2)
+    threshold = 20.0 + 3 * np.sqrt(20.0 + 1.0)
     for i, (name, img, origin) in enumerate([("frame", frame, (0, 0)), ("window", window, (c0, r0))]):
-        t = ours[f"centroid_{name}"]["ns_per_item_median"] / 1e3
-        copy_t = ours[f"copy_{name}"]["ns_per_item_median"] / 1e3
-        # Bandwidth: the centroid reads the frame once; the copy reads and writes it.
-        fraction = (img.nbytes / t) / (2 * img.nbytes / copy_t)
-        threshold = 20.0 + 3 * np.sqrt(20.0 + 1.0)
         ours_err = np.hypot(centroids[i, 0] + origin[0] - SPOT[0], centroids[i, 1] + origin[1] - SPOT[1])
         for label, fn in [("cv2.moments (thresholded)", cv_moments_cog), ("NumPy centre of gravity", numpy_cog)]:
             cu, cv = fn(img, threshold)
             peer_err = np.hypot(cu + origin[0] - SPOT[0], cv + origin[1] - SPOT[1])
-            peer_us = timed(lambda: fn(img, threshold), REPEATS * 2)[1] * 1e6
-            quality = (
-                f"error vs truth: tscal {ours_err:.3f} px, peer {peer_err:.3f} px; "
-                f"tscal at {fraction:.2f} of copy bandwidth (target 0.5)"
-            )
-            row(f"centroid, {name} {img.shape[1]}x{img.shape[0]} (us)", "find_spot", t, label, peer_us, quality)
+            quality = f"error vs truth: tscal {ours_err:.3f} px, peer {peer_err:.3f} px"
+            row(f"centroid, {name} {img.shape[1]}x{img.shape[0]} (us)", "find_spot",
+                lambda o, name=name: o[f"centroid_{name}"]["ns_per_item_median"] / 1e3,
+                label, lambda fn=fn, img=img: timed(lambda: fn(img, threshold), REPEATS * 2)[1] * 1e6, quality)
 
     # Two-vector attitude.
     rot = np.fromfile(out / "rotations.f64", dtype="<f8").reshape(-1, 3, 3)
@@ -173,21 +180,56 @@ def main():
     disagreement = max(
         (Rotation.from_matrix(rot[i]) * peer[i].inv()).magnitude() for i in range(n_check)
     )
-    peer_ns = timed(scipy_all, 5)[1] / n_check * 1e9
+    scipy_ns = lambda: timed(scipy_all, 5)[1] / n_check * 1e9
     for name in ["wahba_closed_form", "wahba_svd"]:
-        t = ours[name]["ns_per_item_median"]
-        row("two-vector attitude (ns)", name.replace("wahba_", ""), t, "scipy Rotation.align_vectors (loop)", peer_ns,
-            f"max disagreement with scipy {disagreement:.1e} rad")
+        row("two-vector attitude (ns)", name.replace("wahba_", ""), lambda o, name=name: o[name]["ns_per_item_median"],
+            "scipy Rotation.align_vectors (loop)", scipy_ns, f"max disagreement with scipy {disagreement:.1e} rad")
 
-    print("| work | tscal | tscal ns (median) | peer | peer ns (median) | peer/tscal | 5x target | accuracy |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print("| " + " | ".join(r) + " |")
+    # The rounds: tscal, then every peer, `rounds` times. A peer timed by several rows (scipy)
+    # is timed once a round.
+    ours_rounds, peer_rounds = [], []
+    for _ in range(rounds):
+        o = run_tscal()
+        ours_rounds.append(o)
+        cache = {}
+        for r in rows:
+            if id(r[4]) not in cache:
+                cache[id(r[4])] = r[4]()
+        peer_rounds.append([cache[id(r[4])] for r in rows])
+
+    def spread(values):
+        values = sorted(values)
+        return values[len(values) // 2], values[0], values[-1]
+
+    print(f"{rounds} interleaved rounds; each figure is the median over the rounds of a median of {REPEATS}"
+          f" runs (the centroid's {REPEATS * 4} runs, the peers' {REPEATS * 2}), [min–max over the rounds].")
     print()
-    print("Spreads (tscal, wall ns per item min/median/max; CPU ns per item, 10 ms tick resolution):")
-    for name, r in ours.items():
-        print(f"- {name}: {r['ns_per_item_min']:.1f} / {r['ns_per_item_median']:.1f} / {r['ns_per_item_max']:.1f};"
-              f" CPU {r['cpu_ns_per_item']:.1f}")
+    print("| work | tscal | tscal (median) | peer | peer (median) | peer/tscal | 5x target | accuracy |")
+    print("|---|---|---|---|---|---|---|---|")
+    for k, (work, tscal_name, tscal_fig, peer_name, _, quality) in enumerate(rows):
+        t = [tscal_fig(o) for o in ours_rounds]
+        p = [pr[k] for pr in peer_rounds]
+        ratio = spread([b / a for a, b in zip(t, p)])
+        tm, pm = spread(t), spread(p)
+        verdict = "met" if ratio[0] >= 5.0 else "MISSED (target 5x)"
+        print(f"| {work} | {tscal_name} | {tm[0]:.1f} [{tm[1]:.1f}–{tm[2]:.1f}] | {peer_name} | "
+              f"{pm[0]:.1f} [{pm[1]:.1f}–{pm[2]:.1f}] | {ratio[0]:.1f}x [{ratio[1]:.1f}–{ratio[2]:.1f}] | "
+              f"{verdict} | {quality} |")
+    print()
+    print("Memory bandwidth of the centroid (it reads the frame once; a copy reads and writes it, in the"
+          " same tscal run), target 0.5:")
+    for name in ["frame", "window"]:
+        fractions = spread([o[f"copy_{name}"]["ns_per_item_median"] / (2 * o[f"centroid_{name}"]["ns_per_item_median"])
+                            for o in ours_rounds])
+        verdict = ("met" if fractions[0] >= 0.5 else "MISSED") if name == "frame" else \
+            "a 4 KiB window stays in L1: no bandwidth bound, shown for completeness"
+        print(f"- {name}: {fractions[0]:.2f} [{fractions[1]:.2f}–{fractions[2]:.2f}] of copy bandwidth ({verdict})")
+    print()
+    print("Spreads inside the tscal runs (wall ns per item min/median/max, each round):")
+    for name in ours_rounds[0]:
+        cells = "; ".join(f"{o[name]['ns_per_item_min']:.1f} / {o[name]['ns_per_item_median']:.1f} /"
+                          f" {o[name]['ns_per_item_max']:.1f}" for o in ours_rounds)
+        print(f"- {name}: {cells}")
 
 
 if __name__ == "__main__":
