@@ -134,11 +134,12 @@ def main():
         bu, bv = project(intr, beams[ok, 0], beams[ok, 1])
         ours_err = np.max(np.hypot(bu - pixels[ok, 0], bv - pixels[ok, 1]))
         refused = int((~ok).sum())
+        # `k` and `dist` bound now: the rounds call these after the loop has moved on.
         for label, fn in [
-            ("cv2.undistortPoints (default: 5 iterations)", lambda: cv2.undistortPoints(pts, k, dist)),
+            ("cv2.undistortPoints (default: 5 iterations)", lambda k=k, dist=dist: cv2.undistortPoints(pts, k, dist)),
             (
                 "cv2.undistortPoints (tight: 100 it, eps 1e-12 px)",
-                lambda: cv2.undistortPoints(
+                lambda k=k, dist=dist: cv2.undistortPoints(
                     pts, k, dist, None, None, None, (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
                 ),
             ),
