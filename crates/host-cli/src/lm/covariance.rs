@@ -130,6 +130,8 @@ pub(crate) fn analyze(
         factor
             .svd_of_r(false, true)
             .map_err(|_| CovarianceError::Decomposition)?;
+        // The null set again, from the singular values of the run that computed V, so that
+        // its indices name V's columns (the two runs may round the values differently).
         let null: Vec<usize> = (0..n)
             .filter(|&i| factor.sigma[i] <= singular_tolerance * sigma_max)
             .collect();

@@ -37,7 +37,8 @@ pub struct Options {
     /// Relative singular-value threshold of the column-normalised Jacobian below which the
     /// normal matrix counts as singular at the solution (its parameters undeterminable).
     pub singular_tolerance: f64,
-    /// Compute the covariance at the solution (one extra SVD).
+    /// Compute the covariance at the solution (one extra QR, and the singular values of its
+    /// triangle).
     pub covariance: bool,
     /// How each damped step is solved.
     pub step_solver: StepSolver,
@@ -45,7 +46,9 @@ pub struct Options {
 
 /// How the damped system `(AᵀA + λ I) z = −Aᵀ r` of each iteration is solved (`A` the scaled
 /// Jacobian; [`super::step`]). Both give the same step up to rounding; they differ in cost and
-/// in the conditioning they tolerate. The covariance at the solution is always from the SVD.
+/// in the conditioning they tolerate. The covariance at the solution is always from the QR of
+/// the Jacobian (`R⁻¹R⁻ᵀ`, its existence decided by the singular values of R), whichever solver
+/// took the steps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum StepSolver {
     /// One SVD of `A` per Jacobian, every λ from it at O(n): exact at any conditioning (the
