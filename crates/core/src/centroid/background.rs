@@ -76,13 +76,14 @@ pub(crate) fn ring_background<S: Sample>(
     // middle rows' samples (the top and bottom rows are in already) one copy.
     let band = left.len() + right.len();
     let mut sides = [S::default(); SIDES_CAPACITY];
-    let gathered = match ring_px {
-        1 if band == 2 => gather_sides::<S, 1>(image, rect, &mut sides),
-        2 if band == 4 => gather_sides::<S, 2>(image, rect, &mut sides),
-        3 if band == 6 => gather_sides::<S, 3>(image, rect, &mut sides),
-        4 if band == 8 => gather_sides::<S, 4>(image, rect, &mut sides),
-        _ => false,
-    };
+    let gathered = band == 2 * ring_px
+        && match ring_px {
+            1 => gather_sides::<S, 1>(image, rect, &mut sides),
+            2 => gather_sides::<S, 2>(image, rect, &mut sides),
+            3 => gather_sides::<S, 3>(image, rect, &mut sides),
+            4 => gather_sides::<S, 4>(image, rect, &mut sides),
+            _ => false,
+        };
     if !gathered {
         // A window narrower than two bands: its bands meet.
         for ((_, samples), slots) in image.rows_of(rect).zip(sides.chunks_exact_mut(band.max(1))) {
