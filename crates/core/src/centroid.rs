@@ -58,12 +58,13 @@ mod search;
 
 pub use config::{CentroidConfig, MAX_HALF_WINDOW_PX, MAX_RING_PX};
 pub use error::CentroidError;
+use image::whole_adu_below;
 pub use image::{ImageView, Sample, WindowRect};
 
 use crate::camera::Pixel;
 use background::{Background, ring_background};
 use moments::{Core, Moments, brightest_core_place, core_at, thresholded_moments};
-use search::{Candidate, search};
+use search::{BrightestFirst, Candidate, Candidates, search};
 
 /// Most re-centrings of the window on the measured centre.
 pub const MAX_RECENTRING: usize = 4;
@@ -128,7 +129,9 @@ pub fn find_spot<S: Sample>(
     }
     // Brightest first; the spot's test stops at the first that passes, the second-spot test
     // takes the rest.
-    let mut candidates = search(image).into_iter();
+    let mut list = Candidates::new();
+    search(image, &mut list);
+    let mut candidates = list.brightest_first();
     let mut brightest = None;
     while let Some(candidate) = candidates.next() {
         let look = Look::at(image, &candidate, config);
@@ -307,15 +310,12 @@ fn spot_of(look: &Look, moments: &Moments) -> Spot {
 fn refuse_second_spot<S: Sample>(
     image: &ImageView<'_, S>,
     spot: &Spot,
-    others: impl Iterator<Item = Candidate>,
+    others: BrightestFirst<'_>,
     config: &CentroidConfig,
 ) -> Result<(), CentroidError> {
     let quality = &spot.quality;
-    for other in others {
-        if f64::from(other.level) <= quality.threshold_adu {
-            // Brightest first: no later block has a pair above the threshold either.
-            break;
-        }
+    // Only a block with a pair above the spot's threshold can hold a second spot.
+    for other in others.brighter_than(whole_adu_below(quality.threshold_adu)) {
         let block = other.rect(image.width(), image.height());
         if quality.window.contains(&block) {
             continue;

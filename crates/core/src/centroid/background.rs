@@ -11,7 +11,7 @@
 
 use core::f64::consts::SQRT_2;
 
-use super::image::{ImageView, Sample, WindowRect};
+use super::image::{ImageView, Sample, WindowRect, whole_adu_below};
 use super::{CentroidConfig, MAX_HALF_WINDOW_PX, MAX_RING_PX};
 
 /// Ring samples of the largest window: `65² − 57²` = 976.
@@ -142,8 +142,7 @@ pub(crate) fn ring_background<S: Sample>(
         f64::from(median)
     };
     let threshold_adu = level_adu + config.threshold_sigma * noise_adu;
-    // `value > T` exactly when `value > ⌊T⌋` for whole-ADU samples (T ≥ 0).
-    let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
+    let threshold_floor = whole_adu_below(threshold_adu);
     let above = ring.len() - S::count_at_most(ring, S::saturating_from(threshold_floor));
     Background {
         level_adu,

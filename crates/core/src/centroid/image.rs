@@ -65,6 +65,12 @@ impl Sample for u16 {
     const MAX: Self = u16::MAX;
 }
 
+/// `⌊T⌋` of a threshold `T ≥ 0` ADU, clamped to the `u16` range: a whole-ADU sample is above
+/// `T` exactly when it is above `⌊T⌋`, so the tests against it are integer compares.
+pub(crate) fn whole_adu_below(threshold_adu: f64) -> u16 {
+    libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16
+}
+
 /// A borrowed, row-major camera frame (or region of interest) of `width` × `height` samples whose
 /// rows start `stride` samples apart.
 ///

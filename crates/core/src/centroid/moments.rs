@@ -1,6 +1,6 @@
 //! Work inside one window: the spot's core and its thresholded centre of gravity.
 
-use super::image::{ImageView, Sample, WindowRect};
+use super::image::{ImageView, Sample, WindowRect, whole_adu_below};
 
 /// The brightest 3 × 3 neighbourhood of a place, and how much of it is above a threshold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -155,7 +155,7 @@ pub(crate) fn thresholded_moments<S: Sample>(
     // `Σ (I − T) col = Σ I·col − T Σ col`. Most rows of a window hold no sample above the
     // threshold and none saturated: their (vectorised) maximum says so, and they are not
     // looked at again.
-    let threshold_floor = libm::floor(threshold_adu.clamp(0.0, f64::from(u16::MAX))) as u16;
+    let threshold_floor = whole_adu_below(threshold_adu);
     let mut peak_adu = 0u16;
     let mut saturated = 0u32;
     let mut above = Sums::default();
@@ -175,7 +175,7 @@ pub(crate) fn thresholded_moments<S: Sample>(
             saturated += u32::try_from(count).unwrap_or(u32::MAX);
         }
         let mut row_sums = Sums::default();
-        for (offset, &sample) in samples.iter().enumerate() {
+        let mut take = |offset: usize, sample: S| {
             let value: u16 = sample.into();
             if value > threshold_floor {
                 row_sums.count += 1;
@@ -183,6 +183,18 @@ pub(crate) fn thresholded_moments<S: Sample>(
                 row_sums.value_col += u64::from(value) * offset as u64;
                 row_sums.col += offset as u64;
             }
+        };
+        // Four samples a step: most are below the threshold, and the loop's own work is then
+        // shared by four compares.
+        let mut quads = samples.chunks_exact(4);
+        for (index, quad) in (&mut quads).enumerate() {
+            for (k, &sample) in quad.iter().enumerate() {
+                take(4 * index + k, sample);
+            }
+        }
+        let tail_start = samples.len() - quads.remainder().len();
+        for (k, &sample) in quads.remainder().iter().enumerate() {
+            take(tail_start + k, sample);
         }
         let row_offset = (row - rect.row) as u64;
         above.add(&row_sums, 1);

@@ -52,33 +52,41 @@ impl Candidate {
 /// hold several entries (up to 16 for σ = 3 px), which the window stage recognises as inside the
 /// spot's window, so merging could only hide a second spot next to the first.
 ///
-/// Until the list is full, entering is an append; from then on the list is a binary min-heap
-/// (the weakest at the root), and a brighter block replaces the root and sinks to its place in
-/// at most `log₂ 32 = 5` steps. Iterating ([`Candidates::into_iter`]) yields the kept blocks
-/// brightest first and, among equal levels, in the order they were offered.
+/// Entering is an append to a buffer of twice the list's length. Only when the buffer is full
+/// does it keep its [`MAX_CANDIDATES`] largest keys (in the order they came) and raise the floor
+/// to the weakest of them, so a block costs a compare, and an append while it beats the floor
+/// (the 64 blocks of a 64 × 64 window are appends alone). The buffer always holds the brightest
+/// [`MAX_CANDIDATES`] of all blocks offered: a block left out was at or below a floor that as
+/// many brighter, earlier blocks had set. [`Candidates::brightest_first`] yields those,
+/// brightest first and, among equal levels, in the order offered.
 #[derive(Debug)]
 pub(crate) struct Candidates {
-    /// One key per kept block, `level · 2³² + (2³² − 1 − arrival)`: the largest key is the
-    /// brightest block and, of equal levels, the first offered; the smallest is the weakest and
-    /// the last offered. A min-heap once `len == MAX_CANDIDATES`.
-    keys: [u64; MAX_CANDIDATES],
-    /// (block column, block row) of each key.
-    places: [(usize, usize); MAX_CANDIDATES],
+    /// The key of the block in each slot: its level times 256 plus `255 − slot`, so the largest
+    /// key is the brightest block and, of equal levels, the first offered (slots follow the
+    /// order blocks came in); 0 in a slot already yielded. Slots at and past `len` are unused.
+    keys: [u32; BUFFER],
+    /// (block column, block row) of the block in each slot.
+    places: [(usize, usize); BUFFER],
     len: usize,
-    /// Blocks taken so far (saturating; only the order of ties depends on it).
-    arrivals: u32,
-    /// A block must beat this level to enter: the weakest kept level once the list is full,
-    /// else 0 (so an all-zero frame yields no candidate).
+    /// A block must beat this level to enter: the weakest kept level since the buffer was
+    /// last cut, else 0 (so an all-zero frame yields no candidate, and no key is 0).
     floor: u16,
 }
+
+/// Slots of the buffer.
+const BUFFER: usize = 2 * MAX_CANDIDATES;
+/// Bits of a key below the level.
+const SLOT_BITS: u32 = 8;
+/// The slot bits of a key: `255 − slot`.
+const SLOT_MASK: u32 = (1 << SLOT_BITS) - 1;
+const _: () = assert!(BUFFER <= SLOT_MASK as usize + 1);
 
 impl Candidates {
     pub(crate) fn new() -> Self {
         Self {
-            keys: [0; MAX_CANDIDATES],
-            places: [(0, 0); MAX_CANDIDATES],
+            keys: [0; BUFFER],
+            places: [(0, 0); BUFFER],
             len: 0,
-            arrivals: 0,
             floor: 0,
         }
     }
@@ -89,103 +97,146 @@ impl Candidates {
         level > self.floor
     }
 
-    /// Offers a block; cheap when the block is not brighter than the weakest kept one.
+    /// Offers a block; a compare when the block is not brighter than the floor.
     #[inline]
     pub(crate) fn offer(&mut self, level: u16, block_col: usize, block_row: usize) {
-        if self.would_take(level) {
-            self.insert(level, (block_col, block_row));
+        if !self.would_take(level) {
+            return;
         }
-    }
-
-    /// Keeps a block brighter than the floor, in place of the weakest once the list is full.
-    fn insert(&mut self, level: u16, place: (usize, usize)) {
-        let key = (u64::from(level) << 32) | u64::from(u32::MAX - self.arrivals);
-        self.arrivals = self.arrivals.saturating_add(1);
-        if self.len < MAX_CANDIDATES {
-            self.keys[self.len] = key;
-            self.places[self.len] = place;
+        if self.len == BUFFER {
+            self.keep_brightest();
+            if !self.would_take(level) {
+                return;
+            }
+        }
+        let slot = self.len;
+        if let (Some(key), Some(place)) = (self.keys.get_mut(slot), self.places.get_mut(slot)) {
+            *key = key_of(level, slot);
+            *place = (block_col, block_row);
             self.len += 1;
-            if self.len < MAX_CANDIDATES {
-                return;
-            }
-            for parent in (0..MAX_CANDIDATES / 2).rev() {
-                self.sink(parent);
-            }
-        } else {
-            // The new key is larger than the root's: its level is above the floor.
-            self.keys[0] = key;
-            self.places[0] = place;
-            self.sink(0);
         }
-        self.floor = level_of(self.keys[0]);
     }
 
-    /// Moves the key at `slot` down the (full) heap until no child is smaller.
-    fn sink(&mut self, mut slot: usize) {
-        loop {
-            let left = 2 * slot + 1;
-            let Some(&left_key) = self.keys.get(left) else {
-                return;
-            };
-            let (child, child_key) = match self.keys.get(left + 1) {
-                Some(&right_key) if right_key < left_key => (left + 1, right_key),
-                _ => (left, left_key),
-            };
-            if child_key >= self.keys[slot] {
-                return;
+    /// Cuts the full buffer to its [`MAX_CANDIDATES`] largest keys, moved to the first slots in
+    /// the order they came, and raises the floor to the weakest kept level.
+    #[cold]
+    #[inline(never)]
+    fn keep_brightest(&mut self) {
+        let mut keys = self.keys;
+        let (_, &mut weakest, _) = keys.select_nth_unstable_by(MAX_CANDIDATES - 1, |a, b| b.cmp(a));
+        self.floor = level_of(weakest);
+        // Keys differ, so exactly MAX_CANDIDATES are at least the weakest kept; a slot only
+        // moves down, onto one already read (`kept ≤ slot < len ≤ BUFFER`: in bounds).
+        let mut kept = 0;
+        for slot in 0..self.len {
+            let key = self.keys[slot];
+            if key >= weakest {
+                self.keys[kept] = key_of(level_of(key), kept);
+                self.places[kept] = self.places[slot];
+                kept += 1;
             }
-            self.keys.swap(slot, child);
-            self.places.swap(slot, child);
-            slot = child;
+        }
+        self.len = kept;
+    }
+
+    /// The brightest [`MAX_CANDIDATES`] blocks, brightest first.
+    pub(crate) fn brightest_first(&mut self) -> BrightestFirst<'_> {
+        BrightestFirst {
+            list: self,
+            left: MAX_CANDIDATES,
+        }
+    }
+
+    /// The block a key names.
+    fn candidate(&self, key: u32) -> Candidate {
+        let slot = (SLOT_MASK - (key & SLOT_MASK)) as usize;
+        let (block_col, block_row) = self.places.get(slot).copied().unwrap_or_default();
+        Candidate {
+            level: level_of(key),
+            block_col,
+            block_row,
         }
     }
 }
 
-impl IntoIterator for Candidates {
-    type Item = Candidate;
-    type IntoIter = BrightestFirst;
-
-    /// The kept blocks, brightest first.
-    fn into_iter(self) -> BrightestFirst {
-        BrightestFirst(self)
-    }
-}
-
-/// The kept candidates, taken brightest first: the window stage usually stops after a few, so
-/// each step picks the largest key left rather than sorting them all.
+/// The brightest [`MAX_CANDIDATES`] buffered blocks, taken brightest first: the window stage
+/// usually stops after one, so each step picks the largest key left rather than sorting them
+/// all, and [`BrightestFirst::brighter_than`] hands over the rest above a level at once.
 #[derive(Debug)]
-pub(crate) struct BrightestFirst(Candidates);
+pub(crate) struct BrightestFirst<'a> {
+    list: &'a mut Candidates,
+    /// How many more may be yielded.
+    left: usize,
+}
 
-impl Iterator for BrightestFirst {
+impl Iterator for BrightestFirst<'_> {
     type Item = Candidate;
 
     /// The brightest block not yet yielded.
     fn next(&mut self) -> Option<Candidate> {
-        let list = &mut self.0;
-        let kept = list.keys.get(..list.len)?;
-        let (slot, &key) = kept.iter().enumerate().max_by_key(|&(_, &key)| key)?;
-        let (block_col, block_row) = list.places[slot];
-        // Fill the hole with the last kept block (no block is offered any more).
-        list.len -= 1;
-        list.keys[slot] = list.keys[list.len];
-        list.places[slot] = list.places[list.len];
-        Some(Candidate {
-            level: level_of(key),
-            block_col,
-            block_row,
-        })
+        self.left = self.left.checked_sub(1)?;
+        let list = &mut *self.list;
+        let keys = list.keys.get_mut(..list.len)?;
+        // A maximum over plain integers (it vectorises); the key says its slot.
+        let key = keys.iter().copied().max().filter(|&key| key > 0)?;
+        let candidate = list.candidate(key);
+        if let Some(yielded) = list.keys.get_mut((SLOT_MASK - (key & SLOT_MASK)) as usize) {
+            *yielded = 0;
+        }
+        Some(candidate)
     }
 }
 
-/// The block level held in a key's upper half.
-fn level_of(key: u64) -> u16 {
-    // The upper half was a `u16` level.
-    u16::try_from(key >> 32).unwrap_or(u16::MAX)
+impl<'a> BrightestFirst<'a> {
+    /// The blocks still to be yielded whose level is above `level`, brightest first: one pass
+    /// picks them and a sort orders just those (after the spot, usually only the spot's other
+    /// blocks and none of the background's), so each step is a read, not a search.
+    pub(crate) fn brighter_than(self, level: u16) -> impl Iterator<Item = Candidate> + 'a {
+        let list = self.list;
+        // Every key of a level above `level` exceeds this one.
+        let bound = key_of(level, 0);
+        let mut picked = [0u32; BUFFER];
+        let mut count = 0;
+        // Branch-free: every key is written, and the next one over it unless it is picked
+        // (`count` ≤ the key's index < BUFFER: in bounds).
+        for &key in &list.keys[..list.len] {
+            picked[count] = key;
+            count += usize::from(key > bound);
+        }
+        let picked_keys = &mut picked[..count];
+        // Insertion sort, largest first: a few keys, all different.
+        for end in 1..picked_keys.len() {
+            let key = picked_keys[end];
+            let mut slot = end;
+            while slot > 0 && picked_keys[slot - 1] < key {
+                picked_keys[slot] = picked_keys[slot - 1];
+                slot -= 1;
+            }
+            picked_keys[slot] = key;
+        }
+        // The brightest keys left are the ones still to be yielded.
+        let count = count.min(self.left);
+        let list = &*list;
+        picked
+            .into_iter()
+            .take(count)
+            .map(move |key| list.candidate(key))
+    }
 }
 
-/// Runs the streaming pass over the whole of `image` and returns the brightest places.
-pub(crate) fn search<S: Sample>(image: &ImageView<'_, S>) -> Candidates {
-    let mut candidates = Candidates::new();
+/// The key of a block of `level` in `slot` (< 256).
+fn key_of(level: u16, slot: usize) -> u32 {
+    (u32::from(level) << SLOT_BITS) | (SLOT_MASK - (slot as u32 & SLOT_MASK))
+}
+
+/// The block level of a key.
+fn level_of(key: u32) -> u16 {
+    // The bits above the slot's were a `u16` level.
+    u16::try_from(key >> SLOT_BITS).unwrap_or(u16::MAX)
+}
+
+/// Runs the streaming pass over the whole of `image`, offering every block to `candidates`.
+pub(crate) fn search<S: Sample>(image: &ImageView<'_, S>, candidates: &mut Candidates) {
     let mut levels = [S::default(); STRIP_PX];
     for strip_start in (0..image.width()).step_by(STRIP_PX) {
         let len = (image.width() - strip_start).min(STRIP_PX);
@@ -230,7 +281,6 @@ pub(crate) fn search<S: Sample>(image: &ImageView<'_, S>) -> Candidates {
             }
         }
     }
-    candidates
 }
 
 /// `out[i] = max over the band's eight pairs of min(rows[k][i], rows[k + 1][i])` for a full
@@ -281,19 +331,27 @@ fn block_max<S: Sample>(levels: &[S]) -> S {
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
+
     use super::*;
 
     impl Candidates {
         /// Every candidate, in the order the iteration yields them, and how many there are.
-        fn drain_all(self) -> ([Candidate; MAX_CANDIDATES], usize) {
+        fn drain_all(mut self) -> ([Candidate; MAX_CANDIDATES], usize) {
             let mut all = [Candidate::default(); MAX_CANDIDATES];
             let mut len = 0;
-            for (slot, candidate) in all.iter_mut().zip(self) {
+            for (slot, candidate) in all.iter_mut().zip(self.brightest_first()) {
                 *slot = candidate;
                 len += 1;
             }
             (all, len)
         }
+    }
+
+    fn searched<S: Sample>(image: &ImageView<'_, S>) -> Candidates {
+        let mut candidates = Candidates::new();
+        search(image, &mut candidates);
+        candidates
     }
 
     #[test]
@@ -351,7 +409,7 @@ mod tests {
         let Ok(image) = ImageView::new(&frame, 32, 16, 32) else {
             panic!("valid view");
         };
-        let (sorted, len) = search(&image).drain_all();
+        let (sorted, len) = searched(&image).drain_all();
         assert!(len > 0);
         assert_eq!(
             sorted[0],
@@ -364,13 +422,59 @@ mod tests {
         assert!(sorted[1..len].iter().all(|c| c.level == 10));
     }
 
+    /// The brightest [`MAX_CANDIDATES`] of `levels` (offered as blocks 0, 1, …), brightest
+    /// first and, of equal levels, first offered first: what the list must yield.
+    fn brightest_by_sorting(levels: &[u16]) -> std::vec::Vec<(u16, usize)> {
+        let mut all: std::vec::Vec<(u16, usize)> = levels
+            .iter()
+            .enumerate()
+            .filter(|&(_, &level)| level > 0)
+            .map(|(col, &level)| (level, col))
+            .collect();
+        all.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        all.truncate(MAX_CANDIDATES);
+        all
+    }
+
+    proptest::proptest! {
+        /// However many blocks are offered and however often the buffer is cut, the list
+        /// yields exactly the brightest, in order; and after `taken` have been yielded, the
+        /// rest above a level are the next ones of that order.
+        #[test]
+        fn list_yields_the_brightest_in_order(
+            levels in proptest::collection::vec(0u16..40, 0..600),
+            taken in 0usize..4,
+            above in 0u16..40,
+        ) {
+            let expected = brightest_by_sorting(&levels);
+            let mut candidates = Candidates::new();
+            for (col, &level) in levels.iter().enumerate() {
+                candidates.offer(level, col, 7);
+            }
+            let mut brightest = candidates.brightest_first();
+            let mut yielded = std::vec::Vec::new();
+            for candidate in brightest.by_ref().take(taken) {
+                yielded.push((candidate.level, candidate.block_col));
+            }
+            let rest: std::vec::Vec<(u16, usize)> = brightest
+                .brighter_than(above)
+                .map(|candidate| (candidate.level, candidate.block_col))
+                .collect();
+            let first = expected.len().min(taken);
+            proptest::prop_assert_eq!(&yielded[..], &expected[..first]);
+            let expected_rest: std::vec::Vec<(u16, usize)> =
+                expected[first..].iter().copied().filter(|&(level, _)| level > above).collect();
+            proptest::prop_assert_eq!(rest, expected_rest);
+        }
+    }
+
     #[test]
     fn all_zero_frame_has_no_candidate() {
         let frame = [0u16; 40 * 40];
         let Ok(image) = ImageView::new(&frame, 40, 40, 40) else {
             panic!("valid view");
         };
-        assert_eq!(search(&image).drain_all().1, 0);
+        assert_eq!(searched(&image).drain_all().1, 0);
     }
 
     #[test]
@@ -389,7 +493,7 @@ mod tests {
         let Ok(image) = ImageView::new(&frame, width, height, width) else {
             panic!("valid view");
         };
-        let (sorted, len) = search(&image).drain_all();
+        let (sorted, len) = searched(&image).drain_all();
         assert_eq!(len, 3);
         let found: [(u16, usize, usize); 3] =
             core::array::from_fn(|i| (sorted[i].level, sorted[i].block_col, sorted[i].block_row));
