@@ -531,12 +531,15 @@ fn parameters_entering_only_as_a_sum_are_named_undeterminable() {
     let problem = sum_only((1..=10).map(f64::from).collect());
     // The normal matrix is singular here: its Gauss–Newton step is the minimum-norm one too.
     for step_solver in [StepSolver::Svd, StepSolver::NormalEquations] {
-        let options = Options {
-            step_solver,
-            ..Options::default()
-        };
-        let solution = solve(&problem, vec![0.0, 0.0, 0.0], &options).unwrap();
-        undeterminable_sum_is_named(&solution);
+        for conditioning in [true, false] {
+            let options = Options {
+                step_solver,
+                conditioning,
+                ..Options::default()
+            };
+            let solution = solve(&problem, vec![0.0, 0.0, 0.0], &options).unwrap();
+            undeterminable_sum_is_named(&solution);
+        }
     }
 }
 
@@ -568,16 +571,15 @@ fn undeterminable_sum_is_named(solution: &Solution<Vec<f64>>) {
     }
 }
 
-#[test]
-fn a_well_posed_variant_of_the_same_fit_has_a_covariance() {
-    // Control for the test above: the same three parameters, the second now multiplying x³.
+/// The control of the test above: the same three parameters, the second now multiplying x³.
+fn well_posed() -> CurveFit {
     let x: Vec<f64> = (1..=10).map(f64::from).collect();
     let model: fn(&[f64], f64) -> f64 = |b, x| b[0] * x + b[1] * x * x * x + b[2] * x * x;
     let y = x
         .iter()
         .map(|&x| model(&[0.7, 0.8, -0.2], x) + 0.01 * (x * 7.3).sin())
         .collect();
-    let problem = CurveFit {
+    CurveFit {
         x,
         y,
         names: &["slope_a", "cubic", "curvature"],
@@ -587,16 +589,79 @@ fn a_well_posed_variant_of_the_same_fit_has_a_covariance() {
             g[1] = x * x * x;
             g[2] = x * x;
         },
-    };
-    let solution = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
+    }
+}
+
+#[test]
+fn a_well_posed_variant_of_the_same_fit_has_a_covariance() {
+    let solution = solve(&well_posed(), vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
     let covariance = solution.covariance.as_ref().unwrap();
-    assert!(
-        covariance.condition > covariance.scaled_condition,
-        "column scaling helps"
-    );
+    let (Some(condition), Some(scaled_condition)) =
+        (covariance.condition, covariance.scaled_condition)
+    else {
+        panic!("the default options compute the condition numbers");
+    };
+    assert!(condition > scaled_condition, "column scaling helps");
     for j in 0..3 {
         assert!((covariance.correlation[(j, j)] - 1.0).abs() < 1e-12);
     }
+}
+
+#[test]
+fn without_the_condition_numbers_the_covariance_is_the_same() {
+    let problem = well_posed();
+    let with = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
+    let options = Options {
+        conditioning: false,
+        ..Options::default()
+    };
+    let without = solve(&problem, vec![0.0, 0.0, 0.0], &options).unwrap();
+    let (with, without) = (with.covariance.unwrap(), without.covariance.unwrap());
+    assert_eq!(with.matrix, without.matrix);
+    assert_eq!(with.std_dev, without.std_dev);
+    assert_eq!((without.condition, without.scaled_condition), (None, None));
+}
+
+#[test]
+fn the_existence_test_is_exact_where_the_bound_is_loose() {
+    // Tolerances just either side of the fit's own 1/κ: the Frobenius bound cannot decide
+    // either (it is at least κ), so the singular values do, with or without the condition
+    // numbers.
+    let problem = well_posed();
+    let reference = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
+    let scaled_condition = reference.covariance.unwrap().scaled_condition.unwrap();
+    for conditioning in [true, false] {
+        let at = |factor: f64| Options {
+            singular_tolerance: factor / scaled_condition,
+            conditioning,
+            ..Options::default()
+        };
+        let regular = solve(&problem, vec![0.0, 0.0, 0.0], &at(0.99)).unwrap();
+        assert!(regular.covariance.is_ok(), "{:?}", regular.covariance);
+        let singular = solve(&problem, vec![0.0, 0.0, 0.0], &at(1.01)).unwrap();
+        assert!(
+            matches!(
+                singular.covariance,
+                Err(CovarianceError::Undeterminable { .. })
+            ),
+            "{:?}",
+            singular.covariance
+        );
+    }
+}
+
+#[test]
+fn no_covariance_when_none_is_asked_for() {
+    let options = Options {
+        covariance: false,
+        ..Options::default()
+    };
+    let solution = solve(&well_posed(), vec![0.0, 0.0, 0.0], &options).unwrap();
+    assert!(solution.termination.converged());
+    assert_eq!(
+        solution.covariance.unwrap_err(),
+        CovarianceError::NotRequested
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1177,8 +1242,8 @@ fn camera_shaped_fit_at_spot_noise_converges_in_few_iterations() {
         solution.iterations,
         solution.evaluations,
         solution.termination,
-        covariance.condition,
-        covariance.scaled_condition,
+        covariance.condition.unwrap_or(f64::NAN),
+        covariance.scaled_condition.unwrap_or(f64::NAN),
         started.elapsed().as_secs_f64() * 1e6 / f64::from(repetitions)
     );
 }

@@ -12,7 +12,8 @@
 //! `(JᵀJ)⁻¹ = D⁻¹ R⁻¹ R⁻ᵀ D⁻¹` (MINPACK `covar`). A singular value below
 //! `singular_tolerance · σ_max` marks a direction the data do not constrain; the parameters
 //! taking part in it (`|v_j| ≥ 0.2 max |v|`, `v` its right singular vector) are named in the
-//! error.
+//! error. Unless the condition numbers are asked for, the SVD runs only where the bound
+//! `σ_max/σ_min ≤ ‖R‖_F ‖R⁻¹‖_F` cannot settle that test.
 
 use faer::Mat;
 
@@ -38,10 +39,12 @@ pub struct Covariance {
     pub std_dev: Vec<f64>,
     /// Correlation matrix, n × n, unit diagonal.
     pub correlation: Mat<f64>,
-    /// Condition number `σ_max/σ_min` of the Jacobian as given (depends on parameter units).
-    pub condition: f64,
-    /// Condition number of the column-normalised Jacobian (units removed): what limits accuracy.
-    pub scaled_condition: f64,
+    /// Condition number `σ_max/σ_min` of the Jacobian as given (depends on parameter units);
+    /// `None` unless [`Options::conditioning`](super::Options::conditioning).
+    pub condition: Option<f64>,
+    /// Condition number of the column-normalised Jacobian (units removed): what limits accuracy;
+    /// `None` unless [`Options::conditioning`](super::Options::conditioning).
+    pub scaled_condition: Option<f64>,
 }
 
 impl Covariance {
@@ -87,15 +90,27 @@ pub enum CovarianceError {
     /// The SVD of the Jacobian did not converge (non-finite or pathological Jacobian).
     #[error("the SVD of the Jacobian at the solution did not converge")]
     Decomposition,
+    /// The solve was asked for no covariance ([`Options::covariance`](super::Options::covariance)
+    /// false).
+    #[error("no covariance was asked for (lm::Options::covariance is false)")]
+    NotRequested,
 }
 
 /// The covariance from the weighted Jacobian already in `factor.a` and the weighted residuals'
-/// squared norm. Overwrites `factor`.
+/// squared norm, with the condition numbers if `conditioning`. Overwrites `factor`.
+///
+/// Whether the covariance exists is decided by the singular values of R. Without the
+/// condition numbers, the SVD is skipped where a bound settles it: `σ_max/σ_min ≤ ‖R‖_F ‖R⁻¹‖_F`
+/// (each 2-norm is at most its Frobenius norm), so when that product is below
+/// `1 / (2 · singular_tolerance)` no singular value is below `singular_tolerance · σ_max`, and
+/// `R⁻¹`, which the covariance needs anyway, has answered. Otherwise (nearly singular, or a loose
+/// bound) the SVD decides, as it always does with the condition numbers.
 pub(crate) fn analyze(
     names: &[String],
     factor: &mut Factor,
     residual_norm2: f64,
     singular_tolerance: f64,
+    conditioning: bool,
 ) -> Result<Covariance, CovarianceError> {
     let (m, n) = factor.a.shape();
 
@@ -108,56 +123,25 @@ pub(crate) fn analyze(
             column.iter_mut().for_each(|a| *a /= norm);
         }
     }
-    // Singular values only: the vectors are needed only to name the parameters of a null
-    // direction, and the covariance comes from R directly.
-    factor
-        .factor(false, false)
-        .map_err(|_| CovarianceError::Decomposition)?;
-    let sigma: Vec<f64> = (0..n).map(|i| factor.sigma[i]).collect();
-    // J's own singular values, from R·D of the same factorisation.
-    let mut raw_sigma = vec![0.0; n];
-    factor
-        .rescaled_singular_values(&scale, &mut raw_sigma)
-        .map_err(|_| CovarianceError::Decomposition)?;
-    let condition = ratio_max_min(&raw_sigma);
-    let scaled_condition = ratio_max_min(&sigma);
-    let sigma_max = sigma.iter().fold(0.0, |a: f64, &s| a.max(s));
-
-    let null: Vec<usize> = (0..n)
-        .filter(|&i| sigma[i] <= singular_tolerance * sigma_max)
-        .collect();
-    if !null.is_empty() {
-        factor
-            .svd_of_r(false, true)
-            .map_err(|_| CovarianceError::Decomposition)?;
-        // The null set again, from the singular values of the run that computed V, so that
-        // its indices name V's columns (the two runs may round the values differently).
-        let null: Vec<usize> = (0..n)
-            .filter(|&i| factor.sigma[i] <= singular_tolerance * sigma_max)
-            .collect();
-        let null_directions: Vec<Vec<f64>> = null
-            .iter()
-            .map(|&i| (0..n).map(|j| factor.v[(j, i)]).collect())
-            .collect();
-        let mut involved = vec![false; n];
-        for direction in &null_directions {
-            let largest = direction.iter().fold(0.0, |a: f64, &v| a.max(v.abs()));
-            for (flag, v) in involved.iter_mut().zip(direction) {
-                *flag |= v.abs() >= NULL_PARTICIPATION * largest;
-            }
+    factor.qr();
+    let r_inverse = factor.r_inverse();
+    let bound = factor.r_frobenius_norm() * r_inverse.frobenius_norm();
+    let regular_by_bound = bound.is_finite() && 2.0 * singular_tolerance * bound < 1.0;
+    let (condition, scaled_condition) = if conditioning || !regular_by_bound {
+        let scaled_condition = null_test(names, factor, singular_tolerance)?;
+        if conditioning {
+            // J's own singular values, from R·D of the same factorisation.
+            let mut raw_sigma = vec![0.0; n];
+            factor
+                .rescaled_singular_values(&scale, &mut raw_sigma)
+                .map_err(|_| CovarianceError::Decomposition)?;
+            (Some(ratio_max_min(&raw_sigma)), Some(scaled_condition))
+        } else {
+            (None, None)
         }
-        let names = names
-            .iter()
-            .zip(&involved)
-            .filter(|&(_, &i)| i)
-            .map(|(n, _)| n.clone())
-            .collect();
-        return Err(CovarianceError::Undeterminable {
-            names,
-            null_directions,
-            scaled_condition,
-        });
-    }
+    } else {
+        (None, None)
+    };
     if m <= n {
         return Err(CovarianceError::NoRedundancy {
             residuals: m,
@@ -165,7 +149,7 @@ pub(crate) fn analyze(
         });
     }
 
-    let mut unscaled = factor.inverse_gram();
+    let mut unscaled = r_inverse.gram();
     for k in 0..n {
         for (j, u) in unscaled.col_as_slice_mut(k).iter_mut().enumerate() {
             *u /= scale[j] * scale[k];
@@ -191,6 +175,58 @@ pub(crate) fn analyze(
         std_dev,
         correlation,
         condition,
+        scaled_condition,
+    })
+}
+
+/// The singular values of the R in `factor` (of the column-normalised Jacobian): the
+/// parameters of any direction below `singular_tolerance · σ_max` as the error, else the
+/// condition number `σ_max/σ_min`.
+fn null_test(
+    names: &[String],
+    factor: &mut Factor,
+    singular_tolerance: f64,
+) -> Result<f64, CovarianceError> {
+    let n = factor.a.ncols();
+    // Singular values only: the vectors are needed only to name the parameters of a null
+    // direction.
+    factor
+        .svd_of_r(false, false)
+        .map_err(|_| CovarianceError::Decomposition)?;
+    let sigma: Vec<f64> = (0..n).map(|i| factor.sigma[i]).collect();
+    let scaled_condition = ratio_max_min(&sigma);
+    let sigma_max = sigma.iter().fold(0.0, |a: f64, &s| a.max(s));
+    if sigma.iter().all(|&s| s > singular_tolerance * sigma_max) {
+        return Ok(scaled_condition);
+    }
+    factor
+        .svd_of_r(false, true)
+        .map_err(|_| CovarianceError::Decomposition)?;
+    // The null set again, from the singular values of the run that computed V, so that its
+    // indices name V's columns (the two runs may round the values differently).
+    let null: Vec<usize> = (0..n)
+        .filter(|&i| factor.sigma[i] <= singular_tolerance * sigma_max)
+        .collect();
+    let null_directions: Vec<Vec<f64>> = null
+        .iter()
+        .map(|&i| (0..n).map(|j| factor.v[(j, i)]).collect())
+        .collect();
+    let mut involved = vec![false; n];
+    for direction in &null_directions {
+        let largest = direction.iter().fold(0.0, |a: f64, &v| a.max(v.abs()));
+        for (flag, v) in involved.iter_mut().zip(direction) {
+            *flag |= v.abs() >= NULL_PARTICIPATION * largest;
+        }
+    }
+    let names = names
+        .iter()
+        .zip(&involved)
+        .filter(|&(_, &i)| i)
+        .map(|(n, _)| n.clone())
+        .collect();
+    Err(CovarianceError::Undeterminable {
+        names,
+        null_directions,
         scaled_condition,
     })
 }

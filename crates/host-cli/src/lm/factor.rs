@@ -65,7 +65,7 @@ impl Factor {
     /// QR of `a` (applying `Qᵀ` to `rhs`), then the SVD of R into `sigma`, into `u` if `left`
     /// (which [`Factor::projected_rhs`] needs) and into `v` if `right`.
     pub fn factor(&mut self, left: bool, right: bool) -> Result<(), SvdError> {
-        self.householder_qr();
+        self.qr();
         self.svd_of_r(left, right)
     }
 
@@ -82,12 +82,10 @@ impl Factor {
         )
     }
 
-    /// `(aᵀa)⁻¹ = R⁻¹ R⁻ᵀ` for the `a` last factored (MINPACK `covar`'s route, without the
-    /// SVD's vectors), n × n. Valid when R is non-singular: the caller has checked the singular
-    /// values.
-    pub fn inverse_gram(&self) -> Mat<f64> {
+    /// `R⁻¹` of the R last computed, column-major, by back substitution: upper triangular, with
+    /// infinities or NaN where R is singular.
+    pub fn r_inverse(&self) -> RInverse {
         let n = self.r.ncols();
-        // X = R⁻¹ (upper triangular), column by column by back substitution.
         let mut x = vec![0.0; n * n];
         for j in 0..n {
             x[j * n + j] = 1.0 / self.r[(j, j)];
@@ -97,18 +95,12 @@ impl Factor {
                 x[j * n + i] = -s / self.r[(i, i)];
             }
         }
-        // X Xᵀ: entry (i, l) = Σ_{k ≥ max(i, l)} X_ik X_lk.
-        let mut gram = Mat::zeros(n, n);
-        for k in 0..n {
-            let column = &x[k * n..k * n + k + 1];
-            for l in 0..=k {
-                let xl = column[l];
-                for i in 0..=k {
-                    gram[(i, l)] += column[i] * xl;
-                }
-            }
-        }
-        gram
+        RInverse { n, x }
+    }
+
+    /// `‖R‖_F` of the R last computed.
+    pub fn r_frobenius_norm(&self) -> f64 {
+        self.r.norm_l2()
     }
 
     /// `b = (Q U)ᵀ rhs` for the `rhs` given before [`Factor::factor`] (length n).
@@ -147,7 +139,7 @@ impl Factor {
     }
 
     /// Householder QR of `a` in place; `rhs ← Qᵀ rhs`; the triangle copied into `r`.
-    fn householder_qr(&mut self) {
+    pub fn qr(&mut self) {
         let (m, n) = self.a.shape();
         for k in 0..n {
             let column = &self.a.col_as_slice(k)[k..];
@@ -184,5 +176,37 @@ impl Factor {
                 self.r[(i, j)] = if i <= j { self.a[(i, j)] } else { 0.0 };
             }
         }
+    }
+}
+
+/// `X = R⁻¹` (n × n, upper triangular, column-major) of a [`Factor`]'s triangle.
+pub(crate) struct RInverse {
+    n: usize,
+    x: Vec<f64>,
+}
+
+impl RInverse {
+    /// `‖R⁻¹‖_F` (not finite where R is singular).
+    pub fn frobenius_norm(&self) -> f64 {
+        self.x.iter().map(|x| x * x).sum::<f64>().sqrt()
+    }
+
+    /// `(aᵀa)⁻¹ = R⁻¹ R⁻ᵀ = X Xᵀ` for the `a` whose R this inverts (MINPACK `covar`'s route,
+    /// without the SVD's vectors), n × n. Valid when R is non-singular: the caller has checked.
+    pub fn gram(&self) -> Mat<f64> {
+        let n = self.n;
+        let x = &self.x;
+        // X Xᵀ: entry (i, l) = Σ_{k ≥ max(i, l)} X_ik X_lk.
+        let mut gram = Mat::zeros(n, n);
+        for k in 0..n {
+            let column = &x[k * n..k * n + k + 1];
+            for l in 0..=k {
+                let xl = column[l];
+                for i in 0..=k {
+                    gram[(i, l)] += column[i] * xl;
+                }
+            }
+        }
+        gram
     }
 }

@@ -37,9 +37,17 @@ pub struct Options {
     /// Relative singular-value threshold of the column-normalised Jacobian below which the
     /// normal matrix counts as singular at the solution (its parameters undeterminable).
     pub singular_tolerance: f64,
-    /// Compute the covariance at the solution (one extra QR, and the singular values of its
-    /// triangle).
+    /// Compute the covariance at the solution (one extra QR and the inverse of its triangle);
+    /// if false, [`Solution::covariance`](super::Solution::covariance) is
+    /// [`CovarianceError::NotRequested`](super::CovarianceError::NotRequested).
     pub covariance: bool,
+    /// With the covariance, also the Jacobian's condition numbers, raw and column-normalised
+    /// ([`Covariance::condition`](super::Covariance::condition),
+    /// [`Covariance::scaled_condition`](super::Covariance::scaled_condition)): two n × n SVDs,
+    /// at n ≈ 30 more than the rest of the covariance. Without them the covariance's existence
+    /// is decided by the same test, through a bound where it suffices
+    /// ([`super::covariance`]).
+    pub conditioning: bool,
     /// How each damped step is solved.
     pub step_solver: StepSolver,
 }
@@ -77,6 +85,7 @@ impl Default for Options {
             robust: None,
             singular_tolerance: 1e-10,
             covariance: true,
+            conditioning: true,
             step_solver: StepSolver::Svd,
         }
     }

@@ -272,13 +272,18 @@ pub fn solve<P: Problem>(
     // Statistics at the final point: weights, weighted Jacobian, covariance.
     let robust_report = robust.map(|robust| robust::report(robust, &ends, &ws.current.residuals));
     ws.current.weigh(robust, &ends);
-    let residual_norm = ws.load_weighted(&ends);
-    let covariance = covariance::analyze(
-        &param_names,
-        &mut ws.factor,
-        residual_norm * residual_norm,
-        options.singular_tolerance,
-    );
+    let covariance = if options.covariance {
+        let residual_norm = ws.load_weighted(&ends);
+        covariance::analyze(
+            &param_names,
+            &mut ws.factor,
+            residual_norm * residual_norm,
+            options.singular_tolerance,
+            options.conditioning,
+        )
+    } else {
+        Err(CovarianceError::NotRequested)
+    };
     Ok(Solution {
         params: x,
         termination,

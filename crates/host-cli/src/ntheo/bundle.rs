@@ -48,7 +48,9 @@ pub struct BundleOptions {
     /// The solver's options. The default solves each step by the normal equations
     /// ([`lm::StepSolver::NormalEquations`]): the whitened, column-scaled bundle Jacobian is well
     /// conditioned (κ ≈ 7e3 on [W]'s setup, so the step keeps ~8 digits), and the SVD per
-    /// iteration was most of the time.
+    /// iteration was most of the time. It computes the covariance without the condition
+    /// numbers (`conditioning: false`), which nothing here reports and whose two SVDs were then
+    /// most of the time.
     pub lm: Options,
 }
 
@@ -62,6 +64,7 @@ impl Default for BundleOptions {
             reject_aim_sigma: 4.0,
             lm: Options {
                 step_solver: lm::StepSolver::NormalEquations,
+                conditioning: false,
                 ..Options::default()
             },
         }

@@ -49,10 +49,10 @@ pub struct CalibrationReport {
     pub inclinometer_rms_deg: f64,
     /// RMS inclinometer residual per axis (η and μ), degrees.
     pub inclinometer_rms_axis_deg: f64,
-    /// Condition number of the column-normalised imaging Jacobian.
-    pub scaled_condition: f64,
-    /// Condition number of the raw imaging Jacobian (units included).
-    pub raw_condition: f64,
+    /// Condition number of the column-normalised imaging Jacobian (if the fit computed it).
+    pub scaled_condition: Option<f64>,
+    /// Condition number of the raw imaging Jacobian, units included (if the fit computed it).
+    pub raw_condition: Option<f64>,
     /// Why the final LM stopped.
     pub termination: String,
     /// LM iterations over all stages.
@@ -216,14 +216,14 @@ impl fmt::Display for CalibrationReport {
         )?;
         writeln!(
             f,
-            "  positions used {}, rejected {}, no spot {}; LM {} iterations, {}; condition {:.2e} (scaled {:.2e})",
+            "  positions used {}, rejected {}, no spot {}; LM {} iterations, {}; condition {} (scaled {})",
             self.positions_used,
             self.rejected.len(),
             self.no_spot.len(),
             self.iterations,
             self.termination,
-            self.raw_condition,
-            self.scaled_condition
+            condition_text(self.raw_condition),
+            condition_text(self.scaled_condition)
         )?;
         let list = |items: &[SpotResidual]| {
             items.iter().fold(String::new(), |mut s, r| {
@@ -371,4 +371,9 @@ impl fmt::Display for VerificationReport {
         }
         Ok(())
     }
+}
+
+/// A condition number for the text report, or that it was not computed.
+fn condition_text(condition: Option<f64>) -> String {
+    condition.map_or_else(|| "not computed".to_string(), |c| format!("{c:.2e}"))
 }
