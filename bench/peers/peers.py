@@ -9,7 +9,9 @@ so a drift of the machine's speed between the two sides (this shared machine's t
 timings swing by ±40 % over minutes) does not enter it. Prints a Markdown table with the spread
 over the rounds.
 
-Usage: peers.py OUT EXAMPLE [ROUNDS]   (ROUNDS default 5)
+Usage: peers.py OUT EXAMPLE [ROUNDS]   (ROUNDS default 15: in some rounds a neighbour on the
+shared core slows tscal's vectorised loops by up to 2x and the interpreter-bound peers by far
+less, so a row's median needs enough rounds not to land on those)
 """
 
 import json
@@ -23,7 +25,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 REPEATS = 15
-ROUNDS = 5
+ROUNDS = 15
 CASES = {
     "paper": (2269.28, 2269.53, 628.28, 509.80, 0.045, -0.007),
     "strong": (2269.28, 2269.53, 628.28, 509.80, 0.3, -0.1),
