@@ -149,8 +149,7 @@ impl Candidates {
 
     /// The block a key names.
     fn candidate(&self, key: u32) -> Candidate {
-        let slot = (SLOT_MASK - (key & SLOT_MASK)) as usize;
-        let (block_col, block_row) = self.places.get(slot).copied().unwrap_or_default();
+        let (block_col, block_row) = self.places.get(slot_of(key)).copied().unwrap_or_default();
         Candidate {
             level: level_of(key),
             block_col,
@@ -180,7 +179,7 @@ impl Iterator for BrightestFirst<'_> {
         // A maximum over plain integers (it vectorises); the key says its slot.
         let key = keys.iter().copied().max().filter(|&key| key > 0)?;
         let candidate = list.candidate(key);
-        if let Some(yielded) = list.keys.get_mut((SLOT_MASK - (key & SLOT_MASK)) as usize) {
+        if let Some(yielded) = list.keys.get_mut(slot_of(key)) {
             *yielded = 0;
         }
         Some(candidate)
@@ -227,6 +226,11 @@ impl<'a> BrightestFirst<'a> {
 /// The key of a block of `level` in `slot` (< 256).
 fn key_of(level: u16, slot: usize) -> u32 {
     (u32::from(level) << SLOT_BITS) | (SLOT_MASK - (slot as u32 & SLOT_MASK))
+}
+
+/// The slot a key names.
+fn slot_of(key: u32) -> usize {
+    (SLOT_MASK - (key & SLOT_MASK)) as usize
 }
 
 /// The block level of a key.

@@ -127,18 +127,18 @@ pub(crate) fn analyze(
     let r_inverse = factor.r_inverse();
     let bound = factor.r_frobenius_norm() * r_inverse.frobenius_norm();
     let regular_by_bound = bound.is_finite() && 2.0 * singular_tolerance * bound < 1.0;
-    let (condition, scaled_condition) = if conditioning || !regular_by_bound {
-        let scaled_condition = null_test(names, factor, singular_tolerance)?;
-        if conditioning {
-            // J's own singular values, from R·D of the same factorisation.
-            let mut raw_sigma = vec![0.0; n];
-            factor
-                .rescaled_singular_values(&scale, &mut raw_sigma)
-                .map_err(|_| CovarianceError::Decomposition)?;
-            (Some(ratio_max_min(&raw_sigma)), Some(scaled_condition))
-        } else {
-            (None, None)
-        }
+    let scaled_condition = if conditioning || !regular_by_bound {
+        Some(null_test(names, factor, singular_tolerance)?)
+    } else {
+        None
+    };
+    let (condition, scaled_condition) = if conditioning {
+        // J's own singular values, from R·D of the same factorisation.
+        let mut raw_sigma = vec![0.0; n];
+        factor
+            .rescaled_singular_values(&scale, &mut raw_sigma)
+            .map_err(|_| CovarianceError::Decomposition)?;
+        (Some(ratio_max_min(&raw_sigma)), scaled_condition)
     } else {
         (None, None)
     };

@@ -271,8 +271,8 @@ pub fn solve<P: Problem>(
 
     // Statistics at the final point: weights, weighted Jacobian, covariance.
     let robust_report = robust.map(|robust| robust::report(robust, &ends, &ws.current.residuals));
-    ws.current.weigh(robust, &ends);
     let covariance = if options.covariance {
+        ws.current.weigh(robust, &ends);
         let residual_norm = ws.load_weighted(&ends);
         covariance::analyze(
             &param_names,
