@@ -34,31 +34,14 @@ fn write_f64(path: &Path, values: &[f64]) -> Result<()> {
     fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
-/// This thread's CPU time (user + system) in seconds, from `/proc/thread-self/stat` (clock
-/// ticks of 10 ms): unlike wall time it does not grow when other processes share the cores.
-fn thread_cpu_s() -> f64 {
-    let stat = fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
-    // Fields after the command name in parentheses: state is field 3, utime 14, stime 15.
-    let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
-    let fields: Vec<f64> = after
-        .split_whitespace()
-        .filter_map(|f| f.parse().ok())
-        .collect();
-    fields
-        .get(10..12)
-        .map_or(f64::NAN, |t| (t[0] + t[1]) / 100.0)
-}
-
-/// Wall times of one run (min, median, max), and the CPU time per run over all of them.
+/// Wall times of one run: min, median, max.
 struct Timing {
     wall: (f64, f64, f64),
-    cpu_per_run: f64,
 }
 
 /// Runs `f` once to warm up, then `repeats` times.
 fn time<T>(repeats: usize, mut f: impl FnMut() -> T) -> Timing {
     black_box(f());
-    let cpu_start = thread_cpu_s();
     let mut runs: Vec<f64> = (0..repeats)
         .map(|_| {
             let start = Instant::now();
@@ -66,11 +49,9 @@ fn time<T>(repeats: usize, mut f: impl FnMut() -> T) -> Timing {
             start.elapsed().as_secs_f64()
         })
         .collect();
-    let cpu_per_run = (thread_cpu_s() - cpu_start) / repeats as f64;
     runs.sort_by(f64::total_cmp);
     Timing {
         wall: (runs[0], runs[runs.len() / 2], runs[runs.len() - 1]),
-        cpu_per_run,
     }
 }
 
@@ -78,11 +59,10 @@ fn report(name: &str, count: usize, t: Timing) {
     let n = count as f64;
     let (min, median, max) = t.wall;
     println!(
-        "{{\"name\": \"{name}\", \"count\": {count}, \"ns_per_item_median\": {:.3}, \"ns_per_item_min\": {:.3}, \"ns_per_item_max\": {:.3}, \"cpu_ns_per_item\": {:.3}}}",
+        "{{\"name\": \"{name}\", \"count\": {count}, \"ns_per_item_median\": {:.3}, \"ns_per_item_min\": {:.3}, \"ns_per_item_max\": {:.3}}}",
         median / n * 1e9,
         min / n * 1e9,
-        max / n * 1e9,
-        t.cpu_per_run / n * 1e9
+        max / n * 1e9
     );
 }
 
