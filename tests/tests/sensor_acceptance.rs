@@ -9,15 +9,15 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use tscal::sensor::beam::BeamCorrection;
-use tscal::sensor::calibrate::{Calibration, CalibrationError, CalibrationOptions, calibrate};
-use tscal::sensor::dataset::run_from_dataset;
-use tscal::sensor::file::CalibrationFile;
-use tscal::sensor::initial::StartError;
-use tscal::sensor::report::VerificationReport;
-use tscal::sensor::run::CalibrationRun;
-use tscal::sensor::truth::{TruthLine, parameter_errors};
-use tscal::sensor::verify::verify_variants;
+use tscal_calibration::beam::BeamCorrection;
+use tscal_calibration::calibrate::{Calibration, CalibrationError, CalibrationOptions, calibrate};
+use tscal_calibration::dataset::run_from_dataset;
+use tscal_calibration::file::calibration_file;
+use tscal_calibration::initial::StartError;
+use tscal_calibration::report::VerificationReport;
+use tscal_calibration::run::CalibrationRun;
+use tscal_calibration::truth::{TruthLine, parameter_errors};
+use tscal_calibration::verify::verify_variants;
 use tscal_dataset::SensorTruth;
 use tscal_sim::SimConfig;
 
@@ -37,7 +37,7 @@ fn calibrate_and_verify(
     options: &CalibrationOptions,
 ) -> (Calibration, VerificationReport) {
     let calibration = calibrate(run, options).expect("the simulated run calibrates");
-    let file = CalibrationFile::new(&calibration, "sim", 0);
+    let file = calibration_file(&calibration, "sim", 0);
     let verification = verify_variants(&file, run).expect("verification positions give attitudes");
     (calibration, verification)
 }

@@ -72,6 +72,17 @@ impl Location {
     }
 }
 
+impl Location {
+    /// `"{self}: "`, or nothing for the top level (whose fields' paths say where they are).
+    fn prefix(&self) -> String {
+        if *self == Location::section(Section::Top) {
+            String::new()
+        } else {
+            format!("{self}: ")
+        }
+    }
+}
+
 impl fmt::Display for Location {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match (self.index, self.id) {
@@ -126,6 +137,8 @@ pub enum FieldProblem {
     BadImageRef(&'static str),
     /// The referenced image file does not exist.
     ImageMissing(PathBuf),
+    /// A value the file's type refuses, with the reason (each format documents its limits).
+    Invalid(String),
 }
 
 impl fmt::Display for FieldProblem {
@@ -160,13 +173,15 @@ impl fmt::Display for FieldProblem {
             FieldProblem::ImageMissing(path) => {
                 write!(f, "image file {} not found", path.display())
             }
+            FieldProblem::Invalid(why) => f.write_str(why),
         }
     }
 }
 
-/// Why a dataset or truth file could not be read or written.
+/// Why a file could not be read or written: every file format of tscal reports through this one
+/// type, naming the file and the line, field or position.
 #[derive(Debug, thiserror::Error)]
-pub enum DatasetError {
+pub enum FileError {
     /// The file could not be read or written (missing, permissions, disk full).
     #[error("{}: {source}", path.display())]
     Io {
@@ -208,7 +223,7 @@ pub enum DatasetError {
         supported: u32,
     },
     /// One field is missing, malformed or physically impossible.
-    #[error("{}: {location}: field `{field}`: {problem}", path.display())]
+    #[error("{}: {}field `{field}`: {problem}", path.display(), location.prefix())]
     Field {
         /// The file.
         path: PathBuf,
@@ -250,4 +265,21 @@ pub enum DatasetError {
         /// Id of the second position.
         second_id: u32,
     },
+}
+
+impl FileError {
+    /// A value of a top-level field (`field` is its path, `runs.imaging[3].alpha_deg`) that the
+    /// file's type refuses, and why.
+    pub fn invalid(
+        path: &std::path::Path,
+        field: impl Into<String>,
+        why: impl Into<String>,
+    ) -> Self {
+        FileError::Field {
+            path: path.to_owned(),
+            location: Location::section(Section::Top),
+            field: field.into(),
+            problem: FieldProblem::Invalid(why.into()),
+        }
+    }
 }

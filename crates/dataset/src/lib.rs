@@ -15,18 +15,21 @@
 
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod error;
 pub mod frame;
 mod io;
+pub mod ntheo;
 pub mod rotation;
 pub mod sensor;
 pub mod truth;
 mod validate;
 
-pub use error::{DatasetError, FieldProblem, Location, Section};
+pub use error::{FieldProblem, FileError, Location, Section};
 pub use io::{
-    load_sensor_dataset, load_sensor_truth, parse_sensor_dataset, parse_sensor_truth,
-    to_pretty_json, write_sensor_dataset, write_sensor_truth,
+    VersionedFile, field_path, load_file, load_sensor_dataset, load_sensor_truth, parse_file,
+    parse_sensor_dataset, parse_sensor_truth, save_file, to_pretty_json, write_sensor_dataset,
+    write_sensor_truth,
 };
 pub use rotation::RotationRows;
 pub use sensor::{

@@ -6,12 +6,12 @@ use std::path::Path;
 
 use tscal_core::camera::Pixel;
 
-use crate::error::{DatasetError, FieldProblem, Location, Section};
+use crate::error::{FieldProblem, FileError, Location, Section};
 use crate::sensor::{Position, SensorDataset, SensorDesign, Spot, StatedAccuracies};
 
 /// Validates everything but the image files' existence.
-pub(crate) fn sensor_dataset(dataset: &SensorDataset, path: &Path) -> Result<(), DatasetError> {
-    let fail = |location: Location, field: &str, problem: FieldProblem| DatasetError::Field {
+pub(crate) fn sensor_dataset(dataset: &SensorDataset, path: &Path) -> Result<(), FileError> {
+    let fail = |location: Location, field: &str, problem: FieldProblem| FileError::Field {
         path: path.to_owned(),
         location,
         field: field.to_owned(),
@@ -48,7 +48,7 @@ pub(crate) fn sensor_dataset(dataset: &SensorDataset, path: &Path) -> Result<(),
 }
 
 /// Checks that every referenced image exists next to the dataset file.
-pub(crate) fn image_files(dataset: &SensorDataset, path: &Path) -> Result<(), DatasetError> {
+pub(crate) fn image_files(dataset: &SensorDataset, path: &Path) -> Result<(), FileError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let positions = std::iter::once((
         Location::section(Section::DefaultPose),
@@ -63,7 +63,7 @@ pub(crate) fn image_files(dataset: &SensorDataset, path: &Path) -> Result<(), Da
         if let Spot::Image(image) = &p.spot {
             let file = dir.join(&image.file);
             if !file.is_file() {
-                return Err(DatasetError::Field {
+                return Err(FileError::Field {
                     path: path.to_owned(),
                     location,
                     field: "spot.file".to_owned(),
@@ -257,13 +257,13 @@ fn spot(spot: &Spot, sensor: &SensorDesign) -> Result<(), Problem> {
 }
 
 /// No two positions of a run may share an id or the exact commanded angles.
-fn duplicates(run: &[Position], section: Section, path: &Path) -> Result<(), DatasetError> {
+fn duplicates(run: &[Position], section: Section, path: &Path) -> Result<(), FileError> {
     // `+ 0.0` folds −0 into +0, so that −0° and 0° count as the same angle.
     let key = |p: &Position| p.commanded.fields().map(|(_, v)| (v + 0.0).to_bits());
     let mut by_id: Vec<(u32, usize)> = run.iter().enumerate().map(|(i, p)| (p.id, i)).collect();
     by_id.sort_unstable();
     if let Some(w) = by_id.windows(2).find(|w| w[0].0 == w[1].0) {
-        return Err(DatasetError::DuplicateId {
+        return Err(FileError::DuplicateId {
             path: path.to_owned(),
             section,
             id: w[0].0,
@@ -276,7 +276,7 @@ fn duplicates(run: &[Position], section: Section, path: &Path) -> Result<(), Dat
     by_angles.sort_unstable();
     if let Some(w) = by_angles.windows(2).find(|w| w[0].0 == w[1].0) {
         let (first_index, second_index) = (w[0].1, w[1].1);
-        return Err(DatasetError::DuplicatePosition {
+        return Err(FileError::DuplicatePosition {
             path: path.to_owned(),
             section,
             first_index,

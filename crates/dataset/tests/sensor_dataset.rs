@@ -6,8 +6,7 @@ use std::path::Path;
 use proptest::prelude::*;
 use serde_json::{Value, json};
 use tscal_dataset::{
-    DatasetError, FieldProblem, Location, Section, SensorDataset, parse_sensor_dataset,
-    to_pretty_json,
+    FieldProblem, FileError, Location, Section, SensorDataset, parse_sensor_dataset, to_pretty_json,
 };
 
 const FILE: &str = "bench/run.json";
@@ -49,14 +48,14 @@ fn valid() -> Value {
     })
 }
 
-fn parse(value: &Value) -> Result<SensorDataset, DatasetError> {
+fn parse(value: &Value) -> Result<SensorDataset, FileError> {
     parse_sensor_dataset(&value.to_string(), Path::new(FILE))
 }
 
 /// The located field error of a mutated file.
 fn field_error(value: &Value) -> (Location, String, FieldProblem) {
     match parse(value) {
-        Err(DatasetError::Field {
+        Err(FileError::Field {
             location,
             field,
             problem,
@@ -173,7 +172,7 @@ fn duplicate_ids_and_duplicate_positions_are_refused() {
     value["runs"]["imaging"][2]["id"] = json!(0);
     assert!(matches!(
         parse(&value),
-        Err(DatasetError::DuplicateId {
+        Err(FileError::DuplicateId {
             section: Section::Imaging,
             id: 0,
             first_index: 0,
@@ -185,7 +184,7 @@ fn duplicate_ids_and_duplicate_positions_are_refused() {
     value["runs"]["imaging"][2]["commanded"]["alpha_deg"] = json!(-2.0);
     assert!(matches!(
         parse(&value),
-        Err(DatasetError::DuplicatePosition {
+        Err(FileError::DuplicatePosition {
             section: Section::Imaging,
             first_index: 0,
             second_index: 2,
@@ -235,15 +234,12 @@ fn the_format_and_version_are_checked_first() {
     let mut value = valid();
     value["format"] = json!("tscal-sensor-truth");
     value["runs"] = json!(null);
-    assert!(matches!(
-        parse(&value),
-        Err(DatasetError::WrongFormat { .. })
-    ));
+    assert!(matches!(parse(&value), Err(FileError::WrongFormat { .. })));
     let mut value = valid();
     value["version"] = json!(2);
     assert!(matches!(
         parse(&value),
-        Err(DatasetError::UnsupportedVersion { found: 2, .. })
+        Err(FileError::UnsupportedVersion { found: 2, .. })
     ));
 }
 
@@ -275,7 +271,7 @@ fn a_missing_image_file_is_reported_when_loading() {
     let error = tscal_dataset::load_sensor_dataset(&path).unwrap_err();
     assert!(matches!(
         error,
-        DatasetError::Field {
+        FileError::Field {
             location: Location {
                 section: Section::Imaging,
                 index: Some(1),
@@ -294,7 +290,7 @@ fn truncated_json_reports_line_and_column() {
     let cut = &text[..text.len() / 2];
     assert!(matches!(
         parse_sensor_dataset(cut, Path::new(FILE)),
-        Err(DatasetError::Syntax { line, .. }) if line > 1
+        Err(FileError::Syntax { line, .. }) if line > 1
     ));
 }
 

@@ -9,6 +9,10 @@
 //! | inclinometer | [`inclinometer::Inclinometer`] | Modbus RTU register map ([`modbus`], [`inclinometer::modbus`]), BWSENSING 0x77 ([`inclinometer::bwsensing`]) |
 //! | attitude sensor | [`sensor_link::SensorLink`] | `tscal_core::link` COBS frames |
 //!
+//! [`instruments`] holds one trait per instrument ([`instruments::Station`],
+//! [`instruments::Sensor`], [`table::RotaryTable`], [`inclinometer::Inclinometer`]) for code
+//! that sequences a run over any of them.
+//!
 //! Every failure is a [`error::DriverError`] naming the instrument, the request and the raw
 //! reply, with a per-driver `kind`. Ports: anything implementing [`transport::Port`] — a
 //! `serialport` port (open it with `serialport::new(path, baud).open()`), or the in-memory
@@ -21,6 +25,7 @@ pub mod duration_ms;
 pub mod error;
 pub mod geocom;
 pub mod inclinometer;
+pub mod instruments;
 pub mod modbus;
 pub mod sensor_link;
 pub mod table;

@@ -1,9 +1,7 @@
-//! The tscal host tool: estimation (Levenberg–Marquardt on faer), the sensor calibration and
-//! verification, the N-theodolite system, acquisition runs and reports.
+//! The tscal host tool: the command line over the host libraries — `tscal-calibration` (the
+//! sensor calibration and verification), `tscal-ntheo` (the N-theodolite system),
+//! `tscal-acquire` (acquisition runs) and `tscal-lm` (the least-squares solver) — with its
+//! printing, figures and progress.
 
-pub mod acquire;
 pub mod cli;
-pub mod lm;
-pub mod ntheo;
 pub mod report;
-pub mod sensor;

@@ -4,7 +4,8 @@
 use std::fs;
 
 use tscal::cli::ntheo::{NtheoCommand, SimulateNtheoArgs, run, run_simulate};
-use tscal::ntheo::files::{TruthFile, parse_system};
+use tscal_dataset::ntheo::TruthFile;
+use tscal_ntheo::files::parse_system;
 
 #[test]
 fn simulate_calibrate_measure_round_trip() {
@@ -44,7 +45,7 @@ fn simulate_calibrate_measure_round_trip() {
         json: true,
     })
     .unwrap();
-    let system = parse_system(&fs::read_to_string(&system_path).unwrap()).unwrap();
+    let system = parse_system(&fs::read_to_string(&system_path).unwrap(), &system_path).unwrap();
     let truth: TruthFile =
         serde_json::from_str(&fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     let pose = system.system.stations[1].pose;

@@ -26,7 +26,7 @@ pub enum SimError {
     },
     /// Writing the dataset or truth failed.
     #[error(transparent)]
-    Dataset(#[from] tscal_dataset::DatasetError),
+    Dataset(#[from] tscal_dataset::FileError),
     /// Writing a frame failed.
     #[error("{}: {source}", path.display())]
     Frame {

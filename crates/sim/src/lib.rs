@@ -5,6 +5,7 @@
 //! total station locked on the prism, the attitude sensor on the table's internal frame with its
 //! prism off the rotation centre. [`simulate()`] runs the paper's three runs and returns the
 //! dataset, its truth and any rendered frames; [`Bench`] measures one position at a time.
+//! [`ntheo`] simulates the N-theodolite system of \[W\] §V A.
 //!
 //! Deterministic: the same configuration and seed give byte-identical files on any machine
 //! (ChaCha20 streams, `libm` for every transcendental function, shortest round-trip floats).
@@ -17,6 +18,7 @@ pub mod error;
 pub mod instruments;
 pub mod mounting;
 pub mod noise;
+pub mod ntheo;
 pub mod render;
 pub mod scene;
 pub mod simulate;

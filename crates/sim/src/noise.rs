@@ -21,6 +21,8 @@ pub enum Stream {
     /// The virtual instruments' reading noise, keyed by table position and instrument
     /// ([`Noise::keyed`]).
     VirtualReadings = 4,
+    /// The N-theodolite stations' table-angle noise ([`crate::ntheo`]).
+    NtheoAngles = 5,
 }
 
 /// A seeded source of uniform, Gaussian and Poisson deviates.

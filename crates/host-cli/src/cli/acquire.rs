@@ -10,9 +10,9 @@ use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::acquire::config::PortNames;
-use crate::acquire::sequencer::{Outcome, PositionSummary, Progress};
-use crate::acquire::{
+use tscal_acquire::config::PortNames;
+use tscal_acquire::sequencer::{Outcome, PositionSummary, Progress};
+use tscal_acquire::{
     InstrumentsConfig, Plan, Recovered, Target, VersionedFile, read_recording, record, simulated,
 };
 

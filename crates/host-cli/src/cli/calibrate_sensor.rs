@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::sensor::calibrate::{CalibrationOptions, Outliers, calibrate};
-use crate::sensor::file::CalibrationFile;
-use crate::sensor::report::CalibrationReport;
+use tscal_calibration::calibrate::{CalibrationOptions, Outliers, calibrate};
+use tscal_calibration::file::calibration_file;
+use tscal_calibration::report::CalibrationReport;
 
 /// Calibrate the attitude sensor from a dataset ([G] §3).
 ///
@@ -64,16 +64,16 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(path) = &args.write_problem {
-        let problem = crate::sensor::problem_file::problem_file(&loaded.run, &calibration)?;
+        let problem = tscal_calibration::problem_file::problem_file(&loaded.run, &calibration)?;
         std::fs::write(path, tscal_dataset::to_pretty_json(&problem))
             .with_context(|| format!("writing {}", path.display()))?;
     }
-    let file = CalibrationFile::new(
+    let file = calibration_file(
         &calibration,
         &args.dataset.display().to_string(),
         args.sensor_id,
     );
-    file.save(&args.out)?;
+    tscal_dataset::save_file(&args.out, &file)?;
     if !args.json {
         println!("calibration written to {}", args.out.display());
     }

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::sensor::file::CalibrationFile;
+use tscal_dataset::VersionedFile;
+use tscal_dataset::calibration::CalibrationFile;
 
 /// Convert a calibration file to the sensor's flash blob.
 ///

@@ -7,12 +7,12 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use tscal_sim::SimConfig;
 
-use crate::sensor::calibrate::{CalibrationOptions, calibrate};
-use crate::sensor::dataset::run_from_dataset;
-use crate::sensor::file::CalibrationFile;
-use crate::sensor::report::{CalibrationReport, VerificationReport};
-use crate::sensor::truth::{TruthLine, parameter_errors};
-use crate::sensor::verify::verify_variants;
+use tscal_calibration::calibrate::{CalibrationOptions, calibrate};
+use tscal_calibration::dataset::run_from_dataset;
+use tscal_calibration::file::calibration_file;
+use tscal_calibration::report::{CalibrationReport, VerificationReport};
+use tscal_calibration::truth::{TruthLine, parameter_errors};
+use tscal_calibration::verify::verify_variants;
 
 /// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
 ///
@@ -82,7 +82,7 @@ pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
     let calibration =
         calibrate(&loaded.run, &CalibrationOptions::default()).context("calibrating")?;
     let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
-    let file = CalibrationFile::new(&calibration, &source, 0);
+    let file = calibration_file(&calibration, &source, 0);
     let verification = verify_variants(&file, &loaded.run).context("verifying")?;
 
     let calibrated = &verification.variants[0];

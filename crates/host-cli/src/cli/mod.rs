@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
-use crate::sensor::dataset::{LoadedRun, run_from_dataset};
+use tscal_calibration::dataset::{LoadedRun, run_from_dataset};
 
 pub mod acquire;
 pub mod calibrate_sensor;
@@ -113,7 +113,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
 /// Loads and converts a sensor dataset or an acquisition recording (MCAP), naming the file in
 /// every error.
 pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
-    let dataset = crate::acquire::load_any(path)?;
+    let dataset = tscal_acquire::load_any(path)?;
     run_from_dataset(&dataset, path)
         .with_context(|| format!("{}: cannot calibrate", path.display()))
 }

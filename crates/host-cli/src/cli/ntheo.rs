@@ -10,16 +10,15 @@ use serde_json::json;
 
 use super::print_json;
 
-use crate::ntheo::aims::AimSet;
-use crate::ntheo::bundle::{BundleOptions, Calibration, calibrate, first_adjustment};
-use crate::ntheo::circle::CircleCriterion;
-use crate::ntheo::files::{
-    self, AimsData, ReadingConvention, StationData, SystemData, TruthFile, TruthPoint, TruthPose,
-};
-use crate::ntheo::intrinsics::calibrate_intrinsics;
-use crate::ntheo::problem_file::problem_file;
-use crate::ntheo::sim::{AngleBlunder, GrossError, SimConfig, simulate};
-use crate::ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
+use tscal_dataset::ntheo::{ReadingConvention, TRUTH_FORMAT, TruthFile, TruthPoint, VERSION};
+use tscal_ntheo::aims::AimSet;
+use tscal_ntheo::bundle::{BundleOptions, Calibration, calibrate, first_adjustment};
+use tscal_ntheo::circle::CircleCriterion;
+use tscal_ntheo::files::{self, AimsData, StationData, SystemData, truth_pose};
+use tscal_ntheo::intrinsics::calibrate_intrinsics;
+use tscal_ntheo::problem_file::problem_file;
+use tscal_ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
+use tscal_sim::ntheo::{AngleBlunder, GrossError, SimConfig, simulate};
 
 /// The N-theodolite commands.
 #[derive(Debug, clap::Subcommand)]
@@ -193,7 +192,8 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 }
 
 fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow::Result<()> {
-    let data = files::parse_cmm(&read(cmm)?).with_context(|| format!("in {}", cmm.display()))?;
+    let data =
+        files::parse_cmm(&read(cmm)?, cmm).with_context(|| format!("in {}", cmm.display()))?;
     let criterion = if min_zone {
         CircleCriterion::MinimumZone
     } else {
@@ -288,7 +288,7 @@ struct CalibrateArgs {
 fn read_stations(paths: &[PathBuf]) -> anyhow::Result<Vec<StationData>> {
     paths
         .iter()
-        .map(|p| files::parse_station(&read(p)?).with_context(|| format!("in {}", p.display())))
+        .map(|p| files::parse_station(&read(p)?, p).with_context(|| format!("in {}", p.display())))
         .collect()
 }
 
@@ -306,7 +306,7 @@ fn run_calibrate(
     args: &CalibrateArgs,
     outputs: &CalibrateOutputs<'_>,
 ) -> anyhow::Result<()> {
-    let mut aims = files::parse_aims(&read(aims_path)?)
+    let mut aims = files::parse_aims(&read(aims_path)?, aims_path)
         .with_context(|| format!("in {}", aims_path.display()))?;
     let stations = read_stations(station_paths)?;
     if stations.len() != aims.stations.len() {
@@ -557,9 +557,9 @@ fn report_calibration(
 }
 
 fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<()> {
-    let aims =
-        files::parse_aims(&read(angles)?).with_context(|| format!("in {}", angles.display()))?;
-    let system = files::parse_system(&read(system_path)?)
+    let aims = files::parse_aims(&read(angles)?, angles)
+        .with_context(|| format!("in {}", angles.display()))?;
+    let system = files::parse_system(&read(system_path)?, system_path)
         .with_context(|| format!("in {}", system_path.display()))?;
     let names: Vec<&str> = system
         .system
@@ -718,14 +718,14 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
         &files::write_aims(&names, sigma, &run.validation),
     )?;
     let truth = TruthFile {
-        format: files::TRUTH_FORMAT.to_owned(),
-        version: files::VERSION,
+        format: TRUTH_FORMAT.to_owned(),
+        version: VERSION,
         angle_sigma_deg: args.sigma_deg,
         seed: args.seed,
         poses: names
             .iter()
             .zip(&run.truth_poses)
-            .map(|(n, p)| TruthPose::new(n, p))
+            .map(|(n, p)| truth_pose(n, p))
             .collect(),
         points: run
             .calibration

@@ -6,12 +6,14 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::report::SpotResiduals;
-use crate::sensor::calibrate::{
+use tscal_calibration::calibrate::{
     CalibrationOptions, SpotResidual, accepted_rms_px, calibrate, residuals_under,
 };
-use crate::sensor::file::CalibrationFile;
-use crate::sensor::report::{CalibrationReport, VerificationReport};
-use crate::sensor::verify::verify_variants;
+use tscal_calibration::file::calibration_file;
+use tscal_calibration::report::{CalibrationReport, VerificationReport};
+use tscal_calibration::verify::verify_variants;
+use tscal_dataset::VersionedFile;
+use tscal_dataset::calibration::CalibrationFile;
 
 /// Calibration and verification reports of a dataset, with figures.
 ///
@@ -71,7 +73,7 @@ pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
             let calibration = calibrate(&loaded.run, &CalibrationOptions::default())
                 .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
             let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
-            let file = CalibrationFile::new(&calibration, &args.dataset.display().to_string(), 0);
+            let file = calibration_file(&calibration, &args.dataset.display().to_string(), 0);
             let residuals = report.residuals.clone();
             (file, Some(report), residuals)
         }

@@ -4,8 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::sensor::file::CalibrationFile;
-use crate::sensor::verify::verify_variants;
+use tscal_calibration::verify::verify_variants;
+use tscal_dataset::VersionedFile;
+use tscal_dataset::calibration::CalibrationFile;
 
 /// Verify a sensor calibration against the table ([G] §4).
 ///

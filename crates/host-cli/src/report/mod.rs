@@ -14,8 +14,8 @@ use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::sensor::calibrate::SpotResidual;
-use crate::sensor::report::{CalibrationReport, VerificationReport, VerificationVariant};
+use tscal_calibration::calibrate::SpotResidual;
+use tscal_calibration::report::{CalibrationReport, VerificationReport, VerificationVariant};
 
 /// Image size of the residual-vector plot's frame, px (the paper's sensor).
 const IMAGE_SIZE_PX: (f64, f64) = (1280.0, 1024.0);

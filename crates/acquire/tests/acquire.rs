@@ -1,0 +1,639 @@
+//! `tscal acquire --simulated` over pty pairs: the recording reads back as the simulator's
+//! dataset of the same seed would (same scene and positions, readings within the instruments'
+//! noise of the truth); every injected fault either is recovered from or stops the run with the
+//! expected error, leaving a recording that resumes to a complete run which calibrates; a file
+//! cut off anywhere keeps every position completed before the cut; and since each position's
+//! noise is its own (`tscal_sim::instruments::VirtualBench`), a resumed run records exactly the
+//! numbers of an uninterrupted one.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use tscal_acquire::config::{InclinometerProtocol, PortNames};
+use tscal_acquire::plan::Plan;
+use tscal_acquire::recording::parse_recording;
+use tscal_acquire::sequencer::{AcquireError, Outcome, PositionSummary, Progress};
+use tscal_acquire::simulated::{self, SimulatedBench};
+use tscal_acquire::topics::Topic;
+use tscal_acquire::{InstrumentsConfig, Target, load_any, read_recording, record};
+use tscal_calibration::calibrate::{CalibrationOptions, calibrate};
+use tscal_calibration::dataset::run_from_dataset;
+use tscal_calibration::file::calibration_file;
+use tscal_calibration::verify::verify_variants;
+use tscal_dataset::{Position, SensorDataset};
+use tscal_drivers::inclinometer::bwsensing::BwConfig;
+use tscal_sim::SimConfig;
+
+const SEED: u64 = 7;
+/// Per-exchange timeout. A healthy reply that timed out would be retried and draw new noise, so
+/// the run would no longer match the reference: at 1 s that happened on a 2-core machine at load
+/// 8–12 (debug builds of several crates compiling beside the tests), so 3 s. The drop tests wait
+/// for it (a few timeouts each).
+const TIMEOUT: Duration = Duration::from_secs(3);
+const ARCSEC: f64 = 1.0 / 3600.0;
+
+fn out_path(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acquire");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    let _ = std::fs::remove_file(&path);
+    path
+}
+
+/// Every `stride`-th position of each run of the seed's plan: the positions of the full
+/// plan, few enough for a debug build.
+fn reduced_plan(stride: usize) -> Plan {
+    Plan::of_simulation(&SimConfig::default(), SEED)
+        .unwrap()
+        .thinned(stride)
+}
+
+fn descriptions() -> BTreeMap<String, String> {
+    BTreeMap::from([("table".to_owned(), "virtual table".to_owned())])
+}
+
+/// What a test does after each recorded position, given the count so far and the bench.
+type AfterPosition<'a> = Box<dyn FnMut(usize, &SimulatedBench) + 'a>;
+
+/// Calls `at` after each recorded position.
+struct Hook<'a> {
+    bench: &'a SimulatedBench,
+    done: usize,
+    at: AfterPosition<'a>,
+}
+
+impl Progress for Hook<'_> {
+    fn start(&mut self, _total: usize, done: usize) {
+        self.done = done;
+    }
+    fn position_done(&mut self, _summary: &PositionSummary) {
+        self.done += 1;
+        (self.at)(self.done, self.bench);
+    }
+}
+
+/// Runs (or resumes) `plan` on a fresh simulated bench; `at` may inject faults.
+fn run(
+    plan: &Plan,
+    out: &Path,
+    resume: bool,
+    stop: &AtomicBool,
+    at: impl FnMut(usize, &SimulatedBench),
+) -> Result<Outcome, AcquireError> {
+    let recovered = resume.then(|| read_recording(out).unwrap());
+    let plan = recovered.as_ref().map_or(plan, |r| &r.plan).clone();
+    let first_position = recovered.as_ref().map_or(0, |r| r.positions.len() as u64);
+    let sim = SimConfig::default();
+    let config = simulated::instruments_config(&sim, TIMEOUT);
+    let (bench, mut instruments) = simulated::start(&sim, &config, SEED, first_position).unwrap();
+    let mut hook = Hook {
+        bench: &bench,
+        done: 0,
+        at: Box::new(at),
+    };
+    let target = Target {
+        out,
+        resume: recovered.as_ref(),
+    };
+    record(
+        &mut instruments,
+        &plan,
+        &target,
+        &descriptions(),
+        stop,
+        &mut hook,
+    )
+}
+
+fn never() -> AtomicBool {
+    AtomicBool::new(false)
+}
+
+/// The recording's dataset has the plan's positions in order, each read within the
+/// instruments' noise of the simulator's truth for the same seed.
+fn assert_matches_simulation(dataset: &SensorDataset, plan: &Plan) {
+    let simulation = tscal_sim::simulate(&SimConfig::default(), SEED).unwrap();
+    let truth = &simulation.truth;
+    let sim = &simulation.dataset.runs;
+    let runs = [
+        (
+            &dataset.runs.imaging,
+            &plan.runs.imaging,
+            &sim.imaging,
+            &truth.runs.imaging,
+        ),
+        (
+            &dataset.runs.inclinometer,
+            &plan.runs.inclinometer,
+            &sim.inclinometer,
+            &truth.runs.inclinometer,
+        ),
+        (
+            &dataset.runs.verification,
+            &plan.runs.verification,
+            &sim.verification,
+            &truth.runs.verification,
+        ),
+    ];
+    let check = |p: &Position, t: &tscal_dataset::PositionTruth| {
+        // 1″ station noise (3 samples averaged) and the table's 1″ positioning error: ≫ 6σ.
+        let dhz = (p.station.hz_deg - t.station.hz_deg + 180.0).rem_euclid(360.0) - 180.0;
+        assert!(
+            dhz.abs() < 10.0 * ARCSEC,
+            "position {}: Hz off by {}″",
+            p.id,
+            dhz / ARCSEC
+        );
+        assert!(
+            (p.station.v_deg - t.station.v_deg).abs() < 10.0 * ARCSEC,
+            "position {}",
+            p.id
+        );
+        if let (Some(c), Some(s)) = (p.spot.centroid(), t.spot) {
+            assert!(
+                (c.u - s.u_px).abs() < 1.0 && (c.v - s.v_px).abs() < 1.0,
+                "position {}",
+                p.id
+            );
+        }
+    };
+    check(&dataset.default_pose, &truth.default_pose);
+    for (recorded, planned, simulated, truths) in runs {
+        assert_eq!(recorded.len(), planned.len());
+        for (p, commanded) in recorded.iter().zip(planned) {
+            assert_eq!(p.commanded, *commanded);
+            let index = simulated
+                .iter()
+                .position(|s| s.commanded == *commanded)
+                .expect("the simulator measured this position");
+            check(p, &truths[index]);
+        }
+    }
+}
+
+#[test]
+fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
+    let plan = reduced_plan(4);
+    let out = out_path("simulated.mcap");
+    let started = Instant::now();
+    let outcome = run(&plan, &out, false, &never(), |_, _| {}).unwrap();
+    let positions = plan.positions().len();
+    eprintln!(
+        "{positions} positions in {:.1} s ({:.0} ms per position)",
+        started.elapsed().as_secs_f64(),
+        started.elapsed().as_secs_f64() * 1e3 / positions as f64
+    );
+    assert_eq!(
+        outcome,
+        Outcome::Completed {
+            recorded: positions
+        }
+    );
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a finished file has a summary");
+    let stats = summary.stats.unwrap();
+    assert_eq!(stats.channel_count, 6);
+    assert_eq!(stats.metadata_count, 2);
+    let recovered = read_recording(&out).unwrap();
+    assert_eq!(recovered.damage, None);
+    assert_eq!(recovered.plan, plan);
+    assert!(
+        recovered.instruments["station"].starts_with("TS15"),
+        "{:?}",
+        recovered.instruments
+    );
+    let dataset = load_any(&out).unwrap();
+    assert_matches_simulation(&dataset, &plan);
+
+    // The sensor's own inclinometer is on /sensor: it reads the tilt the bench's inclinometer
+    // reads (the simulator mounts both alike), within their noise (0.0025° each, 3 samples).
+    let sensor: Vec<serde_json::Value> = recovered
+        .messages
+        .iter()
+        .filter(|m| m.topic == Topic::Sensor)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert_eq!(sensor.len(), positions);
+    for (message, position) in sensor.iter().zip(&recovered.positions) {
+        let tilt = position.position.inclinometer;
+        assert_eq!(message["tilt_samples"], 3, "{message}");
+        if !tilt.out_of_range {
+            let eta = message["eta_deg"].as_f64().unwrap();
+            let mu = message["mu_deg"].as_f64().unwrap();
+            assert!(
+                (eta - tilt.eta_deg).abs() < 0.02 && (mu - tilt.mu_deg).abs() < 0.02,
+                "{message} vs {tilt:?}"
+            );
+        }
+    }
+}
+
+/// The plan of the fault and resume tests: every 4th position of each run of the seed's plan,
+/// 52 imaging, 7 inclinometer and 7 verification positions — enough to calibrate.
+fn calibratable_plan() -> Plan {
+    reduced_plan(4)
+}
+
+/// The dataset of an uninterrupted, fault-free run of [`calibratable_plan`], recorded once for
+/// every test here.
+fn reference() -> &'static SensorDataset {
+    static REFERENCE: OnceLock<SensorDataset> = OnceLock::new();
+    REFERENCE.get_or_init(|| {
+        let out = out_path("reference.mcap");
+        run(&calibratable_plan(), &out, false, &never(), |_, _| {}).unwrap();
+        load_any(&out).unwrap()
+    })
+}
+
+/// Every position of `dataset`, in measuring order.
+fn positions(dataset: &SensorDataset) -> Vec<&Position> {
+    let runs = &dataset.runs;
+    std::iter::once(&dataset.default_pose)
+        .chain(&runs.imaging)
+        .chain(&runs.inclinometer)
+        .chain(&runs.verification)
+        .collect()
+}
+
+/// `dataset` records exactly the reference's numbers at every position but those in `except`
+/// (plan indices of positions where a fault made an instrument repeat an exchange, which draws
+/// new noise).
+fn assert_reference_numbers(dataset: &SensorDataset, except: &[usize]) {
+    let (recorded, reference) = (positions(dataset), positions(reference()));
+    assert_eq!(recorded.len(), reference.len());
+    for (index, (p, r)) in recorded.iter().zip(&reference).enumerate() {
+        if !except.contains(&index) {
+            assert_eq!(p, r, "position {index}");
+        }
+    }
+}
+
+/// The calibration of a recording, as `tscal calibrate sensor` does it: the fit is good
+/// (residuals consistent with the stated noise) and the verification's mean |deviations| are
+/// within twice the single-reading noise floor of the paper's bench (DESIGN §5: 0.0033°,
+/// 0.0017°, 0.0020°). The readings are averages of 3, but the plan has a quarter of the
+/// positions and 7 verification positions, over which a mean |deviation| scatters by ≈ 29 %;
+/// what the bound must catch is a recording stitched wrongly (positions shifted, lost or
+/// repeated), which calibrates with errors of a hundredth of a degree and more, or not at all.
+fn assert_calibrates(recording: &Path) {
+    let loaded = run_from_dataset(&load_any(recording).unwrap(), recording).unwrap();
+    let calibration = calibrate(&loaded.run, &CalibrationOptions::default()).unwrap();
+    assert!(
+        calibration.quality.good,
+        "{:?}",
+        calibration.quality.problems
+    );
+    let file = calibration_file(&calibration, &recording.display().to_string(), 0);
+    let verification = verify_variants(&file, &loaded.run).unwrap();
+    let calibrated = &verification.variants[0];
+    for (angle, stats, floor_deg) in [
+        ("yaw", &calibrated.yaw, 0.0033),
+        ("pitch", &calibrated.pitch, 0.0017),
+        ("roll", &calibrated.roll, 0.0020),
+    ] {
+        let mean_abs = stats.mean_abs_deg;
+        assert!(mean_abs < 2.0 * floor_deg, "{angle} mean |dev| {mean_abs}°");
+    }
+}
+
+/// What an injected fault must do to the run.
+#[derive(Debug, Clone, Copy)]
+enum Expected {
+    /// The run recovers and completes.
+    Recovers,
+    /// The run stops at the faulted position with an error naming this instrument and
+    /// containing `reason`.
+    Stops {
+        instrument: &'static str,
+        reason: &'static str,
+    },
+}
+
+/// The position after which faults are switched on, and the plan index of the position they
+/// hit.
+const FAULT_AFTER: usize = 4;
+
+/// Runs the calibratable plan with `fault` switched on after position [`FAULT_AFTER`] (and
+/// `clear` after the next one), checks the outcome, resumes a stopped run, and checks that the
+/// complete recording has the reference's numbers (all of them after a stop; all but the
+/// faulted position's after a recovery) and calibrates.
+fn fault_drill(
+    name: &str,
+    fault: fn(&SimulatedBench),
+    clear: fn(&SimulatedBench),
+    expected: Expected,
+) {
+    let plan = calibratable_plan();
+    let out = out_path(&format!("{name}.mcap"));
+    let result = run(&plan, &out, false, &never(), |done, bench| {
+        if done == FAULT_AFTER {
+            fault(bench);
+        } else if done == FAULT_AFTER + 1 {
+            clear(bench);
+        }
+    });
+    let total = plan.positions().len();
+    match expected {
+        Expected::Recovers => {
+            assert_eq!(result.unwrap(), Outcome::Completed { recorded: total });
+            let dataset = load_any(&out).unwrap();
+            assert_reference_numbers(&dataset, &[FAULT_AFTER]);
+        }
+        Expected::Stops { instrument, reason } => {
+            let e = result.unwrap_err();
+            let message = e.to_string();
+            assert!(
+                matches!(&e, AcquireError::Instrument { failure, .. }
+                    if failure.instrument.contains(instrument)),
+                "{message}"
+            );
+            assert!(message.contains(reason), "{message}");
+            let faulted = tscal_acquire::sequencer::label(&plan.positions()[FAULT_AFTER]);
+            assert!(message.contains(&faulted), "{message}");
+            let recovered = read_recording(&out).unwrap();
+            assert_eq!(recovered.damage, None, "a stopped run finishes its file");
+            assert_eq!(recovered.positions.len(), FAULT_AFTER);
+            let outcome = run(&plan, &out, true, &never(), |_, _| {}).unwrap();
+            assert_eq!(
+                outcome,
+                Outcome::Completed {
+                    recorded: total - FAULT_AFTER
+                }
+            );
+            assert_reference_numbers(&load_any(&out).unwrap(), &[]);
+        }
+    }
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+    assert_calibrates(&out);
+}
+
+fn nothing(_: &SimulatedBench) {}
+
+#[test]
+fn a_slow_station_is_waited_for() {
+    fault_drill(
+        "slow",
+        |b| b.station.faults().set_reply_delay(TIMEOUT / 4),
+        |b| b.station.faults().set_reply_delay(Duration::ZERO),
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn an_inclinometer_slower_than_the_timeout_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "too-slow",
+        |b| b.inclinometer.faults().set_reply_delay(TIMEOUT * 2),
+        nothing,
+        Expected::Stops {
+            instrument: "inclinometer",
+            reason: "3 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_dropped_station_reply_is_retried() {
+    fault_drill(
+        "dropped",
+        |b| b.station.faults().drop_replies(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn a_station_that_keeps_dropping_replies_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "timeouts",
+        |b| b.station.faults().drop_replies(100),
+        nothing,
+        Expected::Stops {
+            instrument: "TS15",
+            reason: "3 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_dropped_sensor_frame_is_retried() {
+    fault_drill(
+        "sensor-dropped",
+        |b| b.sensor.faults().drop_replies(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn garbage_before_a_table_reply_is_skipped() {
+    fault_drill(
+        "garbage",
+        |b| b.table.faults().garbage_before(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn a_corrupted_inclinometer_reply_is_retried() {
+    fault_drill(
+        "crc",
+        |b| b.inclinometer.faults().corrupt_replies(1),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn an_inclinometer_line_that_keeps_corrupting_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "crc-persistent",
+        |b| b.inclinometer.faults().corrupt_replies(100),
+        nothing,
+        Expected::Stops {
+            instrument: "inclinometer",
+            reason: "3 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_lost_lock_is_relocked() {
+    fault_drill(
+        "lost-lock",
+        |b| b.station.faults().lose_lock(),
+        nothing,
+        Expected::Recovers,
+    );
+}
+
+#[test]
+fn a_vanished_table_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "vanished-table",
+        |b| b.table.faults().vanish_after(1),
+        nothing,
+        Expected::Stops {
+            instrument: "table",
+            reason: "1 attempt(s)",
+        },
+    );
+}
+
+#[test]
+fn a_vanished_sensor_stops_the_run_and_it_resumes() {
+    fault_drill(
+        "vanished-sensor",
+        |b| b.sensor.faults().vanish_after(0),
+        nothing,
+        Expected::Stops {
+            instrument: "sensor",
+            reason: "1 attempt(s)",
+        },
+    );
+}
+
+/// The byte ranges of the chunks holding messages in a finished recording — one per
+/// position (the first chunk, with the schemas and channels, holds no message).
+fn position_chunks(bytes: &[u8]) -> Vec<std::ops::Range<usize>> {
+    let summary = mcap::Summary::read(bytes)
+        .unwrap()
+        .expect("a finished file has a summary");
+    let mut chunks: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| !c.message_index_offsets.is_empty())
+        .map(|c| {
+            let start = usize::try_from(c.chunk_start_offset).unwrap();
+            start..start + usize::try_from(c.chunk_length).unwrap()
+        })
+        .collect();
+    chunks.sort_unstable_by_key(|c| c.start);
+    chunks
+}
+
+#[test]
+fn a_file_cut_anywhere_keeps_every_position_completed_before_the_cut() {
+    let out = out_path("cut.mcap");
+    let plan = reduced_plan(16);
+    run(&plan, &out, false, &never(), |_, _| {}).unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    let chunks = position_chunks(&bytes);
+    assert_eq!(
+        chunks.len(),
+        plan.positions().len(),
+        "one chunk per position"
+    );
+    // Cuts at every chunk's start, inside it, just before, at and just after its end.
+    let cuts = chunks
+        .iter()
+        .flat_map(|c| [c.start, c.start + c.len() / 2, c.end - 1, c.end, c.end + 1]);
+    for cut in cuts {
+        let recovered = parse_recording(&bytes[..cut], &out).unwrap();
+        let complete = chunks.iter().filter(|c| c.end <= cut).count();
+        assert_eq!(recovered.positions.len(), complete, "cut at byte {cut}");
+        assert!(recovered.damage.is_some(), "cut at byte {cut}");
+    }
+}
+
+#[test]
+fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes_to_the_uninterrupted_run() {
+    let plan = calibratable_plan();
+    let out = out_path("interrupted.mcap");
+    let stop = never();
+    let outcome = run(&plan, &out, false, &stop, |done, _| {
+        if done == 9 {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap();
+    assert_eq!(outcome, Outcome::Interrupted { recorded: 9 });
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(
+        mcap::Summary::read(&bytes).unwrap().is_some(),
+        "a complete file"
+    );
+
+    // A crash cuts the file inside the 7th position's chunk: 6 positions survive.
+    let chunks = position_chunks(&bytes);
+    std::fs::write(&out, &bytes[..chunks[6].end - 10]).unwrap();
+    let recovered = read_recording(&out).unwrap();
+    assert!(recovered.damage.is_some());
+    assert_eq!(recovered.positions.len(), 6);
+    let outcome = run(&plan, &out, true, &never(), |_, _| {}).unwrap();
+    assert_eq!(
+        outcome,
+        Outcome::Completed {
+            recorded: plan.positions().len() - 6
+        }
+    );
+    let dataset = load_any(&out).unwrap();
+    assert_reference_numbers(&dataset, &[]);
+    assert_calibrates(&out);
+}
+
+/// The simulated bench's configuration with a BWSENSING inclinometer instead of the Modbus one.
+fn bwsensing_config() -> InstrumentsConfig {
+    let sim = SimConfig::default();
+    let mut config = simulated::instruments_config(&sim, TIMEOUT);
+    config.inclinometer.protocol = InclinometerProtocol::Bwsensing(BwConfig {
+        instrument: "virtual BWSENSING inclinometer".into(),
+        address: 0,
+        timeout: TIMEOUT,
+        range_rad: sim.inclinometer.range_deg.to_radians(),
+    });
+    config
+}
+
+#[test]
+fn a_configured_bench_opened_by_port_names_records_a_run() {
+    let sim = SimConfig::default();
+    let config = bwsensing_config();
+    let mut bench = simulated::spawn(&sim, &config, SEED, 0).unwrap();
+    // The host ends stay open here; the drivers open the same ptys again by name.
+    let ports = bench.take_ports().unwrap();
+    let name = |port: &serialport::TTYPort| serialport::SerialPort::name(port).unwrap();
+    let names = PortNames {
+        station: name(&ports.station),
+        table: name(&ports.table),
+        inclinometer: name(&ports.inclinometer),
+        sensor: name(&ports.sensor),
+    };
+    let mut instruments = config.open(&names).unwrap();
+    let plan = reduced_plan(16);
+    let out = out_path("configured.mcap");
+    let target = Target {
+        out: &out,
+        resume: None,
+    };
+    let descriptions = config.descriptions(&names);
+    let outcome = record(
+        &mut instruments,
+        &plan,
+        &target,
+        &descriptions,
+        &never(),
+        &mut tscal_acquire::sequencer::NoProgress,
+    )
+    .unwrap();
+    assert_eq!(
+        outcome,
+        Outcome::Completed {
+            recorded: plan.positions().len()
+        }
+    );
+    let recovered = read_recording(&out).unwrap();
+    let inclinometer = &recovered.instruments["inclinometer"];
+    assert!(
+        inclinometer.starts_with("BWSENSING on /dev/") && inclinometer.ends_with("at 9600 baud"),
+        "{inclinometer}"
+    );
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+    drop(ports);
+}

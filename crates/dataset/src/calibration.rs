@@ -1,0 +1,167 @@
+//! The calibration file: JSON, `format = "tscal-sensor-calibration"`, `version = 1`.
+//!
+//! It holds what the sensor needs (intrinsics, `c_from_i`, the observation σ that set the Wahba
+//! weights, the inclinometer's range — exactly the core's flash record, see
+//! [`CalibrationFile::to_core`]) and what ties it to the bench it was calibrated on
+//! (`c_from_r`, `i_from_r`, φ, Hz₀; used by the verification), each parameter with its σ, and a
+//! summary of the fit. Units are in the field names; rotations are written row by row
+//! (`a_from_b[row][column]`). `tscal-calibration` writes it from a calibration.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use tscal_core::calibration::{
+    CalibrationError as CoreRecordError, ObservationSigmas, SensorCalibration as CoreCalibration,
+};
+use tscal_core::camera::Intrinsics;
+
+use crate::error::FileError;
+use crate::io::VersionedFile;
+use crate::rotation::RotationRows;
+
+/// The `format` field of a calibration file.
+pub const CALIBRATION_FORMAT: &str = "tscal-sensor-calibration";
+/// The version this build reads and writes.
+pub const CALIBRATION_VERSION: u32 = 1;
+
+/// Smallest observation σ written to the file, rad: noise-free (simulated) data would give 0,
+/// which the sensor's weighting `p ∝ 1/σ²` cannot use.
+pub const MIN_OBSERVATION_SIGMA_RAD: f64 = 1e-12;
+
+/// The calibration file (see the module's doc).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    /// Always [`CALIBRATION_FORMAT`].
+    pub format: String,
+    /// Always [`CALIBRATION_VERSION`].
+    pub version: u32,
+    /// The dataset it was calibrated from.
+    pub source: String,
+    /// The sensor's serial number (0 when the dataset does not say).
+    pub sensor_id: u32,
+    /// Camera intrinsics ([G] Eqs. 1–3).
+    pub intrinsics: IntrinsicsRecord,
+    /// Their standard deviations.
+    pub intrinsics_sigma: IntrinsicsRecord,
+    /// Inclinometer to camera ([G] Eq. 21).
+    pub c_from_i: RotationRows,
+    /// σ of `c_from_i`'s left rotation vector, degrees per axis.
+    pub c_from_i_sigma_deg: [f64; 3],
+    /// The beam direction's σ (one axis), rad: the spot residual σ over the scale factor.
+    pub beam_sigma_rad: f64,
+    /// The up direction's σ (one axis), rad: the inclinometer residual σ.
+    pub up_sigma_rad: f64,
+    /// The inclinometer's range ±, degrees.
+    pub inclinometer_range_deg: f64,
+    /// The bench link.
+    pub bench: BenchRecord,
+    /// How the fit went.
+    pub fit: FitSummary,
+}
+
+/// The six intrinsics with their units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntrinsicsRecord {
+    /// Scale factor along u, px.
+    pub ax_px: f64,
+    /// Scale factor along v, px.
+    pub ay_px: f64,
+    /// Principal point column, px.
+    pub u0_px: f64,
+    /// Principal point row, px.
+    pub v0_px: f64,
+    /// First radial distortion coefficient.
+    pub k1: f64,
+    /// Second radial distortion coefficient.
+    pub k2: f64,
+}
+
+impl IntrinsicsRecord {
+    /// The record of the six intrinsics in [`Intrinsics::to_array`]'s order.
+    pub fn from_array(p: [f64; 6]) -> Self {
+        let [ax_px, ay_px, u0_px, v0_px, k1, k2] = p;
+        Self {
+            ax_px,
+            ay_px,
+            u0_px,
+            v0_px,
+            k1,
+            k2,
+        }
+    }
+
+    /// The core's intrinsics.
+    pub fn to_intrinsics(&self) -> Intrinsics {
+        Intrinsics::from_array([
+            self.ax_px, self.ay_px, self.u0_px, self.v0_px, self.k1, self.k2,
+        ])
+    }
+}
+
+/// How the sensor sat on the bench during the calibration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchRecord {
+    /// Table internal frame to camera.
+    pub c_from_r: RotationRows,
+    /// σ of its left rotation vector, degrees per axis.
+    pub c_from_r_sigma_deg: [f64; 3],
+    /// Table internal frame to inclinometer.
+    pub i_from_r: RotationRows,
+    /// σ of its left rotation vector, degrees per axis.
+    pub i_from_r_sigma_deg: [f64; 3],
+    /// The beam's yaw φ in `base` at the default pose, degrees ([G] Eq. 11).
+    pub phi_deg: f64,
+    /// Its σ, degrees.
+    pub phi_sigma_deg: f64,
+    /// The station's Hz at the default pose, degrees.
+    pub hz0_deg: f64,
+}
+
+/// A summary of the fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitSummary {
+    /// RMS spot residual distance, px.
+    pub spot_rms_px: f64,
+    /// RMS spot residual angle, degrees.
+    pub spot_rms_deg: f64,
+    /// RMS inclinometer residual angle, degrees.
+    pub inclinometer_rms_deg: f64,
+    /// Imaging positions used.
+    pub imaging_positions_used: usize,
+    /// Imaging positions rejected as gross errors (indices in the imaging run).
+    pub imaging_rejected: Vec<usize>,
+    /// Inclinometer positions used.
+    pub inclinometer_positions: usize,
+}
+
+impl VersionedFile for CalibrationFile {
+    const FORMAT: &'static str = CALIBRATION_FORMAT;
+    const VERSION: u32 = CALIBRATION_VERSION;
+
+    /// The record must be one the sensor can use ([`CalibrationFile::to_core`]).
+    fn check(&self, path: &Path) -> Result<(), FileError> {
+        self.to_core()
+            .map(|_| ())
+            .map_err(|e| FileError::invalid(path, "(record)", e.to_string()))
+    }
+}
+
+impl CalibrationFile {
+    /// The core's flash record ([`CoreCalibration::encode`] writes its blob).
+    pub fn to_core(&self) -> Result<CoreCalibration, CoreRecordError> {
+        CoreCalibration::new(
+            self.sensor_id,
+            self.intrinsics.to_intrinsics(),
+            self.c_from_i.to_matrix(),
+            ObservationSigmas {
+                beam: self.beam_sigma_rad,
+                up: self.up_sigma_rad,
+            },
+            self.inclinometer_range_deg.to_radians(),
+        )
+    }
+}

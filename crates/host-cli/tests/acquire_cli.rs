@@ -1,0 +1,99 @@
+//! `tscal acquire` as a user runs it with an instruments configuration file: the simulated
+//! bench opened through the file's settings, and a mistyped field refused before anything
+//! starts.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use tscal_acquire::config::InclinometerProtocol;
+use tscal_acquire::{InstrumentsConfig, Plan, read_recording, simulated};
+use tscal_drivers::inclinometer::bwsensing::BwConfig;
+use tscal_sim::SimConfig;
+
+/// Runs the `tscal` binary.
+fn tscal(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tscal"))
+        .args(args)
+        .output()
+        .expect("the tscal binary runs")
+}
+
+/// The simulated bench's configuration with a BWSENSING inclinometer instead of the Modbus one.
+fn bwsensing_config() -> InstrumentsConfig {
+    let timeout = Duration::from_secs(3);
+    let sim = SimConfig::default();
+    let mut config = simulated::instruments_config(&sim, timeout);
+    config.inclinometer.protocol = InclinometerProtocol::Bwsensing(BwConfig {
+        instrument: "virtual BWSENSING inclinometer".into(),
+        address: 0,
+        timeout,
+        range_rad: sim.inclinometer.range_deg.to_radians(),
+    });
+    config
+}
+
+#[test]
+fn tscal_acquire_reads_the_instruments_configuration_file() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acquire-config-cli");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (config, plan, out) = (
+        dir.join("instruments.json"),
+        dir.join("plan.json"),
+        dir.join("run.mcap"),
+    );
+    std::fs::write(&config, bwsensing_config().to_json()).unwrap();
+    std::fs::write(
+        &plan,
+        Plan::of_simulation(&SimConfig::default(), 7)
+            .unwrap()
+            .thinned(16)
+            .to_json(),
+    )
+    .unwrap();
+    let (config, plan, out) = (
+        config.to_str().unwrap(),
+        plan.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let acquire = || {
+        tscal(&[
+            "acquire",
+            "--simulated",
+            "--seed",
+            "7",
+            "--config",
+            config,
+            "--plan",
+            plan,
+            "--out",
+            out,
+        ])
+    };
+    let run = acquire();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let recovered = read_recording(Path::new(out)).unwrap();
+    assert!(
+        recovered.instruments["inclinometer"].contains("BWSENSING"),
+        "{:?}",
+        recovered.instruments
+    );
+
+    // A mistyped field is refused before anything starts, naming the field.
+    let text = bwsensing_config()
+        .to_json()
+        .replace("\"address\": 0", "\"address\": \"zero\"");
+    std::fs::write(config, text).unwrap();
+    let run = acquire();
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("inclinometer.protocol.bwsensing.address"),
+        "{stderr}"
+    );
+}

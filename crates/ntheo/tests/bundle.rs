@@ -1,0 +1,211 @@
+//! The scale-bar bundle ([W] §IV, Eqs. 10–14) on the simulated scene of [W] §V A.
+
+use tscal_ntheo::aims::AimSet;
+use tscal_ntheo::bundle::*;
+use tscal_ntheo::pose::Pose;
+use tscal_ntheo::relative::RelativeError;
+use tscal_sim::ntheo::{AngleBlunder, GrossError, SimConfig, SimRun, simulate};
+
+fn noise_free(three_stations: bool) -> SimRun {
+    simulate(&SimConfig {
+        angle_sigma_rad: 0.0,
+        three_stations,
+        ..SimConfig::default()
+    })
+    .unwrap()
+}
+
+/// The angle between two rotations, from ‖R_a − R_b‖_F = 2√2 sin(θ/2) (no acos near 1).
+fn rotation_error_rad(a: &Pose, b: &Pose) -> f64 {
+    let f = (a.first_from_station.matrix() - b.first_from_station.matrix()).norm();
+    2.0 * (f / (2.0 * std::f64::consts::SQRT_2)).min(1.0).asin()
+}
+
+#[test]
+fn noise_free_aims_recover_the_poses_and_targets_exactly() {
+    for three in [false, true] {
+        let run = noise_free(three);
+        let cal = calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
+        for (est, truth) in cal.poses.iter().zip(&run.truth_poses) {
+            assert!(
+                rotation_error_rad(est, truth) < 1e-10,
+                "{}",
+                rotation_error_rad(est, truth)
+            );
+            let dt = (est.translation_mm - truth.translation_mm).norm();
+            assert!(dt < 1e-9, "translation off by {dt} mm");
+        }
+        for (t, x) in cal.targets.iter().zip(&run.calibration_truth_mm) {
+            assert!(
+                (t.point_mm - x).norm() < 1e-9,
+                "{}",
+                (t.point_mm - x).norm()
+            );
+        }
+        assert!(
+            cal.bars
+                .iter()
+                .all(|b| !b.rejected && b.error_mm.abs() < 1e-9)
+        );
+    }
+}
+
+#[test]
+fn a_mis_aimed_bar_is_rejected_and_the_rest_kept() {
+    let run = simulate(&SimConfig {
+        seed: 7,
+        gross_errors: vec![GrossError {
+            bar: 2,
+            offset_mm: 10.0,
+        }],
+        ..SimConfig::default()
+    })
+    .unwrap();
+    let cal = calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
+    let rejected: Vec<usize> = cal
+        .bars
+        .iter()
+        .filter(|b| b.rejected)
+        .map(|b| b.index)
+        .collect();
+    let screen: Vec<_> = cal
+        .bars
+        .iter()
+        .map(|b| (b.screening_error_mm, b.screening_sigma_mm))
+        .collect();
+    assert_eq!(rejected, vec![2], "{screen:?}");
+}
+
+/// Calibrates a run with a 0.2° θ blunder on one aim; returns the run, the calibration and
+/// the rejected aims as (target, station).
+fn calibrate_with_blunder(
+    three_stations: bool,
+    target: usize,
+    station: usize,
+) -> (SimRun, Calibration, Vec<(usize, Option<usize>)>) {
+    let run = simulate(&SimConfig {
+        seed: 11,
+        three_stations,
+        angle_blunders: vec![AngleBlunder {
+            target,
+            station,
+            theta_rad: 0.2f64.to_radians(),
+            phi_rad: 0.0,
+        }],
+        ..SimConfig::default()
+    })
+    .unwrap();
+    let cal = calibrate(&run.stations, &run.calibration, &BundleOptions::default()).unwrap();
+    let rejected = cal
+        .rejected_aims
+        .iter()
+        .map(|a| (a.target, a.station))
+        .collect();
+    (run, cal, rejected)
+}
+
+#[test]
+fn a_single_angle_blunder_seen_by_three_stations_loses_only_that_aim() {
+    let (run, cal, rejected) = calibrate_with_blunder(true, 3, 2);
+    assert_eq!(rejected, vec![(3, Some(2))], "{:?}", cal.rejected_aims);
+    let blunder = &cal.rejected_aims[0];
+    assert!(blunder.chi2 > 10.0 * blunder.critical, "{blunder:?}");
+    assert!(cal.bars.iter().all(|b| !b.rejected));
+    assert!(!cal.targets[3].rejected);
+    // The rejected line is still reported, far from the adjusted target.
+    assert!(cal.targets[3].distances_mm[2].unwrap() > 5.0);
+    // As good as without the blunder: the poses agree with a clean run's to its noise.
+    let clean = calibrate(&run.stations, &noisy(true, 11), &BundleOptions::default()).unwrap();
+    for (a, b) in cal.poses.iter().zip(&clean.poses) {
+        assert!((a.translation_mm - b.translation_mm).norm() < 2.0);
+    }
+}
+
+#[test]
+fn a_single_angle_blunder_seen_by_two_stations_loses_the_target_and_its_bar() {
+    let (_, cal, rejected) = calibrate_with_blunder(false, 3, 1);
+    assert_eq!(rejected, vec![(3, None)], "{:?}", cal.rejected_aims);
+    assert!(cal.targets[3].rejected);
+    assert!(cal.targets[3].miss_mm > 5.0, "{}", cal.targets[3].miss_mm);
+    let rejected_bars: Vec<usize> = cal
+        .bars
+        .iter()
+        .filter(|b| b.rejected)
+        .map(|b| b.index)
+        .collect();
+    assert_eq!(rejected_bars, vec![1]);
+}
+
+#[test]
+fn clean_aims_are_not_rejected() {
+    for seed in 1..=5 {
+        for three in [false, true] {
+            let cal = calibrate(
+                &noise_free(three).stations,
+                &noisy(three, seed),
+                &BundleOptions::default(),
+            )
+            .unwrap();
+            assert!(
+                cal.rejected_aims.is_empty(),
+                "seed {seed}: {:?}",
+                cal.rejected_aims
+            );
+        }
+    }
+}
+
+fn noisy(three_stations: bool, seed: u64) -> AimSet {
+    simulate(&SimConfig {
+        seed,
+        three_stations,
+        ..SimConfig::default()
+    })
+    .unwrap()
+    .calibration
+}
+
+#[test]
+fn bad_inputs_are_clear_errors() {
+    let run = noise_free(false);
+    let options = BundleOptions::default();
+    // A target only one station aimed at.
+    let mut once = run.calibration.clone();
+    once.targets[3].aims[1] = None;
+    assert!(matches!(
+        calibrate(&run.stations, &once, &options),
+        Err(CalibrateError::TargetSeenOnce { count: 1, .. })
+    ));
+    // No bars: nothing fixes the scale.
+    let mut no_bars = run.calibration.clone();
+    no_bars.bars.clear();
+    assert!(matches!(
+        calibrate(&run.stations, &no_bars, &options),
+        Err(CalibrateError::TooFewBars { remaining: 0, .. })
+    ));
+    // Fewer bars than asked for.
+    let strict = BundleOptions {
+        min_bars: 5,
+        ..BundleOptions::default()
+    };
+    assert!(matches!(
+        calibrate(&run.stations, &run.calibration, &strict),
+        Err(CalibrateError::TooFewBars { needed: 5, .. })
+    ));
+    // Too few common targets for the closed-form start.
+    let mut few = run.calibration.clone();
+    few.targets.truncate(6);
+    few.bars.truncate(3);
+    assert!(matches!(
+        calibrate(&run.stations, &few, &options),
+        Err(CalibrateError::Start(RelativeError::TooFewCommonTargets {
+            found: 6,
+            ..
+        }))
+    ));
+    // Station files that do not match the aims.
+    assert!(matches!(
+        calibrate(&run.stations[..1], &run.calibration, &options),
+        Err(CalibrateError::StationCount { aims: 2, given: 1 })
+    ));
+}
