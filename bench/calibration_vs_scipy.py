@@ -6,9 +6,10 @@ Procrustes (Eqs. 15-20) and the covariance s^2 (J^T J)^-1: the same work as the 
 criterion bench.
 
 Usage: calibration_vs_scipy.py PROBLEM.json RUST_ESTIMATES.json [--repeat N]
-Prints, per method, the final cost next to the tool's and their relative difference (target
-1e-9), the time (median and spread of N runs, excluding import and process start), the tool's time
-(criterion's median and its confidence interval) and the ratio, and how far the solutions differ.
+Prints a Markdown table, one row per method: the tool's time (criterion's median and its 95 %
+confidence interval), scipy's (median and quartiles of N runs, excluding import and process
+start), the ratio against the 5x target, the final cost's difference from the tool's (must be
+within 1e-9 relative) and how far the solutions differ.
 """
 import json
 import sys
@@ -97,9 +98,11 @@ def main():
     rust_lo = median["confidence_interval"]["lower_bound"] * 1e-9
     rust_hi = median["confidence_interval"]["upper_bound"] * 1e-9
     print(f"scipy {scipy.__version__}, numpy {np.__version__}: least_squares (forward-difference "
-          f"Jacobian) + Procrustes + covariance on {len(uv)} + {len(problem['inclinometer'])} positions")
-    print(f"  tscal (criterion median, 95 % CI): {rust_s * 1e3:.4f} ms ({rust_lo * 1e3:.4f}-{rust_hi * 1e3:.4f}); "
-          f"final cost {tool_cost:.15e} px^2")
+          f"Jacobian, xtol = ftol = gtol = 1e-10) + Procrustes + covariance on {len(uv)} + "
+          f"{len(problem['inclinometer'])} positions; scipy times over {repeat} runs.")
+    print()
+    print("| work | tscal | tscal (median) | peer | peer (median) | peer/tscal | 5x target | accuracy |")
+    print("|---|---|---|---|---|---|---|---|")
     for method in METHODS:
         res, sigma, c_from_r, _ = calibrate(problem, r_from_base, delta, elev, uv, method)
         times = []
@@ -114,13 +117,15 @@ def main():
         d_rot = np.linalg.norm(c_from_r - np.array(sol["c_from_r"]))
         d_phi = abs(res.x[0] - sol["phi_rad"])
         d_sigma = np.max(np.abs(sigma - np.array(problem["solution_sigma"])) / np.array(problem["solution_sigma"]))
-        verdict = "met" if abs(rel_cost) <= 1e-9 else "MISSED"
-        print(f"  scipy method='{method}': {res.nfev} residual evaluations, status {res.status}")
-        print(f"    final cost {res.cost:.15e} px^2, relative to tscal's {rel_cost:+.2e} (|.| <= 1e-9: {verdict})")
-        print(f"    time of {repeat}: median {med:.3f} ms, quartiles {q1:.3f}-{q3:.3f}, min {t.min():.3f}, max {t.max():.3f}")
-        print(f"    ratio scipy / tscal (medians): {med * 1e-3 / rust_s:.1f}x")
-        print(f"    same solution: max relative intrinsics difference {d_intr:.2e}, |c_from_r difference| {d_rot:.2e}, "
-              f"phi difference {d_phi:.2e} rad, max relative sigma difference {d_sigma:.2e}")
+        cost_verdict = "met" if abs(rel_cost) <= 1e-9 else "MISSED"
+        ratio = med * 1e-3 / rust_s
+        verdict = "met" if ratio >= 5.0 else "MISSED (target 5x)"
+        print(f"| sensor calibration, {len(uv)} + {len(problem['inclinometer'])} positions (ms) | "
+              f"library call (criterion) | {rust_s * 1e3:.3f} (95 % CI {rust_lo * 1e3:.3f}–{rust_hi * 1e3:.3f}) | "
+              f"scipy least_squares {method} | {med:.3f} (quartiles {q1:.3f}–{q3:.3f}) | {ratio:.1f}x | "
+              f"{verdict} | final cost {rel_cost:+.2e} relative (≤ 1e-9: {cost_verdict}; status {res.status}, "
+              f"{res.nfev} evaluations); solutions differ by ≤ {d_intr:.1e} relative in the intrinsics, "
+              f"{d_rot:.1e} in c_from_r, {d_phi:.1e} rad in φ, {d_sigma:.1e} relative in σ |")
 
 
 if __name__ == "__main__":

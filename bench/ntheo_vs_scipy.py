@@ -7,8 +7,9 @@ covariance (J^T J)^-1: the same work as the `ntheo_bundle/adjust` criterion benc
 
 Usage: ntheo_vs_scipy.py PROBLEM.json CRITERION_DIR [--repeat N]
   CRITERION_DIR: target/criterion/ntheo_bundle/adjust/new (its sample.json).
-Prints, for each side, the median time and its spread (min-max) over the runs, the final cost
-and its relative difference from the tool's (must be <= 1e-9), and the ratio.
+Prints a Markdown table, one row per method: each side's median time and its spread (min-max)
+over the runs, the ratio against the 5x target, the final cost's relative difference from the
+tool's (must be <= 1e-9) and the largest differences of the solutions.
 """
 import argparse
 import json
@@ -143,14 +144,13 @@ def main():
     per_iter = np.array(sample["times"]) / np.array(sample["iters"]) * 1e-9
     rust_med, rust_lo, rust_hi = spread(per_iter)
     tool_cost = problem["solution_cost"]
-    load = os.getloadavg()
-    print(f"scipy {scipy.__version__}, numpy {np.__version__}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-    print(f"N-theodolite bundle adjustment: {len(bundle.tgt)} aims, {len(bundle.length)} bars, "
-          f"{len(bundle.x0)} parameters (analytic Jacobian, max relative error vs central "
-          f"differences {jac_error:.1e}), covariance included")
-    print(f"  tscal (criterion, {len(per_iter)} samples): median {rust_med:.4f} ms "
-          f"(min {rust_lo:.4f}, max {rust_hi:.4f}); cost {tool_cost:.12e}, "
-          f"{problem['solution_iterations']} iterations")
+    print(f"scipy {scipy.__version__}, numpy {np.__version__}: {len(bundle.tgt)} aims, {len(bundle.length)} "
+          f"bars, {len(bundle.x0)} parameters (analytic Jacobian, max relative error vs central "
+          f"differences {jac_error:.1e}), covariance included; tscal over {len(per_iter)} criterion "
+          f"samples ({problem['solution_iterations']} iterations), scipy over {repeat} runs.")
+    print()
+    print("| work | tscal | tscal (median) | peer | peer (median) | peer/tscal | 5x target | accuracy |")
+    print("|---|---|---|---|---|---|---|---|")
     for method in ["lm", "trf"]:
         res, _ = bundle.solve(method)
         times = []
@@ -164,12 +164,14 @@ def main():
         sol = problem["solution"]
         d_t = np.max(np.abs(trans[1:] - np.array([p["translation_mm"] for p in sol["poses"]])))
         d_x = np.max(np.abs(points - np.array(sol["points_mm"])))
-        verdict = "ok" if rel <= 1e-9 else "MISMATCH"
-        target = "met" if med / rust_med >= 5 else "NOT MET"
-        print(f"  scipy {method:>3} ({res.nfev} evaluations, status {res.status}): median {med:.3f} ms "
-              f"(min {lo:.3f}, max {hi:.3f}) over {repeat}; cost {res.cost:.12e}, relative "
-              f"difference {rel:.1e} ({verdict}); max |dT| {d_t:.1e} mm, max |dX| {d_x:.1e} mm; "
-              f"ratio scipy/tscal {med / rust_med:.1f}x (target 5x: {target})")
+        cost_verdict = "met" if rel <= 1e-9 else "MISSED"
+        ratio = med / rust_med
+        verdict = "met" if ratio >= 5.0 else "MISSED (target 5x)"
+        print(f"| N-theodolite bundle, {len(bundle.tgt)} aims + {len(bundle.length)} bars (ms) | "
+              f"`adjust` (criterion) | {rust_med:.3f} (min {rust_lo:.3f}, max {rust_hi:.3f}) | "
+              f"scipy least_squares {method} | {med:.3f} (min {lo:.3f}, max {hi:.3f}) | {ratio:.1f}x | "
+              f"{verdict} | final cost {rel:.1e} relative (≤ 1e-9: {cost_verdict}; status {res.status}, "
+              f"{res.nfev} evaluations), max dT {d_t:.1e} mm, max dX {d_x:.1e} mm |")
 
 
 if __name__ == "__main__":

@@ -1,13 +1,14 @@
 """Side-by-side benchmarks of tscal-core against OpenCV, NumPy and SciPy on the same inputs.
 
-Run through bench/peers/run.sh (which makes the virtual environment and builds tscal). Writes the
-inputs once into OUT, then measures in ROUNDS interleaved rounds: each round runs the tscal
-example on them (its figures are medians of REPEATS runs inside that process) and then times the
-peers in this process the same way (imports and process start excluded). A row's ratio is the
-median of its per-round ratios, each pairing the two sides measured within seconds of each other,
-so a drift of the machine's speed between the two sides (this shared machine's throughput-bound
-timings swing by ±40 % over minutes) does not enter it. Prints a Markdown table with the spread
-over the rounds.
+Run through bench/peers/run.sh (which makes the virtual environment, builds tscal and writes the
+table into BENCHMARKS.md). Writes the inputs once into OUT, then measures in ROUNDS interleaved
+rounds: each round runs the tscal example on them (its figures are medians of REPEATS runs inside
+that process) and then times the peers in this process the same way (imports and process start
+excluded). A row's ratio is the median of its per-round ratios, each pairing the two sides
+measured within seconds of each other, so a drift of the machine's speed between the two sides
+(this shared machine's throughput-bound timings swing by ±40 % over minutes) does not enter it.
+Prints a Markdown table with the spread over the rounds on stdout, and writes the spreads inside
+each tscal run into OUT/spreads.md.
 
 Usage: peers.py OUT EXAMPLE [ROUNDS]   (ROUNDS default 15: in some rounds a neighbour on the
 shared core slows tscal's vectorised loops by up to 2x and the interpreter-bound peers by far
@@ -136,7 +137,7 @@ def main():
         bu, bv = project(intr, beams[ok, 0], beams[ok, 1])
         ours_err = np.max(np.hypot(bu - pixels[ok, 0], bv - pixels[ok, 1]))
         refused = int((~ok).sum())
-        # `k` and `dist` bound now: the rounds call these after the loop has moved on.
+        # `k` and `dist` bound as default arguments: the rounds call these after the loop has moved on.
         for label, fn in [
             ("cv2.undistortPoints (default: 5 iterations)", lambda k=k, dist=dist: cv2.undistortPoints(pts, k, dist)),
             (
@@ -227,12 +228,15 @@ def main():
         verdict = ("met" if fractions[0] >= 0.5 else "MISSED") if name == "frame" else \
             "a 4 KiB window stays in L1: no bandwidth bound, shown for completeness"
         print(f"- {name}: {fractions[0]:.2f} [{fractions[1]:.2f}–{fractions[2]:.2f}] of copy bandwidth ({verdict})")
-    print()
-    print("Spreads inside the tscal runs (wall ns per item min/median/max, each round):")
-    for name in ours_rounds[0]:
-        cells = "; ".join(f"{o[name]['ns_per_item_min']:.1f} / {o[name]['ns_per_item_median']:.1f} /"
-                          f" {o[name]['ns_per_item_max']:.1f}" for o in ours_rounds)
-        print(f"- {name}: {cells}")
+    # The per-round spreads are for the reader of this run, not for BENCHMARKS.md.
+    spreads = out / "spreads.md"
+    with spreads.open("w") as f:
+        print("Spreads inside the tscal runs (wall ns per item min/median/max, each round):", file=f)
+        for name in ours_rounds[0]:
+            cells = "; ".join(f"{o[name]['ns_per_item_min']:.1f} / {o[name]['ns_per_item_median']:.1f} /"
+                              f" {o[name]['ns_per_item_max']:.1f}" for o in ours_rounds)
+            print(f"- {name}: {cells}", file=f)
+    print(f"Spreads inside the tscal runs, per round: {spreads}", file=sys.stderr)
 
 
 if __name__ == "__main__":
