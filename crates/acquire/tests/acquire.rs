@@ -7,7 +7,7 @@
 //! numbers of an uninterrupted one.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -35,12 +35,13 @@ const SEED: u64 = 7;
 const TIMEOUT: Duration = Duration::from_secs(3);
 const ARCSEC: f64 = 1.0 / 3600.0;
 
-fn out_path(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acquire");
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    let _ = std::fs::remove_file(&path);
-    path
+/// A directory of the test's own, removed when dropped: no two tests, test processes or runs
+/// in one checkout share a file.
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("acquire-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .unwrap()
 }
 
 /// Every `stride`-th position of each run of the seed's plan: the positions of the full
@@ -177,7 +178,8 @@ fn assert_matches_simulation(dataset: &SensorDataset, plan: &Plan) {
 #[test]
 fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
     let plan = reduced_plan(4);
-    let out = out_path("simulated.mcap");
+    let dir = scratch();
+    let out = dir.path().join("simulated.mcap");
     let started = Instant::now();
     let outcome = run(&plan, &out, false, &never(), |_, _| {}).unwrap();
     let positions = plan.positions().len();
@@ -244,7 +246,8 @@ fn calibratable_plan() -> Plan {
 fn reference() -> &'static SensorDataset {
     static REFERENCE: OnceLock<SensorDataset> = OnceLock::new();
     REFERENCE.get_or_init(|| {
-        let out = out_path("reference.mcap");
+        let dir = scratch();
+    let out = dir.path().join("reference.mcap");
         run(&calibratable_plan(), &out, false, &never(), |_, _| {}).unwrap();
         load_any(&out).unwrap()
     })
@@ -329,7 +332,8 @@ fn fault_drill(
     expected: Expected,
 ) {
     let plan = calibratable_plan();
-    let out = out_path(&format!("{name}.mcap"));
+    let dir = scratch();
+    let out = dir.path().join(format!("{name}.mcap"));
     let result = run(&plan, &out, false, &never(), |done, bench| {
         if done == FAULT_AFTER {
             fault(bench);
@@ -520,7 +524,8 @@ fn position_chunks(bytes: &[u8]) -> Vec<std::ops::Range<usize>> {
 
 #[test]
 fn a_file_cut_anywhere_keeps_every_position_completed_before_the_cut() {
-    let out = out_path("cut.mcap");
+    let dir = scratch();
+    let out = dir.path().join("cut.mcap");
     let plan = reduced_plan(16);
     run(&plan, &out, false, &never(), |_, _| {}).unwrap();
     let bytes = std::fs::read(&out).unwrap();
@@ -545,7 +550,8 @@ fn a_file_cut_anywhere_keeps_every_position_completed_before_the_cut() {
 #[test]
 fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes_to_the_uninterrupted_run() {
     let plan = calibratable_plan();
-    let out = out_path("interrupted.mcap");
+    let dir = scratch();
+    let out = dir.path().join("interrupted.mcap");
     let stop = never();
     let outcome = run(&plan, &out, false, &stop, |done, _| {
         if done == 9 {
@@ -607,7 +613,8 @@ fn a_configured_bench_opened_by_port_names_records_a_run() {
     };
     let mut instruments = config.open(&names).unwrap();
     let plan = reduced_plan(16);
-    let out = out_path("configured.mcap");
+    let dir = scratch();
+    let out = dir.path().join("configured.mcap");
     let target = Target {
         out: &out,
         resume: None,

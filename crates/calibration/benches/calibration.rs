@@ -1,8 +1,8 @@
 //! The full sensor calibration (closed-form start, LM, covariance, inclinometer Procrustes and
 //! covariance, Eq. 21) on the paper's 208 + 25 positions from already extracted centroids
-//! (`tscal-sim`, default bench, seed 1). Target: ≤ 1 ms (issue 4).
+//! (`tscal-sim`, default bench, seed 1). Target: ≤ 1 ms.
 //!
-//! `cargo bench -p tscal --bench calibration`
+//! `cargo bench -p tscal-calibration --bench calibration`
 
 use std::hint::black_box;
 use std::path::Path;

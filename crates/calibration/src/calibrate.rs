@@ -567,7 +567,7 @@ mod tests {
         (a - b).abs() / b.abs().max(1.0)
     }
 
-    /// Noise-free data: every parameter to 1e-9 relative (DESIGN §4, issue 4).
+    /// Noise-free data: every parameter to 1e-9 relative (DESIGN §4).
     #[test]
     fn noise_free_run_recovers_every_parameter() {
         let truth = Truth::paper();

@@ -1,5 +1,5 @@
 //! A calibration against a simulation's truth: every parameter's error in units of its own
-//! reported σ (the acceptance criterion of issue 4, DESIGN §5: "judge a calibration on its
+//! reported σ (the acceptance criterion of DESIGN §5: "judge a calibration on its
 //! parameters against their own standard deviations").
 
 use nalgebra::Matrix3;

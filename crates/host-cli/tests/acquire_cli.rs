@@ -35,9 +35,11 @@ fn bwsensing_config() -> InstrumentsConfig {
 
 #[test]
 fn tscal_acquire_reads_the_instruments_configuration_file() {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acquire-config-cli");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::Builder::new()
+        .prefix("acquire-config-cli-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .unwrap();
+    let dir = scratch.path();
     let (config, plan, out) = (
         dir.join("instruments.json"),
         dir.join("plan.json"),

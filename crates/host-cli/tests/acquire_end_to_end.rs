@@ -1,4 +1,4 @@
-//! The issue's end-to-end check, through the `tscal` binary exactly as a user runs it: `tscal
+//! The acquisition's end-to-end check, through the `tscal` binary exactly as a user runs it: `tscal
 //! acquire --simulated --seed 7` (the default plan, the paper's 208 + 25 + 27 positions, over
 //! the virtual instruments on pty pairs), then `tscal calibrate sensor` and `tscal verify
 //! sensor` on the recording, against the same two commands on the JSON dataset `tscal simulate
@@ -42,11 +42,12 @@ fn tscal(args: &[&str]) -> Output {
     output
 }
 
-fn scratch() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acquire-end-to-end");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("the target dir is writable");
-    dir
+/// A directory of the test's own, removed when dropped.
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("acquire-end-to-end-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .expect("the target dir is writable")
 }
 
 fn path(dir: &Path, name: &str) -> String {
@@ -90,7 +91,7 @@ fn calibrate_and_verify(run: &str, dir: &Path, name: &str) -> Accuracy {
 #[test]
 fn a_simulated_acquisition_calibrates_at_least_as_well_as_the_simulators_dataset() {
     let dir = scratch();
-    let recording = path(&dir, "run.mcap");
+    let recording = path(dir.path(), "run.mcap");
     let started = Instant::now();
     tscal(&[
         "acquire",
@@ -113,9 +114,9 @@ fn a_simulated_acquisition_calibrates_at_least_as_well_as_the_simulators_dataset
     let dataset = simulated.join("dataset.json").display().to_string();
 
     let started = Instant::now();
-    let from_recording = calibrate_and_verify(&recording, &dir, "recording");
+    let from_recording = calibrate_and_verify(&recording, dir.path(), "recording");
     let calibrated_s = started.elapsed().as_secs_f64();
-    let from_dataset = calibrate_and_verify(&dataset, &dir, "dataset");
+    let from_dataset = calibrate_and_verify(&dataset, dir.path(), "dataset");
     eprintln!(
         "acquire {acquired_s:.1} s, calibrate + verify {calibrated_s:.1} s\n\
          recording: {from_recording:?}\nJSON dataset: {from_dataset:?}"

@@ -1199,7 +1199,7 @@ fn camera_shaped_fit_recovers_truth_on_noise_free_data() {
 }
 
 /// Convergence and cost at the paper's spot noise (0.16 px per axis). Prints the time per solve
-/// (meaningful in a release build: `cargo test --release -p tscal --test lm camera -- --nocapture`).
+/// (meaningful in a release build: `cargo test --release -p tscal-lm --test lm camera -- --nocapture`).
 #[test]
 fn camera_shaped_fit_at_spot_noise_converges_in_few_iterations() {
     let truth = camera_truth();
