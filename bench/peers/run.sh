@@ -14,7 +14,7 @@ if [[ ! -x "$venv/bin/python" ]]; then
 fi
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(date -u +%F)"
 "$venv/bin/python" -c 'import cv2, numpy, scipy; print(f"peers: opencv {cv2.__version__}, numpy {numpy.__version__}, scipy {scipy.__version__}")'
-cargo build --release --quiet -p tscal-core --example peers --manifest-path "$repo/Cargo.toml"
+cargo build --release --quiet -p tscal-core --features simd --example peers --manifest-path "$repo/Cargo.toml"
 "$venv/bin/python" "$repo/bench/peers/peers.py" "$out" "$repo/target/release/examples/peers"
 # The calibration and N-theodolite rows have their own scripts beside this one.
 for extra in "$repo"/bench/run_calibration_vs_scipy.sh "$repo"/bench/run_ntheo_vs_scipy.sh; do

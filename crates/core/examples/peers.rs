@@ -1,7 +1,8 @@
 //! The tscal side of `bench/peers`: times the core's routines on input files the peer script
 //! wrote, writes the results next to them, and prints one JSON line per measurement.
 //!
-//! `cargo run --release -p tscal-core --example peers -- DIR [REPEATS]` reads from DIR:
+//! `cargo run --release -p tscal-core --features simd --example peers -- DIR [REPEATS]` reads
+//! from DIR:
 //! - `intrinsics_<case>.txt`: ax ay u0 v0 k1 k2; `pixels.f64`: (u, v) pairs, little-endian f64;
 //! - `frame.u8` (1280 × 1024) and `window.u8` (64 × 64), 8-bit row-major;
 //! - `pairs.f64`: per two-vector problem b1, r1, b2, r2 (3 each), w1, w2.

@@ -1,5 +1,9 @@
 #![no_std]
-#![deny(unsafe_code, missing_docs)]
+#![deny(missing_docs)]
+// The only `unsafe` code is the x86-64 SIMD lanes of `camera::Unprojector::unproject_many`, behind
+// the `simd` feature; without it none is allowed anywhere in the crate.
+#![cfg_attr(feature = "simd", deny(unsafe_code))]
+#![cfg_attr(not(feature = "simd"), forbid(unsafe_code))]
 #![doc = include_str!("../README.md")]
 
 // Lets test-support files shared with the integration tests name the crate `tscal_core`.

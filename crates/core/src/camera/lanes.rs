@@ -2,7 +2,8 @@
 //!
 //! [`Unprojector`](super::Unprojector) writes its fast path once, generic over [`Lanes`]: a
 //! single pixel runs it on `f64`, [`Unprojector::unproject_many`](super::Unprojector::unproject_many)
-//! on a [`Packed`] register of two (SSE2) or four (AVX) pixels. Every operation here is one
+//! on a `Packed` register of two (SSE2) or four (AVX) pixels when the crate's `simd` feature
+//! is on and the target is x86-64 (else it is only ever `f64`). Every operation here is one
 //! correctly rounded IEEE operation per lane (no fused multiply-add, no reassociation), so all
 //! of them give the same bits.
 
@@ -27,7 +28,7 @@ pub(super) trait Lanes:
 }
 
 /// A register of [`Self::WIDTH`] lanes, filled from and spilled to memory.
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 pub(super) trait Packed: Lanes {
     /// The number of lanes.
     const WIDTH: usize;
@@ -74,7 +75,7 @@ impl Lanes for f64 {
 /// `$register` of `$width` lanes, from the packed intrinsics named. Each intrinsic is an
 /// `unsafe fn` only because its instructions may be missing: the module that invokes this macro
 /// must document why they are present wherever the type is used.
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 macro_rules! packed {
     (
         $(#[$meta:meta])*
@@ -177,16 +178,16 @@ macro_rules! packed {
         }
     };
 }
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 pub(super) use packed;
 
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 pub(super) use sse2::F64x2;
 
 /// Two lanes in one SSE2 register. SSE2 is part of the x86-64 baseline (`target_feature =
 /// "sse2"` is on for every x86-64 target), so these instructions are present on every processor
 /// this code can run on, and no run-time detection is needed.
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 #[allow(unsafe_code)] // The SSE2 intrinsics are `unsafe fn`s; present, see above.
 mod sse2 {
     use core::arch::x86_64::{

@@ -3,11 +3,11 @@
 use nalgebra::Vector3;
 
 use super::lanes::Lanes;
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 use super::lanes::{F64x2, Packed};
 use super::{Intrinsics, Pixel, UnprojectError};
 
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
 mod avx;
 
 /// The inverse camera model, with the invertible radius and a starting series worked out once.
@@ -23,9 +23,9 @@ mod avx;
 ///   below 1e-17 (quadratic convergence: rounding has then been reached) and the root lies on
 ///   the increasing branch (`r < r_max`). Over the paper's image this holds at every pixel up
 ///   to |k1| = 0.5, |k2| = 0.2; the work is then the same at every pixel, with no data-dependent
-///   branch, so many pixels pipeline, and on x86-64 [`Unprojector::unproject_many`] runs it on
-///   four pixels per instruction (AVX, detected at run time) or two (SSE2, the baseline) with
-///   the same rounding.
+///   branch, so many pixels pipeline, and with the crate's `simd` feature on x86-64
+///   [`Unprojector::unproject_many`] runs it on four pixels per instruction (AVX, detected at
+///   run time) or two (SSE2, the baseline) with the same rounding.
 /// - **fallback** elsewhere: a safeguarded Newton iteration on r, started from one fixed-point
 ///   step and bracketed in `[0, r_max]`, with r_max the smallest positive root of
 ///   `1 + 3 k1 r² + 5 k2 r⁴` ([`Intrinsics::invertible_radius`]).
@@ -104,9 +104,11 @@ impl Unprojector {
     }
 
     /// Unprojects `pixels[i]` into `beams[i]` for every `i` below the shorter length (the
-    /// number returned), each bit for bit as [`Self::unproject`] would. Faster per pixel: on
-    /// x86-64 the fast path runs on two pixels at once, with the same operations in each lane,
-    /// and only the pixels it does not accept go through the per-pixel fallback.
+    /// number returned), each bit for bit as [`Self::unproject`] would. With the crate's `simd`
+    /// feature on x86-64 it is faster per pixel: the fast path runs on two or four pixels at
+    /// once, with the same operations in each lane, and only the pixels it does not accept go
+    /// through the per-pixel fallback. Without it (and on every other target) it calls
+    /// [`Self::unproject`] for each pixel.
     pub fn unproject_many(
         &self,
         pixels: &[Pixel],
@@ -114,7 +116,7 @@ impl Unprojector {
     ) -> usize {
         let count = pixels.len().min(beams.len());
         let (pixels, beams) = (&pixels[..count], &mut beams[..count]);
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        #[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
         {
             // The step count as a constant, so the steps are unrolled.
             if self.fast_newton_steps == 1 {
@@ -123,7 +125,7 @@ impl Unprojector {
                 self.unproject_packed::<2>(pixels, beams);
             }
         }
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+        #[cfg(not(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2")))]
         for (pixel, beam) in pixels.iter().zip(beams) {
             *beam = self.unproject(*pixel);
         }
@@ -132,7 +134,7 @@ impl Unprojector {
 
     /// [`Self::unproject_many`] on slices of equal length: four pixels at a time where the
     /// processor has AVX, else two (SSE2, always present on x86-64).
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
     fn unproject_packed<const STEPS: usize>(
         &self,
         pixels: &[Pixel],
@@ -145,7 +147,7 @@ impl Unprojector {
 
     /// [`Self::unproject_many`] on slices of equal length, `P::WIDTH` pixels at a time through
     /// the fast path, and per pixel through the fallback where it does not accept them.
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
     #[inline(always)]
     fn unproject_chunks<P: Packed, const STEPS: usize>(
         &self,
@@ -433,7 +435,7 @@ mod tests {
     /// on and far beyond the image (the fallback and its refusals in the same chunks as the
     /// fast path) and a non-finite one, in an odd count (a remainder after the chunks).
     #[test]
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[cfg(all(feature = "simd", target_arch = "x86_64", target_feature = "sse2"))]
     fn every_packed_width_gives_the_scalar_bits() {
         extern crate std;
         use std::vec::Vec;
