@@ -3,9 +3,9 @@
 # flash, static RAM and stack, then checks every link frame it sent against the host build of
 # tscal-core on the same inputs (tests/tests/firmware/). See crates/firmware/README.md.
 #
-# Budgets (issue 5): flash <= 64 KiB for the code (the compiled-in test session excluded), static
-# RAM + stack <= 16 KiB. Over budget is reported as OVER TARGET; it fails the check only with
-# FIRMWARE_ENFORCE_BUDGET=1.
+# Budgets: flash <= 64 KiB for the code (the compiled-in test session excluded), static RAM +
+# stack <= 16 KiB. Over budget fails the check. For local experiments only,
+# FIRMWARE_IGNORE_BUDGET=1 reports an overrun as OVER TARGET and passes anyway.
 #
 # Needs Debian's second Rust toolchain (rustc-web, cargo-web, rust-web-src: /usr/bin/rustc and
 # /usr/bin/cargo, 1.96, with the standard library's source), lld and qemu-system-arm; installs them
@@ -102,8 +102,12 @@ log "RAM: ${static_ram_bytes} B static + ${stack_bytes} B stack (painted high-wa
 over=0
 ((code_flash_bytes <= flash_budget_bytes)) || over=1
 ((ram_bytes <= ram_budget_bytes)) || over=1
-if ((over)) && [[ "${FIRMWARE_ENFORCE_BUDGET:-0}" == 1 ]]; then
-    log "FAIL: over budget (FIRMWARE_ENFORCE_BUDGET=1)"
-    exit 1
+if ((over)); then
+    if [[ "${FIRMWARE_IGNORE_BUDGET:-0}" == 1 ]]; then
+        log "over budget; not failing because FIRMWARE_IGNORE_BUDGET=1"
+    else
+        log "FAIL: over budget"
+        exit 1
+    fi
 fi
 log "passed in $(($(date +%s) - started_s)) s"
