@@ -1,4 +1,4 @@
-//! Acceptance of the sensor calibration (issue 4) on the simulator (`tscal-sim`) at the paper's
+//! Acceptance of the sensor calibration on the simulator (`tscal-sim`) at the paper's
 //! noise: spot 0.164 px per axis, inclinometer 0.0025°, table and station 1″, the paper's sweeps
 //! (208 imaging, 25 inclinometer, 27 verification positions).
 //!
@@ -21,7 +21,7 @@ use tscal::sensor::verify::verify_variants;
 use tscal_dataset::SensorTruth;
 use tscal_sim::SimConfig;
 
-/// Seeds of the statistical acceptance test (issue 4: at least 100).
+/// Seeds of the statistical acceptance test (its figures are averages over at least 100 runs).
 const SEEDS: u64 = 100;
 
 fn simulate(config: &SimConfig, seed: u64) -> (CalibrationRun, SensorTruth) {

@@ -1,4 +1,4 @@
-//! The sensor firmware (`crates/firmware`) against the host build of `tscal-core` (issue 5).
+//! The sensor firmware (`crates/firmware`) against the host build of `tscal-core`.
 //!
 //! - `checked_in_inputs_are_the_generators_output` (always runs): the session compiled into the
 //!   image, `crates/firmware/inputs/session.bin`, is exactly what [`scenario::session`] generates.
@@ -160,8 +160,8 @@ fn firmware_answers_like_the_host_core() {
 
 mod oracle;
 
-/// The session exercises what issue 5 asks for, whatever the oracle says: attitudes for the
-/// good exposures, and the error status of each bad input.
+/// The session exercises, whatever the oracle says, attitudes for the good exposures and the
+/// error status of each bad input.
 fn assert_session_covered(output: &FirmwareOutput) {
     let frames: Vec<SensorFrame> = output.records.iter().flatten().map(|b| decode(b)).collect();
     let attitudes = frames

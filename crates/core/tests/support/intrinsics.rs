@@ -5,7 +5,8 @@ use proptest::prelude::*;
 use tscal_core::camera::Intrinsics;
 
 /// Intrinsics near the paper's sensor: ax = ay ≈ 2264 px, principal point near the centre of
-/// the 1280 × 1024 image, |k1| ≤ 0.5, |k2| ≤ 0.2 (issue 2's range).
+/// the 1280 × 1024 image, |k1| ≤ 0.5, |k2| ≤ 0.2 (the range over which `Unprojector`'s fast
+/// path is stated to hold).
 pub fn intrinsics() -> impl Strategy<Value = Intrinsics> {
     (
         2200.0..2330.0f64,
