@@ -1,7 +1,7 @@
 //! The sensor's calibration record and its flash blob.
 //!
 //! [`SensorCalibration`] is everything the sensor needs to turn a spot and a tilt reading into an
-//! attitude (\[G\] §2.2, DESIGN.md §3): the camera intrinsics (\[G\] Eqs. 1–3), `cam_from_incl`
+//! attitude (\[G\] §2.2, DESIGN.md §3): the camera intrinsics (\[G\] Eqs. 1–3), `c_from_i`
 //! (\[G\] Eq. 21), the standard deviations of the two vector observations that set the Wahba
 //! weights (\[G\] Eq. 7, `p ∝ 1/σ²`), and the inclinometer's range (\[G\] Eq. 4's validity).
 //! A value of this type is always valid: [`SensorCalibration::new`] checks every field, so
@@ -18,7 +18,7 @@
 //! | 6 | 2 | total blob length, `u16` = 160 | bytes |
 //! | 8 | 4 | sensor id, `u32` | |
 //! | 12 | 48 | intrinsics `ax, ay, u0, v0, k1, k2`, 6 × `f64` | px, px, px, px, 1, 1 |
-//! | 60 | 72 | `cam_from_incl`, 9 × `f64`, row-major (`m00 m01 m02 m10 …`) | |
+//! | 60 | 72 | `c_from_i`, 9 × `f64`, row-major (`m00 m01 m02 m10 …`) | |
 //! | 132 | 8 | `sigma_beam`, `f64` | rad |
 //! | 140 | 8 | `sigma_up`, `f64` | rad |
 //! | 148 | 8 | `inclinometer_range`, `f64` (readings valid in ±range) | rad |
@@ -48,7 +48,7 @@ pub const MAGIC: [u8; 4] = *b"TSCB";
 pub const FORMAT_VERSION: u16 = 1;
 /// The blob's length in bytes (header, fields and CRC).
 pub const BLOB_LEN: usize = 160;
-/// Largest tolerated `|(RᵀR − I)ᵢⱼ|` for `cam_from_incl`. A rotation estimated on SO(3) and
+/// Largest tolerated `|(RᵀR − I)ᵢⱼ|` for `c_from_i`. A rotation estimated on SO(3) and
 /// stored as `f64` is orthonormal to ~1e-15; anything beyond 1e-9 is not a rotation matrix.
 pub const ORTHONORMAL_TOLERANCE: f64 = 1e-9;
 
@@ -77,21 +77,21 @@ pub enum CalibrationError {
     /// holding it is corrupt.
     #[error("calibration field `{field}` is not finite")]
     NonFinite {
-        /// The field's name, e.g. `"intrinsics.k1"` or `"cam_from_incl"`.
+        /// The field's name, e.g. `"intrinsics.k1"` or `"c_from_i"`.
         field: &'static str,
     },
-    /// `cam_from_incl` is not orthonormal: it was not estimated as a rotation, or was edited.
+    /// `c_from_i` is not orthonormal: it was not estimated as a rotation, or was edited.
     #[error(
-        "cam_from_incl is not orthonormal: max |RᵀR − I| = {max_deviation:e} > {ORTHONORMAL_TOLERANCE:e}"
+        "c_from_i is not orthonormal: max |RᵀR − I| = {max_deviation:e} > {ORTHONORMAL_TOLERANCE:e}"
     )]
     NotOrthonormal {
         /// The largest entry of `|RᵀR − I|`.
         max_deviation: f64,
     },
-    /// `cam_from_incl` is orthonormal with determinant −1: a reflection. The camera and the
+    /// `c_from_i` is orthonormal with determinant −1: a reflection. The camera and the
     /// inclinometer frames are both left-handed (DESIGN.md §2), so the rotation between them is
     /// proper; a reflection means a mirrored camera readout was not handled by the calibration.
-    #[error("cam_from_incl is a reflection (det = {determinant}), not a proper rotation")]
+    #[error("c_from_i is a reflection (det = {determinant}), not a proper rotation")]
     ImproperRotation {
         /// The matrix's determinant.
         determinant: f64,
@@ -183,7 +183,7 @@ pub struct WahbaWeights {
 pub struct SensorCalibration {
     sensor_id: u32,
     intrinsics: Intrinsics,
-    cam_from_incl: Matrix3<f64>,
+    c_from_i: Matrix3<f64>,
     sigmas: ObservationSigmas,
     inclinometer_range: f64,
 }
@@ -191,13 +191,13 @@ pub struct SensorCalibration {
 impl SensorCalibration {
     /// Checks and builds a record.
     ///
-    /// `cam_from_incl` maps vectors from the inclinometer frame into the camera frame
-    /// (`c_g = cam_from_incl · i_g`, \[G\] Eq. 5) and must be a proper rotation to
+    /// `c_from_i` maps vectors from the inclinometer frame into the camera frame
+    /// (`c_g = c_from_i · i_g`, \[G\] Eq. 5) and must be a proper rotation to
     /// [`ORTHONORMAL_TOLERANCE`]; `inclinometer_range` is the half-range of both tilt axes, rad.
     pub fn new(
         sensor_id: u32,
         intrinsics: Intrinsics,
-        cam_from_incl: Matrix3<f64>,
+        c_from_i: Matrix3<f64>,
         sigmas: ObservationSigmas,
         inclinometer_range: f64,
     ) -> Result<Self, CalibrationError> {
@@ -215,10 +215,8 @@ impl SensorCalibration {
         if let Some(&(field, _)) = named_scalars.iter().find(|(_, value)| !value.is_finite()) {
             return Err(CalibrationError::NonFinite { field });
         }
-        if cam_from_incl.iter().any(|entry| !entry.is_finite()) {
-            return Err(CalibrationError::NonFinite {
-                field: "cam_from_incl",
-            });
+        if c_from_i.iter().any(|entry| !entry.is_finite()) {
+            return Err(CalibrationError::NonFinite { field: "c_from_i" });
         }
         let must_be_positive = [
             ("intrinsics.ax", intrinsics.ax),
@@ -236,19 +234,18 @@ impl SensorCalibration {
                 value: inclinometer_range,
             });
         }
-        let max_deviation =
-            (cam_from_incl.transpose() * cam_from_incl - Matrix3::identity()).amax();
+        let max_deviation = (c_from_i.transpose() * c_from_i - Matrix3::identity()).amax();
         if max_deviation > ORTHONORMAL_TOLERANCE {
             return Err(CalibrationError::NotOrthonormal { max_deviation });
         }
-        let determinant = cam_from_incl.determinant();
+        let determinant = c_from_i.determinant();
         if determinant < 0.0 {
             return Err(CalibrationError::ImproperRotation { determinant });
         }
         Ok(Self {
             sensor_id,
             intrinsics,
-            cam_from_incl,
+            c_from_i,
             sigmas,
             inclinometer_range,
         })
@@ -265,8 +262,8 @@ impl SensorCalibration {
     }
 
     /// The rotation from the inclinometer frame to the camera frame (\[G\] Eq. 21).
-    pub fn cam_from_incl(&self) -> &Matrix3<f64> {
-        &self.cam_from_incl
+    pub fn c_from_i(&self) -> &Matrix3<f64> {
+        &self.c_from_i
     }
 
     /// The observation standard deviations, rad.
@@ -315,7 +312,7 @@ impl SensorCalibration {
             k1,
             k2,
         } = self.intrinsics;
-        let row_major = self.cam_from_incl.transpose();
+        let row_major = self.c_from_i.transpose();
         let tail = [self.sigmas.beam, self.sigmas.up, self.inclinometer_range];
         let floats = [ax, ay, u0, v0, k1, k2]
             .into_iter()
@@ -364,7 +361,7 @@ impl SensorCalibration {
             k1: intrinsic(4),
             k2: intrinsic(5),
         };
-        let cam_from_incl =
+        let c_from_i =
             Matrix3::from_row_iterator((0..9).map(|i| float(offset::CAM_FROM_INCL + 8 * i)));
         let sigmas = ObservationSigmas {
             beam: float(offset::SIGMA_BEAM),
@@ -373,7 +370,7 @@ impl SensorCalibration {
         Ok(Self::new(
             u32::from_le_bytes(bytes_at(blob, offset::SENSOR_ID)),
             intrinsics,
-            cam_from_incl,
+            c_from_i,
             sigmas,
             float(offset::INCLINOMETER_RANGE),
         )?)
@@ -395,7 +392,7 @@ mod serde_unchecked {
     pub struct SensorCalibration {
         sensor_id: u32,
         intrinsics: Intrinsics,
-        cam_from_incl: Matrix3<f64>,
+        c_from_i: Matrix3<f64>,
         sigmas: ObservationSigmas,
         inclinometer_range: f64,
     }
@@ -406,7 +403,7 @@ mod serde_unchecked {
             Self::new(
                 record.sensor_id,
                 record.intrinsics,
-                record.cam_from_incl,
+                record.c_from_i,
                 record.sigmas,
                 record.inclinometer_range,
             )

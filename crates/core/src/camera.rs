@@ -80,11 +80,11 @@ impl Intrinsics {
 
     /// Projects a beam direction in the camera frame to the distorted pixel (\[G\] Eqs. 1–3).
     ///
-    /// `beam_in_cam` need not be a unit vector; only its direction matters. Valid for any beam
+    /// `beam_in_c` need not be a unit vector; only its direction matters. Valid for any beam
     /// in front of the camera (z > 0). Outside the invertible radius (see [`Self::unproject`])
     /// the value is still the model's, but [`Self::unproject`] will refuse it.
-    pub fn project(&self, beam_in_cam: &Vector3<f64>) -> Result<Pixel, ProjectError> {
-        let (x, y) = self.normalised(beam_in_cam)?;
+    pub fn project(&self, beam_in_c: &Vector3<f64>) -> Result<Pixel, ProjectError> {
+        let (x, y) = self.normalised(beam_in_c)?;
         let r2 = x * x + y * y;
         let f = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
         // Same operation order as `project_with_jacobian`, so both give identical bits.
@@ -100,9 +100,9 @@ impl Intrinsics {
     /// (unnormalised) beam vector.
     pub fn project_with_jacobian(
         &self,
-        beam_in_cam: &Vector3<f64>,
+        beam_in_c: &Vector3<f64>,
     ) -> Result<Projection, ProjectError> {
-        let (x, y) = self.normalised(beam_in_cam)?;
+        let (x, y) = self.normalised(beam_in_c)?;
         let r2 = x * x + y * y;
         let f = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
         let (xd, yd) = (x * f, y * f);
@@ -129,7 +129,7 @@ impl Intrinsics {
         let d_distorted_d_ideal =
             SMatrix::<f64, 2, 2>::new(f + x * x * g, x * y * g, x * y * g, f + y * y * g);
         // d(x, y)/d(beam): x = bx / bz, y = by / bz.
-        let inv_z = 1.0 / beam_in_cam.z;
+        let inv_z = 1.0 / beam_in_c.z;
         let d_ideal_d_beam =
             SMatrix::<f64, 2, 3>::new(inv_z, 0.0, -x * inv_z, 0.0, inv_z, -y * inv_z);
         let scale = SMatrix::<f64, 2, 2>::new(self.ax, 0.0, 0.0, self.ay);
@@ -141,14 +141,14 @@ impl Intrinsics {
     }
 
     /// The ideal normalised coordinates (x, y) of Eq. 1.
-    fn normalised(&self, beam_in_cam: &Vector3<f64>) -> Result<(f64, f64), ProjectError> {
-        if !beam_in_cam.iter().all(|c| c.is_finite()) {
+    fn normalised(&self, beam_in_c: &Vector3<f64>) -> Result<(f64, f64), ProjectError> {
+        if !beam_in_c.iter().all(|c| c.is_finite()) {
             return Err(ProjectError::NotFinite);
         }
-        if beam_in_cam.z <= 0.0 {
-            return Err(ProjectError::BehindCamera { z: beam_in_cam.z });
+        if beam_in_c.z <= 0.0 {
+            return Err(ProjectError::BehindCamera { z: beam_in_c.z });
         }
-        Ok((beam_in_cam.x / beam_in_cam.z, beam_in_cam.y / beam_in_cam.z))
+        Ok((beam_in_c.x / beam_in_c.z, beam_in_c.y / beam_in_c.z))
     }
 
     /// The largest ideal radius r (in normalised coordinates) up to which the radial map
@@ -193,7 +193,7 @@ pub struct Projection {
     pub pixel: Pixel,
     /// ∂(u', v') / ∂(ax, ay, u0, v0, k1, k2).
     pub d_pixel_d_intrinsics: SMatrix<f64, 2, 6>,
-    /// ∂(u', v') / ∂(beam_in_cam), with respect to the unnormalised vector.
+    /// ∂(u', v') / ∂(beam_in_c), with respect to the unnormalised vector.
     pub d_pixel_d_beam: SMatrix<f64, 2, 3>,
 }
 

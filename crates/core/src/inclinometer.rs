@@ -41,7 +41,7 @@ impl Inclinometer {
     ///
     /// Fails when a reading is outside the instrument's range or the two tilts cannot both hold
     /// (the root's argument is negative).
-    pub fn up_in_incl(&self, tilt: Tilt) -> Result<Vector3<f64>, InclinometerError> {
+    pub fn up_in_i(&self, tilt: Tilt) -> Result<Vector3<f64>, InclinometerError> {
         for (axis, value_rad) in [(TiltAxis::X, tilt.eta), (TiltAxis::Y, tilt.mu)] {
             if !value_rad.is_finite() {
                 return Err(InclinometerError::NotFinite { axis });
@@ -64,12 +64,12 @@ impl Inclinometer {
 }
 
 /// The tilt an ideal inclinometer reports for an up vector in its frame: the exact inverse of
-/// [`Inclinometer::up_in_incl`] (no range check). The vector need not be unit length.
-pub fn tilt_from_up(up_in_incl: &Vector3<f64>) -> Result<Tilt, InclinometerError> {
-    if !up_in_incl.iter().all(|c| c.is_finite()) {
+/// [`Inclinometer::up_in_i`] (no range check). The vector need not be unit length.
+pub fn tilt_from_up(up_in_i: &Vector3<f64>) -> Result<Tilt, InclinometerError> {
+    if !up_in_i.iter().all(|c| c.is_finite()) {
         return Err(InclinometerError::NotFinite { axis: TiltAxis::X });
     }
-    let up = up_in_incl
+    let up = up_in_i
         .try_normalize(f64::MIN_POSITIVE)
         .ok_or(InclinometerError::Inconsistent)?;
     if up.z <= 0.0 {

@@ -76,7 +76,7 @@
 //! | 0x0604 | `CalibrationBadVersion` | blob format version unsupported |
 //! | 0x0605 | `CalibrationBadCrc` | blob CRC mismatch |
 //! | 0x0606 | `CalibrationNonFinite` | blob field NaN/∞ |
-//! | 0x0607 | `CalibrationNotOrthonormal` | `cam_from_incl` not a proper rotation |
+//! | 0x0607 | `CalibrationNotOrthonormal` | `c_from_i` not a proper rotation |
 //! | 0x0608 | `CalibrationOutOfRange` | blob field outside its physical range |
 //! | 0x0701 | `UnknownMessage` | host frame with good CRC that does not parse |
 //! | 0x0702 | `LinkCrc` | host frame CRC mismatch or too short |

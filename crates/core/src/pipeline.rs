@@ -2,9 +2,9 @@
 //! up in the camera frame, station angles → beam in the station frame, then Wahba.
 //!
 //! ```text
-//!  image window ──► centroid ──► unproject ──► beam_in_cam ─┐
-//!  tilt (η, μ) ──► up_in_incl ──► cam_from_incl ──► up_in_cam ─┼─► Wahba ──► station_from_cam
-//!  station (Hz, V) ──► beam_in_station, up_in_station = [0,0,1] ┘              ──► yaw/pitch/roll
+//!  image window ──► centroid ──► unproject ──────► beam_in_c ──┐
+//!  tilt (η, μ) ──► up_in_i ──► c_from_i ──────────► up_in_c ───┼─► Wahba ──► t_from_c
+//!  station (Hz, V) ──► beam_in_t, up_in_t = [0, 0, 1] ─────────┘        ──► yaw/pitch/roll
 //! ```
 //!
 //! Use [`Pipeline`] on the sensor: it is built once from the calibration (which precomputes
@@ -19,7 +19,7 @@ use crate::camera::{Pixel, UnprojectError, Unprojector};
 use crate::centroid::{CentroidConfig, CentroidError, ImageView, Spot, SpotQuality, find_spot};
 use crate::inclinometer::{Inclinometer, InclinometerError, Tilt};
 use crate::link::StatusCode;
-use crate::station::{StationAngles, beam_in_station};
+use crate::station::{StationAngles, beam_in_t};
 use crate::table::TableAngles;
 use crate::wahba::{VectorObservation, WahbaError, solve_two};
 
@@ -59,8 +59,8 @@ pub struct Measurement<'a> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeResult {
     /// The camera's attitude in the station frame (\[G\] Eq. 6: `t_v = t_from_c · c_v`).
-    pub station_from_cam: Matrix3<f64>,
-    /// Yaw, pitch, roll of `cam_from_station = Rx(roll) Ry(pitch) Rz(yaw)`, the Eq. 10
+    pub t_from_c: Matrix3<f64>,
+    /// Yaw, pitch, roll of `c_from_t = Rx(roll) Ry(pitch) Rz(yaw)`, the Eq. 10
     /// factorisation (see [`TableAngles::from_r_from_base`]).
     pub yaw_pitch_roll: TableAngles,
     /// Intermediate values and quality figures.
@@ -76,9 +76,9 @@ pub struct AttitudeQuality {
     /// in the view's coordinates).
     pub spot: Option<SpotQuality>,
     /// The unit beam in the camera frame.
-    pub beam_in_cam: Vector3<f64>,
+    pub beam_in_c: Vector3<f64>,
     /// The unit up vector in the camera frame.
-    pub up_in_cam: Vector3<f64>,
+    pub up_in_c: Vector3<f64>,
     /// The Wahba loss at the solution (weights normalised to sum to one); with perfect
     /// measurements it is zero, and `√(2·loss)` is of the order of the angular misfit in rad.
     pub wahba_loss: f64,
@@ -181,31 +181,31 @@ impl Pipeline {
             return Err(PipelineError::InvalidStationAngles);
         }
         let (pixel, spot) = self.spot(&m.spot)?;
-        let beam_in_cam = self.unprojector.unproject(pixel)?;
-        let up_in_cam = self.calibration.cam_from_incl() * self.inclinometer.up_in_incl(m.tilt)?;
+        let beam_in_c = self.unprojector.unproject(pixel)?;
+        let up_in_c = self.calibration.c_from_i() * self.inclinometer.up_in_i(m.tilt)?;
         let weights = self.calibration.wahba_weights();
         let beam = VectorObservation {
-            in_ref: beam_in_station(m.station),
-            in_body: beam_in_cam,
+            in_ref: beam_in_t(m.station),
+            in_body: beam_in_c,
             weight: weights.beam,
         };
         let up = VectorObservation {
             in_ref: Vector3::new(0.0, 0.0, 1.0),
-            in_body: up_in_cam,
+            in_body: up_in_c,
             weight: weights.up,
         };
         let solution = solve_two(&beam, &up)?;
-        let station_from_cam = solution.ref_from_body;
+        let t_from_c = solution.ref_from_body;
         Ok(AttitudeResult {
-            station_from_cam,
-            yaw_pitch_roll: TableAngles::from_r_from_base(&station_from_cam.transpose()),
+            t_from_c,
+            yaw_pitch_roll: TableAngles::from_r_from_base(&t_from_c.transpose()),
             quality: AttitudeQuality {
                 pixel,
                 spot,
-                beam_in_cam,
-                up_in_cam,
+                beam_in_c,
+                up_in_c,
                 wahba_loss: solution.loss,
-                beam_to_up_rad: libm::acos(beam_in_cam.dot(&up_in_cam).clamp(-1.0, 1.0)),
+                beam_to_up_rad: libm::acos(beam_in_c.dot(&up_in_c).clamp(-1.0, 1.0)),
             },
         })
     }

@@ -24,23 +24,23 @@ impl StationAngles {
 }
 
 /// The unit beam vector in the station frame: `[sin V cos Hz, sin V sin Hz, cos V]`.
-pub fn beam_in_station(angles: StationAngles) -> Vector3<f64> {
+pub fn beam_in_t(angles: StationAngles) -> Vector3<f64> {
     let (sv, cv) = (libm::sin(angles.v), libm::cos(angles.v));
     Vector3::new(sv * libm::cos(angles.hz), sv * libm::sin(angles.hz), cv)
 }
 
 /// The angles a station reads for a beam direction (need not be unit length): the inverse of
-/// [`beam_in_station`], with Hz in [0, 2π) and V in [0, π]. At the zenith and nadir Hz is
+/// [`beam_in_t`], with Hz in [0, 2π) and V in [0, π]. At the zenith and nadir Hz is
 /// undefined and returned as 0.
-pub fn angles_from_beam(beam_in_station: &Vector3<f64>) -> Result<StationAngles, StationError> {
-    if !beam_in_station.iter().all(|c| c.is_finite()) {
+pub fn angles_from_beam(beam_in_t: &Vector3<f64>) -> Result<StationAngles, StationError> {
+    if !beam_in_t.iter().all(|c| c.is_finite()) {
         return Err(StationError::NotFinite);
     }
-    let horizontal = libm::hypot(beam_in_station.x, beam_in_station.y);
-    if horizontal == 0.0 && beam_in_station.z == 0.0 {
+    let horizontal = libm::hypot(beam_in_t.x, beam_in_t.y);
+    if horizontal == 0.0 && beam_in_t.z == 0.0 {
         return Err(StationError::ZeroBeam);
     }
-    let mut hz = libm::atan2(beam_in_station.y, beam_in_station.x);
+    let mut hz = libm::atan2(beam_in_t.y, beam_in_t.x);
     if hz < 0.0 {
         hz += core::f64::consts::TAU;
     }
@@ -50,7 +50,7 @@ pub fn angles_from_beam(beam_in_station: &Vector3<f64>) -> Result<StationAngles,
     }
     Ok(StationAngles {
         hz,
-        v: libm::atan2(horizontal, beam_in_station.z),
+        v: libm::atan2(horizontal, beam_in_t.z),
     })
 }
 

@@ -45,7 +45,7 @@ pub fn r_from_base(angles: &TableAngles) -> Matrix3<f64> {
 
 /// The up vector in the table's internal frame at (β, γ) (\[G\] Eq. 16):
 /// `r_from_base · [0, 0, 1] = [−sin β, sin γ cos β, cos γ cos β]` (α drops out).
-pub fn up_in_table(beta: f64, gamma: f64) -> Vector3<f64> {
+pub fn up_in_r(beta: f64, gamma: f64) -> Vector3<f64> {
     let (sb, cb) = (libm::sin(beta), libm::cos(beta));
     Vector3::new(-sb, libm::sin(gamma) * cb, libm::cos(gamma) * cb)
 }

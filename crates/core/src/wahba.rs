@@ -22,9 +22,9 @@ use crate::so3::{SVD_MAX_ITERATIONS, smallest_index};
 /// One vector observation: the same physical direction seen in the reference and body frames.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VectorObservation {
-    /// The direction in the reference frame (e.g. `beam_in_station`).
+    /// The direction in the reference frame (e.g. `beam_in_t`).
     pub in_ref: Vector3<f64>,
-    /// The direction in the body frame (e.g. `beam_in_cam`).
+    /// The direction in the body frame (e.g. `beam_in_c`).
     pub in_body: Vector3<f64>,
     /// The weight aᵢ > 0, proportional to 1/σᵢ² of the observation's angular noise.
     pub weight: f64,

@@ -40,22 +40,22 @@ fn calibration() -> SensorCalibration {
     .unwrap()
 }
 
-/// The perfect measurements of a sensor at attitude `station_from_cam` seeing a beam whose
-/// direction in the camera frame is `beam_in_cam`.
+/// The perfect measurements of a sensor at attitude `t_from_c` seeing a beam whose
+/// direction in the camera frame is `beam_in_c`.
 fn measure(
     cal: &SensorCalibration,
-    station_from_cam: &Matrix3<f64>,
-    beam_in_cam: &Vector3<f64>,
+    t_from_c: &Matrix3<f64>,
+    beam_in_c: &Vector3<f64>,
 ) -> (Pixel, Tilt, StationAngles) {
-    let pixel = cal.intrinsics().project(beam_in_cam).unwrap();
-    let station = angles_from_beam(&(station_from_cam * beam_in_cam)).unwrap();
-    let up_in_cam = station_from_cam.transpose() * Vector3::new(0.0, 0.0, 1.0);
-    let tilt = tilt_from_up(&(cal.cam_from_incl().transpose() * up_in_cam)).unwrap();
+    let pixel = cal.intrinsics().project(beam_in_c).unwrap();
+    let station = angles_from_beam(&(t_from_c * beam_in_c)).unwrap();
+    let up_in_c = t_from_c.transpose() * Vector3::new(0.0, 0.0, 1.0);
+    let tilt = tilt_from_up(&(cal.c_from_i().transpose() * up_in_c)).unwrap();
     (pixel, tilt, station)
 }
 
 /// The nominal mounting of DESIGN §2: z_c along the table's roll axis x_r.
-fn cam_from_r() -> Matrix3<f64> {
+fn c_from_r() -> Matrix3<f64> {
     Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
 }
 
@@ -63,7 +63,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(1000))]
 
     /// A sensor on the table at (α, β, γ), station looking along the base's x axis: the
-    /// pipeline returns the attitude exactly, and the yaw/pitch/roll of cam_from_station.
+    /// pipeline returns the attitude exactly, and the yaw/pitch/roll of c_from_t.
     #[test]
     fn recovers_the_attitude_from_perfect_measurements(
         alpha in -0.25..0.25f64, beta in -0.2..0.2f64, gamma in -0.2..0.2f64,
@@ -71,16 +71,16 @@ proptest! {
     ) {
         let cal = calibration();
         let pipeline = Pipeline::new(&cal, CentroidConfig::DEFAULT).unwrap();
-        let station_from_cam = (cam_from_r() * r_from_base(&TableAngles { alpha, beta, gamma })).transpose();
-        let beam_in_cam = cal.intrinsics().unproject(Pixel { u, v }).unwrap();
-        let (pixel, tilt, station) = measure(&cal, &station_from_cam, &beam_in_cam);
+        let t_from_c = (c_from_r() * r_from_base(&TableAngles { alpha, beta, gamma })).transpose();
+        let beam_in_c = cal.intrinsics().unproject(Pixel { u, v }).unwrap();
+        let (pixel, tilt, station) = measure(&cal, &t_from_c, &beam_in_c);
         let result = pipeline.attitude(&Measurement { spot: SpotInput::Centroid(pixel), tilt, station }).unwrap();
-        prop_assert!(so3::angle_between(&result.station_from_cam, &station_from_cam) < 1e-12);
+        prop_assert!(so3::angle_between(&result.t_from_c, &t_from_c) < 1e-12);
         prop_assert!(result.quality.wahba_loss < 1e-20);
         let ypr = result.yaw_pitch_roll;
         let back = r_from_base(&ypr);
-        prop_assert!((back - station_from_cam.transpose()).norm() < 1e-12);
-        prop_assert!((result.quality.beam_to_up_rad - beam_in_cam.dot(&result.quality.up_in_cam).acos()).abs() < 1e-12);
+        prop_assert!((back - t_from_c.transpose()).norm() < 1e-12);
+        prop_assert!((result.quality.beam_to_up_rad - beam_in_c.dot(&result.quality.up_in_c).acos()).abs() < 1e-12);
     }
 }
 
@@ -88,9 +88,9 @@ proptest! {
 fn refusals_carry_the_links_status_codes() {
     let cal = calibration();
     let pipeline = Pipeline::new(&cal, CentroidConfig::DEFAULT).unwrap();
-    let station_from_cam = cam_from_r().transpose();
-    let beam_in_cam = Vector3::new(0.01, 0.02, 1.0).normalize();
-    let (pixel, tilt, station) = measure(&cal, &station_from_cam, &beam_in_cam);
+    let t_from_c = c_from_r().transpose();
+    let beam_in_c = Vector3::new(0.01, 0.02, 1.0).normalize();
+    let (pixel, tilt, station) = measure(&cal, &t_from_c, &beam_in_c);
     let ok = Measurement {
         spot: SpotInput::Centroid(pixel),
         tilt,

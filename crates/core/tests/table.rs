@@ -9,8 +9,8 @@ use proptest::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI};
 use tscal_core::inclinometer::{Inclinometer, InclinometerError, Tilt, TiltAxis, tilt_from_up};
 use tscal_core::so3;
-use tscal_core::station::{StationAngles, angles_from_beam, beam_in_station};
-use tscal_core::table::{TableAngles, r_from_base, rx, ry, rz, up_in_table};
+use tscal_core::station::{StationAngles, angles_from_beam, beam_in_t};
+use tscal_core::table::{TableAngles, r_from_base, rx, ry, rz, up_in_r};
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(3000))]
@@ -42,12 +42,12 @@ proptest! {
     fn up_in_table_is_eq16(alpha in -PI..PI, beta in -1.5..1.5f64, gamma in -PI..PI) {
         let m = r_from_base(&TableAngles { alpha, beta, gamma });
         let up = m * Vector3::new(0.0, 0.0, 1.0);
-        prop_assert!((up - up_in_table(beta, gamma)).norm() < 1e-15);
+        prop_assert!((up - up_in_r(beta, gamma)).norm() < 1e-15);
     }
 
     #[test]
     fn station_angles_round_trip(hz in 0.0..(2.0 * PI), v in 1e-6..(PI - 1e-6), scale in 1e-3..1e3f64) {
-        let beam = beam_in_station(StationAngles { hz, v });
+        let beam = beam_in_t(StationAngles { hz, v });
         prop_assert!((beam.norm() - 1.0).abs() < 1e-15);
         let back = angles_from_beam(&(beam * scale)).unwrap();
         let dhz = (back.hz - hz + PI).rem_euclid(2.0 * PI) - PI;
@@ -57,7 +57,7 @@ proptest! {
 
     #[test]
     fn inclinometer_round_trip(eta in -0.26..0.26f64, mu in -0.26..0.26f64) {
-        let up = Inclinometer::PAPER.up_in_incl(Tilt { eta, mu }).unwrap();
+        let up = Inclinometer::PAPER.up_in_i(Tilt { eta, mu }).unwrap();
         prop_assert!((up.norm() - 1.0).abs() < 1e-15);
         let back = tilt_from_up(&up).unwrap();
         prop_assert!((back.eta - eta).abs() < 1e-14 && (back.mu - mu).abs() < 1e-14);
@@ -119,12 +119,12 @@ fn elementary_rotations_are_eq10() {
 #[test]
 fn station_beam_follows_the_surveyor_frame() {
     // Hz = 90° is +y (clockwise from x seen from above in the left-handed frame); V = 90° is level.
-    let beam = beam_in_station(StationAngles {
+    let beam = beam_in_t(StationAngles {
         hz: FRAC_PI_2,
         v: FRAC_PI_2,
     });
     assert!((beam - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-15);
-    let up = beam_in_station(StationAngles { hz: 1.0, v: 0.0 });
+    let up = beam_in_t(StationAngles { hz: 1.0, v: 0.0 });
     assert!((up - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-15);
     assert!(angles_from_beam(&Vector3::zeros()).is_err());
     assert_eq!(
@@ -138,14 +138,14 @@ fn inclinometer_refuses_out_of_range_and_impossible_readings() {
     let incl = Inclinometer::PAPER;
     let over = 15.01f64.to_radians();
     assert!(matches!(
-        incl.up_in_incl(Tilt { eta: over, mu: 0.0 }),
+        incl.up_in_i(Tilt { eta: over, mu: 0.0 }),
         Err(InclinometerError::OutOfRange {
             axis: TiltAxis::X,
             ..
         })
     ));
     assert!(matches!(
-        incl.up_in_incl(Tilt {
+        incl.up_in_i(Tilt {
             eta: 0.0,
             mu: -over
         }),
@@ -155,7 +155,7 @@ fn inclinometer_refuses_out_of_range_and_impossible_readings() {
         })
     ));
     assert!(matches!(
-        incl.up_in_incl(Tilt {
+        incl.up_in_i(Tilt {
             eta: f64::NAN,
             mu: 0.0
         }),
@@ -163,13 +163,13 @@ fn inclinometer_refuses_out_of_range_and_impossible_readings() {
     ));
     let wide = Inclinometer { range_rad: PI };
     assert_eq!(
-        wide.up_in_incl(Tilt { eta: 1.2, mu: 1.2 }),
+        wide.up_in_i(Tilt { eta: 1.2, mu: 1.2 }),
         Err(InclinometerError::Inconsistent)
     );
     assert_eq!(
         tilt_from_up(&Vector3::new(0.0, 0.0, -1.0)),
         Err(InclinometerError::UpsideDown)
     );
-    let level = incl.up_in_incl(Tilt { eta: 0.0, mu: 0.0 }).unwrap();
+    let level = incl.up_in_i(Tilt { eta: 0.0, mu: 0.0 }).unwrap();
     assert_eq!(level, Vector3::new(0.0, 0.0, 1.0));
 }

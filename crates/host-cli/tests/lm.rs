@@ -939,13 +939,13 @@ fn malformed_problems_and_options_are_refused() {
 
 // ---------------------------------------------------------------------------------------------
 // A problem shaped like the sensor calibration ([G] Eqs. 11–14, simplified: no beam correction):
-// 208 table positions (α, β) × 2 pixel residuals, 10 parameters (cam_from_r on SO(3), φ, ax, ay,
-// u0, v0, k1, k2): `beam_in_cam = cam_from_r · r_from_base(α, β) · [cos φ, sin φ, 0]`, with
+// 208 table positions (α, β) × 2 pixel residuals, 10 parameters (c_from_r on SO(3), φ, ax, ay,
+// u0, v0, k1, k2): `beam_in_c = c_from_r · r_from_base(α, β) · [cos φ, sin φ, 0]`, with
 // `r_from_base = Ry(−β) Rz(−α)`; raw condition ~1e5 because ax ~ 2000 px while k2 acts on ρ² ~ 1e-3.
 
 #[derive(Debug, Clone)]
 struct CameraState {
-    cam_from_r: Rotation3<f64>,
+    c_from_r: Rotation3<f64>,
     /// φ (rad), ax, ay, u0, v0 (px), k1, k2.
     intrinsics: [f64; 7],
 }
@@ -967,9 +967,9 @@ impl CameraFit {
         let [phi, ax, ay, u0, v0, k1, k2] = p.intrinsics;
         let r_from_base = Rotation3::from_scaled_axis(Vector3::y() * -beta)
             * Rotation3::from_scaled_axis(Vector3::z() * -alpha);
-        let cam_from_base = p.cam_from_r * r_from_base;
-        let beam_in_cam = cam_from_base * Vector3::new(phi.cos(), phi.sin(), 0.0);
-        let (x, y) = (beam_in_cam.x / beam_in_cam.z, beam_in_cam.y / beam_in_cam.z);
+        let c_from_base = p.c_from_r * r_from_base;
+        let beam_in_c = c_from_base * Vector3::new(phi.cos(), phi.sin(), 0.0);
+        let (x, y) = (beam_in_c.x / beam_in_c.z, beam_in_c.y / beam_in_c.z);
         let rho = x * x + y * y;
         let distortion = 1.0 + k1 * rho + k2 * rho * rho;
         if let Some(jacobian) = jacobian {
@@ -984,14 +984,14 @@ impl CameraFit {
                 ay * (distortion + 2.0 * y * y * d_distortion),
             ];
             // ∂(x, y)/∂c.
-            let z = beam_in_cam.z;
+            let z = beam_in_c.z;
             let dx = Vector3::new(1.0 / z, 0.0, -x / z);
             let dy = Vector3::new(0.0, 1.0 / z, -y / z);
             let du_dc = du[0] * dx + du[1] * dy;
             let dv_dc = dv[0] * dx + dv[1] * dy;
             // ∂c/∂δθ = −[c]× (left retract), ∂c/∂φ = R ∂b/∂φ.
-            let dc_dtheta = -beam_in_cam.cross_matrix();
-            let dc_dphi = cam_from_base * Vector3::new(-phi.sin(), phi.cos(), 0.0);
+            let dc_dtheta = -beam_in_c.cross_matrix();
+            let dc_dphi = c_from_base * Vector3::new(-phi.sin(), phi.cos(), 0.0);
             for (row, d_dc) in [du_dc, dv_dc].iter().enumerate() {
                 let d_dtheta = d_dc.transpose() * dc_dtheta;
                 jacobian[row][..3].copy_from_slice(d_dtheta.as_slice());
@@ -1054,9 +1054,9 @@ impl Problem for CameraFit {
     }
     fn param_names(&self) -> Vec<String> {
         [
-            "cam_from_r.rx",
-            "cam_from_r.ry",
-            "cam_from_r.rz",
+            "c_from_r.rx",
+            "c_from_r.ry",
+            "c_from_r.rz",
             "phi",
             "ax",
             "ay",
@@ -1098,7 +1098,7 @@ impl Problem for CameraFit {
             *value += d;
         }
         CameraState {
-            cam_from_r: step * p.cam_from_r,
+            c_from_r: step * p.c_from_r,
             intrinsics,
         }
     }
@@ -1114,7 +1114,7 @@ impl Problem for CameraFit {
 }
 
 /// The camera looks along r's x axis: cam z = r x, cam x = r y, cam y = r z.
-fn nominal_cam_from_r() -> Rotation3<f64> {
+fn nominal_c_from_r() -> Rotation3<f64> {
     Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
         0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0,
     ))
@@ -1122,15 +1122,15 @@ fn nominal_cam_from_r() -> Rotation3<f64> {
 
 fn camera_truth() -> CameraState {
     CameraState {
-        cam_from_r: Rotation3::from_scaled_axis(Vector3::new(0.01, -0.02, 0.015))
-            * nominal_cam_from_r(),
+        c_from_r: Rotation3::from_scaled_axis(Vector3::new(0.01, -0.02, 0.015))
+            * nominal_c_from_r(),
         intrinsics: [0.02, 2010.0, 1995.0, 652.0, 471.0, -0.12, 0.05],
     }
 }
 
 fn camera_start() -> CameraState {
     CameraState {
-        cam_from_r: nominal_cam_from_r(),
+        c_from_r: nominal_c_from_r(),
         intrinsics: [0.0, 2000.0, 2000.0, 640.0, 480.0, 0.0, 0.0],
     }
 }
@@ -1178,7 +1178,7 @@ fn camera_shaped_fit_recovers_truth_on_noise_free_data() {
         "{:?}",
         solution.termination
     );
-    let rotation_error = (solution.params.cam_from_r.matrix() - truth.cam_from_r.matrix()).norm();
+    let rotation_error = (solution.params.c_from_r.matrix() - truth.c_from_r.matrix()).norm();
     assert!(rotation_error < 1e-11, "‖ΔR‖ = {rotation_error}");
     for (j, (got, want)) in solution
         .params

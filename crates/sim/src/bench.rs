@@ -209,7 +209,7 @@ impl Bench {
             id,
             table: TableAnglesDeg::from_radians(&true_angles),
             station: station_reading(observation.station, observation.slope_distance_m),
-            beam_in_cam: observation.beam_in_cam.into(),
+            beam_in_cam: observation.beam_in_c.into(),
             spot: observation.spot.map(|p| SpotTruth {
                 u_px: p.u,
                 v_px: p.v,

@@ -7,8 +7,8 @@
 //! - `t`: the levelled station, `t_from_base = Rz(θ₀)` in Eq. 10's form, so a beam of yaw
 //!   ϑ in `base` reads Hz = ϑ − θ₀; with θ₀ = φ − Hz₀ the yaw is φ + (Hz − Hz₀), which is
 //!   the beam correction of DESIGN §4 exactly.
-//! - `c`: the camera, `beam_in_cam = c_from_r · r_from_base · beam_in_base`; `i`: the
-//!   inclinometer, `up_in_incl = i_from_r · r_from_base · [0, 0, 1]`.
+//! - `c`: the camera, `beam_in_c = c_from_r · r_from_base · beam_in_base`; `i`: the
+//!   inclinometer, `up_in_i = i_from_r · r_from_base · [0, 0, 1]`.
 //!
 //! The prism's reflection centre (the origin of `c`) sits at `lever_arm_in_r` from the
 //! rotation centre, so it moves as the table turns and the beam from the fixed station moves
@@ -19,7 +19,7 @@ use nalgebra::{Matrix3, Vector3};
 use tscal_core::camera::{Intrinsics, Pixel};
 use tscal_core::inclinometer::{Tilt, tilt_from_up};
 use tscal_core::station::{StationAngles, angles_from_beam};
-use tscal_core::table::{TableAngles, r_from_base, rz, up_in_table};
+use tscal_core::table::{TableAngles, r_from_base, rz, up_in_r};
 use tscal_dataset::SensorDesign;
 
 use crate::error::SimError;
@@ -59,7 +59,7 @@ pub struct Observation {
     /// The unit beam (propagation direction, station to prism) in `base`.
     pub beam_in_base: Vector3<f64>,
     /// The unit beam in the camera frame.
-    pub beam_in_cam: Vector3<f64>,
+    pub beam_in_c: Vector3<f64>,
     /// The distorted spot, when the beam lands on the sensor.
     pub spot: Option<Pixel>,
     /// The inclinometer's true tilt (possibly beyond its range); `None` upside down.
@@ -122,30 +122,30 @@ impl Scene {
             .ok_or(SimError::Geometry("the prism is at the station"))?;
         let station = angles_from_beam(&(self.t_from_base() * beam_in_base))
             .map_err(|_| SimError::Geometry("the beam has no station angles"))?;
-        let beam_in_cam = self.c_from_r * r_from_base * beam_in_base;
-        let up_in_incl = self.i_from_r * up_in_table(table.beta, table.gamma);
+        let beam_in_c = self.c_from_r * r_from_base * beam_in_base;
+        let up_in_i = self.i_from_r * up_in_r(table.beta, table.gamma);
         Ok(Observation {
             station,
             slope_distance_m,
             beam_in_base,
-            beam_in_cam,
-            spot: self.spot(&beam_in_cam),
-            tilt: tilt_from_up(&up_in_incl).ok(),
+            beam_in_c,
+            spot: self.spot(&beam_in_c),
+            tilt: tilt_from_up(&up_in_i).ok(),
         })
     }
 
     /// Where a beam lands on the sensor, if it does: in front of the camera, inside the
     /// radius where the distortion model is monotonic (beyond it a real lens would not image
     /// the ray where the model says), and on the pixel array; mirrored if the readout is.
-    pub fn spot(&self, beam_in_cam: &Vector3<f64>) -> Option<Pixel> {
-        if beam_in_cam.z <= 0.0 {
+    pub fn spot(&self, beam_in_c: &Vector3<f64>) -> Option<Pixel> {
+        if beam_in_c.z <= 0.0 {
             return None;
         }
-        let ideal_radius = libm::hypot(beam_in_cam.x, beam_in_cam.y) / beam_in_cam.z;
+        let ideal_radius = libm::hypot(beam_in_c.x, beam_in_c.y) / beam_in_c.z;
         if ideal_radius >= self.intrinsics.invertible_radius() {
             return None;
         }
-        let mut pixel = self.intrinsics.project(beam_in_cam).ok()?;
+        let mut pixel = self.intrinsics.project(beam_in_c).ok()?;
         if self.mirrored_readout {
             pixel.u = f64::from(self.design.image_width_px) - 1.0 - pixel.u;
         }

@@ -6,8 +6,8 @@ mod common;
 
 use nalgebra::Vector3;
 use tscal_core::inclinometer::tilt_from_up;
-use tscal_core::station::beam_in_station;
-use tscal_core::table::{r_from_base, rz, up_in_table};
+use tscal_core::station::beam_in_t;
+use tscal_core::table::{r_from_base, rz, up_in_r};
 use tscal_dataset::{Position, SensorDataset, SensorTruth};
 use tscal_sim::{SimConfig, simulate};
 
@@ -55,7 +55,7 @@ fn the_inclinometer_reads_the_true_tilt() {
     let i_from_r = truth.i_from_r.to_matrix();
     for p in all_positions(&dataset) {
         let read = p.read.to_radians();
-        let tilt = tilt_from_up(&(i_from_r * up_in_table(read.beta, read.gamma))).expect("upright");
+        let tilt = tilt_from_up(&(i_from_r * up_in_r(read.beta, read.gamma))).expect("upright");
         let recorded = p.inclinometer.tilt().expect("in range");
         assert!((tilt.eta - recorded.eta).abs() < 1e-12, "id {}", p.id);
         assert!((tilt.mu - recorded.mu).abs() < 1e-12, "id {}", p.id);
@@ -74,7 +74,7 @@ fn the_station_beam_follows_the_lever_arm() {
         let line_in_base =
             r_from_base(&p.read.to_radians()).transpose() * lever_arm - station_in_base;
         let expected = t_from_base * line_in_base / line_in_base.norm();
-        let recorded = beam_in_station(p.station.angles());
+        let recorded = beam_in_t(p.station.angles());
         assert!((expected - recorded).amax() < 1e-12, "id {}", p.id);
         assert!((line_in_base.norm() - p.station.slope_distance_m).abs() < 1e-12);
     }
@@ -137,7 +137,7 @@ proptest::proptest! {
             libm::sin(elevation),
         );
         let rebuilt = scene.c_from_r * r_from_base(&pose) * beam_in_base;
-        proptest::prop_assert!((rebuilt - seen.beam_in_cam).amax() < 1e-12);
+        proptest::prop_assert!((rebuilt - seen.beam_in_c).amax() < 1e-12);
         let prism = r_from_base(&pose).transpose() * Vector3::from(lever);
         proptest::prop_assert!(((prism - scene.station_in_base).norm() - seen.slope_distance_m).abs() < 1e-12);
     }

@@ -14,7 +14,7 @@ use support::intrinsics;
 /// CRC-32/ISO-HDLC, declared here again so the tests do not trust the module's constant.
 const TEST_CRC: Crc<u32> = Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
-fn nominal_cam_from_incl() -> Matrix3<f64> {
+fn nominal_c_from_i() -> Matrix3<f64> {
     // Table 1's ideal c_from_i (DESIGN.md §2): z_c along x_i.
     Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
 }
@@ -30,7 +30,7 @@ fn fixture() -> SensorCalibration {
             k1: -0.125,
             k2: 0.0625,
         },
-        nominal_cam_from_incl(),
+        nominal_c_from_i(),
         ObservationSigmas {
             beam: 7.0e-5,
             up: 4.4e-5,
@@ -49,15 +49,15 @@ const GOLDEN_BLOB_HEX: &str = concat!(
     "0000000000068040",         // v0
     "000000000000c0bf",         // k1
     "000000000000b03f",         // k2
-    "0000000000000000",         // cam_from_incl
-    "000000000000f03f",         // cam_from_incl
-    "0000000000000000",         // cam_from_incl
-    "0000000000000000",         // cam_from_incl
-    "0000000000000000",         // cam_from_incl
-    "000000000000f03f",         // cam_from_incl
-    "000000000000f03f",         // cam_from_incl
-    "0000000000000000",         // cam_from_incl
-    "0000000000000000",         // cam_from_incl
+    "0000000000000000",         // c_from_i
+    "000000000000f03f",         // c_from_i
+    "0000000000000000",         // c_from_i
+    "0000000000000000",         // c_from_i
+    "0000000000000000",         // c_from_i
+    "000000000000f03f",         // c_from_i
+    "000000000000f03f",         // c_from_i
+    "0000000000000000",         // c_from_i
+    "0000000000000000",         // c_from_i
     "d2fbc6d79e59123f",         // sigma_beam
     "a226fa7c9411073f",         // sigma_up
     "65732d3852c1d03f",         // inclinometer_range
@@ -94,7 +94,7 @@ fn blob_layout_matches_the_documented_table() {
     expected.extend_from_slice(&1u16.to_le_bytes());
     expected.extend_from_slice(&160u16.to_le_bytes());
     expected.extend_from_slice(&4711u32.to_le_bytes());
-    let m = nominal_cam_from_incl();
+    let m = nominal_c_from_i();
     let floats = [
         2264.0,
         2263.5,
@@ -202,7 +202,7 @@ fn rejects_non_finite_fields_by_name() {
     let cases = [
         (12, "intrinsics.ax"),
         (52, "intrinsics.k2"),
-        (60 + 8 * 4, "cam_from_incl"),
+        (60 + 8 * 4, "c_from_i"),
         (132, "sigmas.beam"),
         (140, "sigmas.up"),
         (148, "inclinometer_range"),
@@ -272,7 +272,7 @@ fn wahba_weights_are_inverse_variances_normalised() {
     let cal = SensorCalibration::new(
         1,
         *fixture().intrinsics(),
-        nominal_cam_from_incl(),
+        nominal_c_from_i(),
         ObservationSigmas {
             beam: 1e-4,
             up: 2e-4,
@@ -296,11 +296,11 @@ fn calibration_strategy() -> impl Strategy<Value = SensorCalibration> {
         1e-3..1.5f64,
     )
         .prop_map(|(id, intrinsics, rotation_vector, beam, up, range)| {
-            let cam_from_incl = *Rotation3::new(Vector3::from(rotation_vector)).matrix();
+            let c_from_i = *Rotation3::new(Vector3::from(rotation_vector)).matrix();
             SensorCalibration::new(
                 id,
                 intrinsics,
-                cam_from_incl,
+                c_from_i,
                 ObservationSigmas { beam, up },
                 range,
             )

@@ -7,7 +7,7 @@ use super::messages::{Attitude, AttitudeQuality, AttitudeQuaternion, SpotSummary
 use crate::camera::Pixel;
 use crate::centroid::SpotQuality;
 use crate::pipeline::AttitudeResult;
-use crate::station::{StationAngles, beam_in_station};
+use crate::station::{StationAngles, beam_in_t};
 
 impl SpotSummary {
     /// The summary of a spot measured at `centroid` (full-frame pixel coordinates) with the
@@ -38,9 +38,9 @@ impl Attitude {
         station: StationAngles,
         result: &AttitudeResult,
     ) -> Self {
-        let t_from_c = &result.station_from_cam;
+        let t_from_c = &result.t_from_c;
         let quality = &result.quality;
-        let up_in_station = Vector3::new(0.0, 0.0, 1.0);
+        let up_in_t = Vector3::new(0.0, 0.0, 1.0);
         Self {
             t_us,
             station_seq,
@@ -50,11 +50,8 @@ impl Attitude {
             roll: result.yaw_pitch_roll.gamma,
             wahba_loss: quality.wahba_loss,
             quality: AttitudeQuality {
-                beam_residual: angle_between(
-                    &beam_in_station(station),
-                    &(t_from_c * quality.beam_in_cam),
-                ),
-                up_residual: angle_between(&up_in_station, &(t_from_c * quality.up_in_cam)),
+                beam_residual: angle_between(&beam_in_t(station), &(t_from_c * quality.beam_in_c)),
+                up_residual: angle_between(&up_in_t, &(t_from_c * quality.up_in_c)),
                 beam_up_angle: quality.beam_to_up_rad,
             },
         }

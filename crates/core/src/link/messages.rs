@@ -130,7 +130,7 @@ pub struct Observation {
 /// `t_from_c` as a unit quaternion `q = w + x i + y j + z k`, scalar first.
 ///
 /// Convention (Hamilton product, *active*, the same as nalgebra's `UnitQuaternion`): for a vector
-/// `beam_in_cam`, `beam_in_station = q ⊗ (0, beam_in_cam) ⊗ q*`, i.e. the quaternion's matrix
+/// `beam_in_c`, `beam_in_t = q ⊗ (0, beam_in_c) ⊗ q*`, i.e. the quaternion's matrix
 /// ```text
 /// | 1−2(y²+z²)   2(xy−wz)    2(xz+wy)  |
 /// | 2(xy+wz)     1−2(x²+z²)  2(yz−wx)  |

@@ -71,7 +71,7 @@ pub enum StatusCode {
     /// No station reading has been received since start-up: no beam vector `t_v`.
     StationNoReading = 0x0501,
     /// A station reading with non-finite angles or V outside [0, π] (checked by the firmware
-    /// before [`beam_in_station`](crate::station::beam_in_station)).
+    /// before [`beam_in_t`](crate::station::beam_in_t)).
     StationInvalid = 0x0502,
     /// No valid calibration is stored: the sensor streams observations, not attitudes.
     CalibrationMissing = 0x0601,
@@ -85,7 +85,7 @@ pub enum StatusCode {
     CalibrationBadCrc = 0x0605,
     /// The blob holds a non-finite field ([`CalibrationError::NonFinite`]).
     CalibrationNonFinite = 0x0606,
-    /// The blob's `cam_from_incl` is not a proper rotation ([`CalibrationError::NotOrthonormal`],
+    /// The blob's `c_from_i` is not a proper rotation ([`CalibrationError::NotOrthonormal`],
     /// [`CalibrationError::ImproperRotation`]).
     CalibrationNotOrthonormal = 0x0607,
     /// A blob field is outside its physical range ([`CalibrationError::OutOfRange`]).

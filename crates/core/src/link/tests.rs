@@ -35,7 +35,7 @@ fn hex(bytes: &[u8]) -> std::string::String {
 }
 
 /// Builds a frame by hand from a body: body ++ CRC LE, stuffed, between delimiters.
-fn frame_from_body(body: &[u8]) -> Vec<u8> {
+fn framed(body: &[u8]) -> Vec<u8> {
     let mut raw = body.to_vec();
     raw.extend_from_slice(&TEST_CRC.checksum(body).to_le_bytes());
     let mut out = std::vec![0u8; corncobs::max_encoded_len(raw.len()) + 1];
@@ -274,9 +274,9 @@ proptest! {
     #[test]
     fn valid_crc_over_random_bodies_never_panics(body in prop::collection::vec(any::<u8>(), 0..1100)) {
         // Random bodies with a correct CRC reach postcard: a frame or `Malformed`, never a panic.
-        let (results, _) = decode_all::<SensorMessage>(&frame_from_body(&body));
+        let (results, _) = decode_all::<SensorMessage>(&framed(&body));
         prop_assert_eq!(results.len(), 1);
-        let (results, _) = decode_all::<HostMessage>(&frame_from_body(&body));
+        let (results, _) = decode_all::<HostMessage>(&framed(&body));
         prop_assert_eq!(results.len(), 1);
     }
 }
@@ -352,7 +352,7 @@ fn ping_frame_is_the_documented_bytes() {
         seq: 7,
         msg: HostMessage::Command(Command::Ping),
     };
-    assert_eq!(encoded(&frame), frame_from_body(&[0x07, 0x02, 0x00]));
+    assert_eq!(encoded(&frame), framed(&[0x07, 0x02, 0x00]));
 }
 
 #[test]
@@ -368,13 +368,13 @@ fn status_code_is_its_u16_on_the_wire() {
     };
     // seq 01, tag 02, t_us 02, code 0x0605 = varint 85 0c, flags 03, Some 01, 300 = varint ac 02.
     let body = [0x01, 0x02, 0x02, 0x85, 0x0c, 0x03, 0x01, 0xac, 0x02];
-    assert_eq!(encoded(&frame), frame_from_body(&body));
+    assert_eq!(encoded(&frame), framed(&body));
 }
 
 #[test]
 fn unknown_status_code_is_malformed() {
     let body = [0x05, 0x02, 0x02, 0xff, 0x7f, 0x00, 0x00];
-    let (results, stats) = decode_all::<SensorMessage>(&frame_from_body(&body));
+    let (results, stats) = decode_all::<SensorMessage>(&framed(&body));
     assert_eq!(results, [Err(LinkError::Malformed { seq: Some(5) })]);
     assert_eq!(stats.malformed_frames, 1);
 }
@@ -382,7 +382,7 @@ fn unknown_status_code_is_malformed() {
 #[test]
 fn unknown_command_is_malformed_with_its_seq() {
     // Command tag 6 does not exist.
-    let (results, _) = decode_all::<HostMessage>(&frame_from_body(&[0x09, 0x02, 0x06]));
+    let (results, _) = decode_all::<HostMessage>(&framed(&[0x09, 0x02, 0x06]));
     assert_eq!(results, [Err(LinkError::Malformed { seq: Some(9) })]);
     assert_eq!(
         StatusCode::from(results[0].unwrap_err()),
@@ -392,7 +392,7 @@ fn unknown_command_is_malformed_with_its_seq() {
 
 #[test]
 fn trailing_bytes_are_malformed() {
-    let (results, _) = decode_all::<HostMessage>(&frame_from_body(&[0x09, 0x02, 0x00, 0x00]));
+    let (results, _) = decode_all::<HostMessage>(&framed(&[0x09, 0x02, 0x00, 0x00]));
     assert_eq!(results, [Err(LinkError::Malformed { seq: Some(9) })]);
 }
 
@@ -402,7 +402,7 @@ fn raw_window_with_wrong_pixel_count_is_malformed() {
     let body = [
         0x00, 0x03, 0x00, 0x00, 0x00, 0x02, 0x02, 0x03, 0x10, 0x20, 0x30,
     ];
-    let (results, _) = decode_all::<SensorMessage>(&frame_from_body(&body));
+    let (results, _) = decode_all::<SensorMessage>(&framed(&body));
     assert_eq!(results, [Err(LinkError::Malformed { seq: Some(0) })]);
 }
 
@@ -853,28 +853,28 @@ fn golden_host_frames_are_stable() {
 #[test]
 fn attitude_from_a_pipeline_result() {
     use crate::pipeline::{AttitudeQuality as PipelineQuality, AttitudeResult};
-    use crate::station::beam_in_station;
+    use crate::station::beam_in_t;
     use crate::table::TableAngles;
 
-    let station_from_cam = *Rotation3::new(Vector3::new(0.1, -0.2, 0.3)).matrix();
+    let t_from_c = *Rotation3::new(Vector3::new(0.1, -0.2, 0.3)).matrix();
     let station = StationAngles { hz: 0.5, v: 1.2 };
-    let beam_in_station = beam_in_station(station);
+    let beam_in_t = beam_in_t(station);
     // The measured beam, 1e-4 rad off the station's beam about an axis perpendicular to it.
-    let off_axis = Unit::new_normalize(beam_in_station.cross(&Vector3::z()));
-    let measured_in_station = Rotation3::from_axis_angle(&off_axis, 1e-4) * beam_in_station;
+    let off_axis = Unit::new_normalize(beam_in_t.cross(&Vector3::z()));
+    let measured_in_t = Rotation3::from_axis_angle(&off_axis, 1e-4) * beam_in_t;
     let yaw_pitch_roll = TableAngles {
         alpha: 0.25,
         beta: -0.125,
         gamma: 0.0625,
     };
     let result = AttitudeResult {
-        station_from_cam,
+        t_from_c,
         yaw_pitch_roll,
         quality: PipelineQuality {
             pixel: Pixel { u: 600.0, v: 500.0 },
             spot: None,
-            beam_in_cam: station_from_cam.transpose() * measured_in_station,
-            up_in_cam: station_from_cam.transpose() * Vector3::z(),
+            beam_in_c: t_from_c.transpose() * measured_in_t,
+            up_in_c: t_from_c.transpose() * Vector3::z(),
             wahba_loss: 3e-9,
             beam_to_up_rad: 1.1,
         },
@@ -884,7 +884,7 @@ fn attitude_from_a_pipeline_result() {
     assert_eq!(attitude.station_seq, 41);
     assert_eq!(
         attitude.t_from_c,
-        AttitudeQuaternion::from_rotation(&station_from_cam)
+        AttitudeQuaternion::from_rotation(&t_from_c)
     );
     // Copied bit for bit.
     let copied = [

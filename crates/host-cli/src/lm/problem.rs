@@ -14,7 +14,7 @@ pub trait Problem {
     /// Tangent-space dimension `n` (number of Jacobian columns).
     fn tangent_dim(&self) -> usize;
 
-    /// Names of the tangent coordinates, for reports ("phi", "cam_from_r.rx", "ax", ...);
+    /// Names of the tangent coordinates, for reports ("phi", "c_from_r.wx", "ax", ...);
     /// exactly [`Problem::tangent_dim`] of them.
     fn param_names(&self) -> Vec<String>;
 

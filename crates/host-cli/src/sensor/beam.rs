@@ -88,7 +88,6 @@ pub fn wrap_angle(angle: f64) -> f64 {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use tscal_core::station::beam_in_station;
 
     proptest! {
         /// With both instruments levelled, the beam in `base` is the station's beam turned by
@@ -100,7 +99,7 @@ mod tests {
             let station = StationAngles { hz, v };
             let deviation = BeamDeviation::from_station(station, hz0, BeamCorrection::FromStation);
             let beam_in_t = rz(phi - hz0) * deviation.beam_in_base(phi);
-            prop_assert!((beam_in_t - beam_in_station(station)).norm() < 1e-12);
+            prop_assert!((beam_in_t - tscal_core::station::beam_in_t(station)).norm() < 1e-12);
         }
 
         /// The analytic ∂/∂φ matches a central difference, and φ acts as `Rz(φ)ᵀ`.

@@ -9,7 +9,7 @@
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use tscal_core::inclinometer::{Inclinometer, InclinometerError, Tilt, tilt_from_up};
-use tscal_core::table::up_in_table;
+use tscal_core::table::up_in_r;
 
 use super::procrustes::{ProcrustesError, correlation, fit_rotation};
 use super::run::{InclinometerObservation, PositionId};
@@ -75,13 +75,13 @@ pub fn calibrate_inclinometer(
         .iter()
         .map(|o| {
             instrument
-                .up_in_incl(o.tilt)
+                .up_in_i(o.tilt)
                 .map_err(|source| InclinometerFitError::Reading { id: o.id, source })
         })
         .collect::<Result<Vec<_>, _>>()?;
     let up_in_r: Vec<Vector3<f64>> = observations
         .iter()
-        .map(|o| up_in_table(o.table.beta, o.table.gamma))
+        .map(|o| up_in_r(o.table.beta, o.table.gamma))
         .collect();
     let fit = fit_rotation(&correlation(
         up_in_incl.iter().zip(&up_in_r).map(|(i, r)| (i, r, 1.0)),
@@ -158,7 +158,7 @@ mod tests {
                     (-10.0 + 5.0 * k as f64).to_radians(),
                 );
                 let index = out.len();
-                let tilt = tilt_from_up(&(i_from_r * up_in_table(beta, gamma))).unwrap();
+                let tilt = tilt_from_up(&(i_from_r * up_in_r(beta, gamma))).unwrap();
                 let (de, dm) = offset(index);
                 out.push(InclinometerObservation {
                     id: PositionId {

@@ -7,7 +7,7 @@
 //! rotations row by row.
 
 use serde::Serialize;
-use tscal_core::table::up_in_table;
+use tscal_core::table::up_in_r;
 use tscal_dataset::RotationRows;
 
 use super::beam::BeamCorrection;
@@ -97,9 +97,9 @@ pub fn problem_file(
         .inclinometer
         .iter()
         .filter_map(|o| {
-            let up_in_incl = instrument.up_in_incl(o.tilt).ok()?;
+            let up_in_incl = instrument.up_in_i(o.tilt).ok()?;
             Some(ProblemTilt {
-                up_in_r: up_in_table(o.table.beta, o.table.gamma).into(),
+                up_in_r: up_in_r(o.table.beta, o.table.gamma).into(),
                 up_in_incl: up_in_incl.into(),
             })
         })

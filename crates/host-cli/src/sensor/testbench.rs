@@ -7,7 +7,7 @@ use tscal_core::camera::{Intrinsics, Pixel};
 use tscal_core::inclinometer::{Tilt, tilt_from_up};
 use tscal_core::so3;
 use tscal_core::station::{StationAngles, angles_from_beam};
-use tscal_core::table::{TableAngles, r_from_base, rz, up_in_table};
+use tscal_core::table::{TableAngles, r_from_base, rz, up_in_r};
 
 use super::calibrate::CalibrationParams;
 use super::imaging::ImagingParams;
@@ -95,8 +95,7 @@ impl Truth {
     }
 
     fn tilt(&self, table: &TableAngles) -> Tilt {
-        tilt_from_up(&(self.i_from_r * up_in_table(table.beta, table.gamma)))
-            .expect("tilt in range")
+        tilt_from_up(&(self.i_from_r * up_in_r(table.beta, table.gamma))).expect("tilt in range")
     }
 }
 

@@ -117,18 +117,18 @@ pub fn attitude(
         range_rad: sensor.inclinometer_range(),
     };
     let up_in_incl = inclinometer
-        .up_in_incl(obs.tilt)
+        .up_in_i(obs.tilt)
         .map_err(|source| VerifyError::Tilt { id, source })?;
     let weights = sensor.wahba_weights();
     let observations = [
         VectorObservation {
-            in_ref: tscal_core::station::beam_in_station(obs.station),
+            in_ref: tscal_core::station::beam_in_t(obs.station),
             in_body: beam_in_cam,
             weight: weights.beam,
         },
         VectorObservation {
             in_ref: Vector3::z(),
-            in_body: sensor.cam_from_incl() * up_in_incl,
+            in_body: sensor.c_from_i() * up_in_incl,
             weight: weights.up,
         },
     ];

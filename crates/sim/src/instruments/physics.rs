@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use tscal_core::camera::{Intrinsics, Pixel};
 use tscal_core::inclinometer::{Tilt, tilt_from_up};
 use tscal_core::station::{StationAngles, angles_from_beam};
-use tscal_core::table::{TableAngles, r_from_base, up_in_table};
+use tscal_core::table::{TableAngles, r_from_base, up_in_r};
 
 /// What the total station sees of the prism.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -106,7 +106,7 @@ impl BenchPhysics for SimplePhysics {
     }
 
     fn tilt(&mut self) -> Tilt {
-        let up_in_r = up_in_table(self.table.beta, self.table.gamma);
+        let up_in_r = up_in_r(self.table.beta, self.table.gamma);
         // Upside down has no tilt reading; a level reading stands in for the saturated sensor.
         tilt_from_up(&up_in_r).unwrap_or(Tilt { eta: 0.0, mu: 0.0 })
     }
@@ -114,8 +114,8 @@ impl BenchPhysics for SimplePhysics {
     fn spot(&mut self) -> Option<Pixel> {
         let (beam_in_base, _) = self.beam_in_base()?;
         // The light travels from the station into the camera along the beam.
-        let beam_in_cam = self.c_from_r * r_from_base(&self.table) * beam_in_base;
-        let pixel = self.intrinsics.project(&beam_in_cam).ok()?;
+        let beam_in_c = self.c_from_r * r_from_base(&self.table) * beam_in_base;
+        let pixel = self.intrinsics.project(&beam_in_c).ok()?;
         let (width, height) = self.image_size_px;
         ((0.0..width).contains(&pixel.u) && (0.0..height).contains(&pixel.v)).then_some(pixel)
     }

@@ -18,7 +18,7 @@ use tscal_core::link::{
     Status, StatusCode, StatusFlags,
 };
 use tscal_core::pipeline::{Measurement, Pipeline, SpotInput};
-use tscal_core::station::{StationAngles, beam_in_station};
+use tscal_core::station::{StationAngles, beam_in_t};
 
 use super::{Faults, Protocol, SharedPhysics, lock};
 
@@ -246,14 +246,11 @@ impl VirtualSensor {
         };
         Some(match pipeline.attitude(&measurement) {
             Ok(result) => {
-                let t_from_c = result.station_from_cam;
+                let t_from_c = result.t_from_c;
                 let angle = |a: Vector3<f64>, b: Vector3<f64>| a.angle(&b);
                 let quality = AttitudeQuality {
-                    beam_residual: angle(
-                        beam_in_station(station),
-                        t_from_c * result.quality.beam_in_cam,
-                    ),
-                    up_residual: angle(Vector3::z(), t_from_c * result.quality.up_in_cam),
+                    beam_residual: angle(beam_in_t(station), t_from_c * result.quality.beam_in_c),
+                    up_residual: angle(Vector3::z(), t_from_c * result.quality.up_in_c),
                     beam_up_angle: result.quality.beam_to_up_rad,
                 };
                 SensorMessage::Attitude(Attitude {

@@ -17,9 +17,9 @@ pub fn modelled_spot(p: &Position, dataset: &SensorDataset, truth: &SensorTruth)
         libm::sin(yaw) * libm::cos(elevation),
         libm::sin(elevation),
     );
-    let beam_in_cam = truth.c_from_r() * r_from_base(&p.read.to_radians()) * beam_in_base;
+    let beam_in_c = truth.c_from_r() * r_from_base(&p.read.to_radians()) * beam_in_base;
     truth
         .intrinsics()
-        .project(&beam_in_cam)
+        .project(&beam_in_c)
         .expect("in front of the camera")
 }
