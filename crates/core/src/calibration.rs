@@ -72,6 +72,7 @@ mod offset {
 
 /// Why a calibration record is invalid, whether built in code or read from a blob or a file.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CalibrationError {
     /// A field is NaN or infinite: the calibration that produced it diverged, or the storage
     /// holding it is corrupt.
@@ -109,6 +110,7 @@ pub enum CalibrationError {
 
 /// Why a flash blob was refused by [`SensorCalibration::decode`].
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BlobError {
     /// The slice has the wrong length: a short flash read or a truncated upload.
     #[error("calibration blob is {found} bytes long, expected {BLOB_LEN}")]

@@ -199,6 +199,7 @@ pub struct Projection {
 
 /// Why a beam could not be projected.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ProjectError {
     /// The beam points away from the image plane (z ≤ 0 in the camera frame): no spot.
     #[error("beam is behind the camera (z = {z})")]
@@ -213,6 +214,7 @@ pub enum ProjectError {
 
 /// Why a pixel could not be unprojected.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum UnprojectError {
     /// The pixel lies where the radial distortion folds back on itself (the radial map is no
     /// longer increasing), so no unique beam maps to it.

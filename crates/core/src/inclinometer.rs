@@ -83,6 +83,7 @@ pub fn tilt_from_up(up_in_i: &Vector3<f64>) -> Result<Tilt, InclinometerError> {
 
 /// Why an inclinometer reading gives no up vector.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum InclinometerError {
     /// A reading beyond the instrument's range: the sensor is tilted further than it measures.
     #[error("inclinometer {axis:?} reading {value_rad} rad is outside the range ±{range_rad} rad")]

@@ -134,6 +134,7 @@ pub const MAX_ENCODED_LEN: usize = MAX_STUFFED_LEN + 2;
 
 /// Why a frame could not be encoded or was rejected by the [`Decoder`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum LinkError {
     /// Encoding: the message serializes to more than [`MAX_BODY_LEN`] bytes (a message type
     /// outside this module's).

@@ -89,6 +89,7 @@ pub struct AttitudeQuality {
 
 /// Why one measurement gave no attitude.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum PipelineError {
     /// The spot could not be measured.
     #[error("spot: {0}")]

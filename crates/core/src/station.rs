@@ -56,6 +56,7 @@ pub fn angles_from_beam(beam_in_t: &Vector3<f64>) -> Result<StationAngles, Stati
 
 /// Why a beam vector has no station angles.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum StationError {
     /// The beam vector is zero: no direction.
     #[error("beam vector is zero")]

@@ -41,6 +41,7 @@ pub struct WahbaSolution {
 
 /// Why no attitude could be determined.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum WahbaError {
     /// Fewer than two observations: one direction leaves the rotation about it free.
     #[error("need at least two vector observations, got {count}")]

@@ -9,6 +9,13 @@ use tscal_core::centroid::{CentroidConfig, CentroidError, ImageView, Spot, find_
 
 const CONFIG: CentroidConfig = CentroidConfig::DEFAULT;
 
+/// [`CONFIG`] with `edit` applied.
+fn config_with(edit: impl FnOnce(&mut CentroidConfig)) -> CentroidConfig {
+    let mut config = CONFIG;
+    edit(&mut config);
+    config
+}
+
 fn spot(u: f64, v: f64, sigma_px: f64, peak_adu: f64) -> GaussianSpot {
     GaussianSpot {
         u,
@@ -93,13 +100,12 @@ proptest! {
         max_saturated_pixels in 0u32..10,
         min_core_pixels in 0u8..11,
     ) {
-        let config = CentroidConfig {
-            half_window_px,
-            ring_px,
-            max_saturated_pixels,
-            min_core_pixels,
-            ..CONFIG
-        };
+        let config = config_with(|c| {
+            c.half_window_px = half_window_px;
+            c.ring_px = ring_px;
+            c.max_saturated_pixels = max_saturated_pixels;
+            c.min_core_pixels = min_core_pixels;
+        });
         if let Ok(image) = ImageView::new(&bytes, width, height, stride) {
             let _ = find_spot(&image, &config);
         }
@@ -293,10 +299,7 @@ fn refuses_a_saturated_spot_unless_allowed() {
         panic!("{refusal:?}");
     };
     assert!(saturated_pixels > 1);
-    let tolerant = CentroidConfig {
-        max_saturated_pixels: saturated_pixels,
-        ..CONFIG
-    };
+    let tolerant = config_with(|c| c.max_saturated_pixels = saturated_pixels);
     let found = find_u8(&frame, 128, 128, &tolerant);
     assert!(
         matches!(found, Ok(spot) if spot.quality.saturated_pixels == saturated_pixels),
@@ -350,10 +353,7 @@ fn refuses_a_spot_larger_than_its_window() {
         matches!(refusal, Err(CentroidError::SpotLargerThanWindow { .. })),
         "{refusal:?}"
     );
-    let wide = CentroidConfig {
-        half_window_px: 32,
-        ..CONFIG
-    };
+    let wide = config_with(|c| c.half_window_px = 32);
     let found = find_u8(&frame, 96, 96, &wide);
     assert!(
         matches!(found, Ok(spot) if (spot.pixel.u - 48.0).abs() < 0.02 && (spot.pixel.v - 47.5).abs() < 0.02),
@@ -420,67 +420,19 @@ fn refuses_malformed_views() {
 #[test]
 fn refuses_invalid_configurations() {
     let bad = [
+        (config_with(|c| c.ring_px = 0), "ring_px"),
+        (config_with(|c| c.ring_px = 5), "ring_px"),
+        (config_with(|c| c.half_window_px = 3), "half_window_px"),
+        (config_with(|c| c.half_window_px = 33), "half_window_px"),
         (
-            CentroidConfig {
-                ring_px: 0,
-                ..CONFIG
-            },
-            "ring_px",
-        ),
-        (
-            CentroidConfig {
-                ring_px: 5,
-                ..CONFIG
-            },
-            "ring_px",
-        ),
-        (
-            CentroidConfig {
-                half_window_px: 3,
-                ..CONFIG
-            },
-            "half_window_px",
-        ),
-        (
-            CentroidConfig {
-                half_window_px: 33,
-                ..CONFIG
-            },
-            "half_window_px",
-        ),
-        (
-            CentroidConfig {
-                threshold_sigma: f64::NAN,
-                ..CONFIG
-            },
+            config_with(|c| c.threshold_sigma = f64::NAN),
             "threshold_sigma",
         ),
+        (config_with(|c| c.detect_sigma = -1.0), "detect_sigma"),
+        (config_with(|c| c.min_core_pixels = 10), "min_core_pixels"),
+        (config_with(|c| c.min_noise_adu = 0.0), "min_noise_adu"),
         (
-            CentroidConfig {
-                detect_sigma: -1.0,
-                ..CONFIG
-            },
-            "detect_sigma",
-        ),
-        (
-            CentroidConfig {
-                min_core_pixels: 10,
-                ..CONFIG
-            },
-            "min_core_pixels",
-        ),
-        (
-            CentroidConfig {
-                min_noise_adu: 0.0,
-                ..CONFIG
-            },
-            "min_noise_adu",
-        ),
-        (
-            CentroidConfig {
-                max_ring_spot_fraction: 0.0,
-                ..CONFIG
-            },
+            config_with(|c| c.max_ring_spot_fraction = 0.0),
             "max_ring_spot_fraction",
         ),
     ];

@@ -37,6 +37,7 @@ const ARCSEC: f64 = core::f64::consts::PI / (180.0 * 3600.0);
 
 /// The instruments' noise levels, in radians, metres and pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct NoiseLevels {
     /// Table positioning, rad.
     pub table_positioning: f64,

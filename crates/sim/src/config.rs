@@ -58,6 +58,7 @@ impl SimConfig {
 /// The levelled three-axis rotary table (\[G\] §3.1, Eq. 10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct TableConfig {
     /// How far each axis settles from its commanded angle (1 σ), arcsec.
     pub positioning_sigma_arcsec: f64,
@@ -78,6 +79,7 @@ impl Default for TableConfig {
 /// The levelled total station locked on the prism (a Leica TS15 in \[G\] §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct StationConfig {
     /// Horizontal distance from the station to the prism at the default pose, m.
     pub distance_m: f64,
@@ -107,6 +109,7 @@ impl Default for StationConfig {
 /// The sensor: its nominal design and its true parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct SensorConfig {
     /// Image width, px.
     pub image_width_px: u32,
@@ -174,6 +177,7 @@ impl Default for SensorConfig {
 /// The biaxial inclinometer (\[G\] Eq. 4, §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct InclinometerConfig {
     /// Reading noise on each axis (1 σ), degrees.
     pub sigma_deg: f64,
@@ -193,6 +197,7 @@ impl Default for InclinometerConfig {
 /// How the spot is reported.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct SpotConfig {
     /// Centroid noise on each axis (1 σ), px, when no frame is rendered. 0.164 px per axis
     /// gives the paper's 0.23 px residual RMS after the fit.
@@ -250,6 +255,7 @@ impl Default for RenderConfig {
 /// The frame file format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum ImageFormat {
     /// Binary PGM.
     Pgm,
@@ -316,6 +322,7 @@ impl Grid {
 /// The positions of the three runs (\[G\] §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct RunsConfig {
     /// Imaging sweep α (γ = 0): default −15…15° by 2° (16 values).
     pub imaging_alpha: Grid,

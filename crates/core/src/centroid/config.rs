@@ -10,14 +10,21 @@ pub const MAX_RING_PX: u16 = 4;
 /// How the spot is searched for, measured and refused.
 ///
 /// Intensities are in ADU (raw counts); `sigma` means the noise estimated from the window's
-/// background ring. Build one in a `static` with struct update syntax:
+/// background ring. Start from [`CentroidConfig::DEFAULT`] and set the fields to change (new
+/// fields may be added, so it cannot be written as a struct literal outside this crate); that
+/// works in a `static` too:
 /// ```
 /// use tscal_core::centroid::CentroidConfig;
-/// static CONFIG: CentroidConfig = CentroidConfig { max_saturated_pixels: 2, ..CentroidConfig::DEFAULT };
+/// static CONFIG: CentroidConfig = {
+///     let mut config = CentroidConfig::DEFAULT;
+///     config.max_saturated_pixels = 2;
+///     config
+/// };
 /// assert!(CONFIG.validate().is_ok());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub struct CentroidConfig {
     /// Half the side of the square window, px: the window is `2 · half_window_px + 1` px wide,
     /// centred on the spot. The spot must fade below the threshold inside the ring: keep it at

@@ -247,6 +247,7 @@ pub const MAX_WINDOW_PIXELS: usize = MAX_WINDOW_SIDE as usize * MAX_WINDOW_SIDE 
 
 /// Why a [`RawWindow`] cannot be built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum RawWindowError {
     /// Width or height is 0 or above [`MAX_WINDOW_SIDE`].
     #[error("raw window of {width}×{height} px, sides must be 1..={MAX_WINDOW_SIDE}")]

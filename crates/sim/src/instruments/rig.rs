@@ -22,6 +22,7 @@ pub const STAGE_UNITS_PER_RAD: f64 = 180.0 / core::f64::consts::PI / 0.000_234_3
 
 /// What the rig's instruments are.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct RigConfig {
     /// The station's identity.
     pub ts15: Ts15Identity,

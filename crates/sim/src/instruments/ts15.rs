@@ -16,6 +16,7 @@ use super::{Faults, Protocol, SharedPhysics, lock, take_lines};
 
 /// The identity the virtual station reports.
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct Ts15Identity {
     /// `CSV_GetInstrumentName`.
     pub name: String,
