@@ -179,7 +179,7 @@ pub struct ClosedFormPath {
 ///
 /// The loss is the optimum's own (Markley & Crassidis 2014, the two-observation case): `a1 + a2 − λmax` with
 /// `λmax² = a1² + a2² + 2 a1 a2 cos(θb − θr)`, θb and θr the angles between the two
-/// observations in each frame, evaluated without cancellation (see [`two_vector_loss`]).
+/// observations in each frame, evaluated without cancellation (see `two_vector_loss`).
 pub fn solve_two(
     first: &VectorObservation,
     second: &VectorObservation,
