@@ -39,7 +39,7 @@ proptest! {
     }
 
     #[test]
-    fn up_in_table_is_eq16(alpha in -PI..PI, beta in -1.5..1.5f64, gamma in -PI..PI) {
+    fn up_in_r_is_eq16(alpha in -PI..PI, beta in -1.5..1.5f64, gamma in -PI..PI) {
         let m = r_from_base(&TableAngles { alpha, beta, gamma });
         let up = m * Vector3::new(0.0, 0.0, 1.0);
         prop_assert!((up - up_in_r(beta, gamma)).norm() < 1e-15);
