@@ -247,7 +247,7 @@ fn reference() -> &'static SensorDataset {
     static REFERENCE: OnceLock<SensorDataset> = OnceLock::new();
     REFERENCE.get_or_init(|| {
         let dir = scratch();
-    let out = dir.path().join("reference.mcap");
+        let out = dir.path().join("reference.mcap");
         run(&calibratable_plan(), &out, false, &never(), |_, _| {}).unwrap();
         load_any(&out).unwrap()
     })

@@ -22,9 +22,9 @@ use crate::so3::{SVD_MAX_ITERATIONS, smallest_index};
 /// One vector observation: the same physical direction seen in the reference and body frames.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VectorObservation {
-    /// The direction in the reference frame (e.g. `beam_in_station`).
+    /// The direction in the reference frame (e.g. `beam_in_t`).
     pub in_ref: Vector3<f64>,
-    /// The direction in the body frame (e.g. `beam_in_cam`).
+    /// The direction in the body frame (e.g. `beam_in_c`).
     pub in_body: Vector3<f64>,
     /// The weight aᵢ > 0, proportional to 1/σᵢ² of the observation's angular noise.
     pub weight: f64,
@@ -41,6 +41,7 @@ pub struct WahbaSolution {
 
 /// Why no attitude could be determined.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum WahbaError {
     /// Fewer than two observations: one direction leaves the rotation about it free.
     #[error("need at least two vector observations, got {count}")]
@@ -178,7 +179,7 @@ pub struct ClosedFormPath {
 ///
 /// The loss is the optimum's own (Markley & Crassidis 2014, the two-observation case): `a1 + a2 − λmax` with
 /// `λmax² = a1² + a2² + 2 a1 a2 cos(θb − θr)`, θb and θr the angles between the two
-/// observations in each frame, evaluated without cancellation (see [`two_vector_loss`]).
+/// observations in each frame, evaluated without cancellation (see `two_vector_loss`).
 pub fn solve_two(
     first: &VectorObservation,
     second: &VectorObservation,

@@ -22,7 +22,7 @@
 //! |dev| 0.0023°, 0.0012°, 0.0013° (yaw, pitch, roll), spot RMS 0.119 px, inclinometer RMS
 //! 0.0024°; the JSON dataset to 0.0033°, 0.0024°, 0.0019°, 0.222 px, 0.0039°.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 use std::time::Instant;
 
@@ -102,7 +102,7 @@ fn a_simulated_acquisition_calibrates_at_least_as_well_as_the_simulators_dataset
         &recording,
     ]);
     let acquired_s = started.elapsed().as_secs_f64();
-    let simulated = dir.join("simulated");
+    let simulated = dir.path().join("simulated");
     tscal(&[
         "simulate",
         "sensor",

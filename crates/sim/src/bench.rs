@@ -37,6 +37,7 @@ const ARCSEC: f64 = core::f64::consts::PI / (180.0 * 3600.0);
 
 /// The instruments' noise levels, in radians, metres and pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct NoiseLevels {
     /// Table positioning, rad.
     pub table_positioning: f64,
@@ -209,7 +210,7 @@ impl Bench {
             id,
             table: TableAnglesDeg::from_radians(&true_angles),
             station: station_reading(observation.station, observation.slope_distance_m),
-            beam_in_cam: observation.beam_in_cam.into(),
+            beam_in_cam: observation.beam_in_c.into(),
             spot: observation.spot.map(|p| SpotTruth {
                 u_px: p.u,
                 v_px: p.v,

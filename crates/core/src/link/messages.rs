@@ -130,7 +130,7 @@ pub struct Observation {
 /// `t_from_c` as a unit quaternion `q = w + x i + y j + z k`, scalar first.
 ///
 /// Convention (Hamilton product, *active*, the same as nalgebra's `UnitQuaternion`): for a vector
-/// `beam_in_cam`, `beam_in_station = q ⊗ (0, beam_in_cam) ⊗ q*`, i.e. the quaternion's matrix
+/// `beam_in_c`, `beam_in_t = q ⊗ (0, beam_in_c) ⊗ q*`, i.e. the quaternion's matrix
 /// ```text
 /// | 1−2(y²+z²)   2(xy−wz)    2(xz+wy)  |
 /// | 2(xy+wz)     1−2(x²+z²)  2(yz−wx)  |
@@ -247,6 +247,7 @@ pub const MAX_WINDOW_PIXELS: usize = MAX_WINDOW_SIDE as usize * MAX_WINDOW_SIDE 
 
 /// Why a [`RawWindow`] cannot be built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum RawWindowError {
     /// Width or height is 0 or above [`MAX_WINDOW_SIDE`].
     #[error("raw window of {width}×{height} px, sides must be 1..={MAX_WINDOW_SIDE}")]
