@@ -1,5 +1,7 @@
 //! The error shape every driver shares: what failed (`kind`), on which instrument, for which
-//! request, and the raw reply the instrument sent (empty if none came).
+//! request, and the raw reply the instrument sent (empty if none came); and whether trying
+//! again can help ([`Transient`]), which each driver decides for its own failures so that a
+//! caller's retry policy never has to guess from the outside.
 
 use std::fmt;
 
@@ -19,6 +21,25 @@ pub struct DriverError<K> {
     pub reply: String,
     /// Why the exchange failed.
     pub kind: K,
+}
+
+/// Whether a failure may go away by itself, so that sending the same request again can
+/// succeed.
+///
+/// Transient: a reply lost, late or corrupted on the line, an instrument that is momentarily
+/// busy. Not transient: a closed port, a refused command, a configuration that does not fit the
+/// instrument, a fault that needs a person. Every driver failure type documents its answer per
+/// variant.
+pub trait Transient {
+    /// True when retrying the same exchange can succeed.
+    fn is_transient(&self) -> bool;
+}
+
+impl<K: Transient> DriverError<K> {
+    /// True when retrying the same exchange can succeed (see [`Transient`]).
+    pub fn is_transient(&self) -> bool {
+        self.kind.is_transient()
+    }
 }
 
 impl<K: fmt::Display> fmt::Display for DriverError<K> {

@@ -22,6 +22,7 @@ pub mod error;
 pub mod geocom;
 pub mod inclinometer;
 pub mod modbus;
+pub mod retry;
 pub mod sensor_link;
 pub mod table;
 pub mod transport;

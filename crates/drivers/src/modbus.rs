@@ -17,6 +17,7 @@ use std::time::Duration;
 use crc::{CRC_16_MODBUS, Crc};
 use serde::{Deserialize, Serialize};
 
+use crate::error::Transient;
 use crate::transport::{Port, Transport, TransportError, hex};
 
 const CRC: Crc<u16> = Crc::<u16>::new(&CRC_16_MODBUS);
@@ -65,10 +66,11 @@ impl ReadFunction {
 /// Why a Modbus frame is not the expected one.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum FrameError {
-    /// Fewer bytes than the smallest valid frame.
+    /// Fewer bytes than the smallest valid frame. Transient (a truncated frame).
     #[error("frame of {0} bytes is too short")]
     TooShort(usize),
     /// The CRC does not match: bit errors on the bus, or two devices answering at once.
+    /// Transient.
     #[error("CRC mismatch: frame says {received:04X}, computed {computed:04X}")]
     Crc {
         /// The CRC in the frame.
@@ -76,7 +78,7 @@ pub enum FrameError {
         /// The CRC of the frame's content.
         computed: u16,
     },
-    /// Another slave answered (address clash on the bus, or a late reply).
+    /// Another slave answered (address clash on the bus, or a late reply). Transient.
     #[error("reply from slave {found}, expected {expected}")]
     WrongSlave {
         /// The address that was asked.
@@ -84,7 +86,8 @@ pub enum FrameError {
         /// The address that answered.
         found: u8,
     },
-    /// The reply's function code is not the request's.
+    /// The reply's function code is not the request's (a late reply to another request, or
+    /// corruption). Transient.
     #[error("reply has function {found:#04x}, expected {expected:#04x}")]
     WrongFunction {
         /// The request's function.
@@ -93,10 +96,13 @@ pub enum FrameError {
         found: u8,
     },
     /// The device answered with an exception (01 illegal function, 02 illegal data address —
-    /// usually a wrong register map —, 03 illegal data value, 04 device failure).
+    /// usually a wrong register map —, 03 illegal data value, 04 device failure, 05
+    /// acknowledge, 06 slave device busy). Transient only for 05 and 06, which the Modbus
+    /// application protocol defines as "try again later"; the others are a configuration or
+    /// device fault.
     #[error("exception {0:#04x} from the device")]
     Exception(u8),
-    /// The byte count does not match the registers asked for.
+    /// The byte count does not match the registers asked for (corruption). Transient.
     #[error("reply holds {found} data bytes, expected {expected}")]
     ByteCount {
         /// Bytes for the requested registers.
@@ -105,7 +111,7 @@ pub enum FrameError {
         found: usize,
     },
     /// A request with a function this module does not serve, or a register count of 0 or
-    /// more than 125.
+    /// more than 125. Not transient.
     #[error("unsupported request: function {function:#04x}, {count} registers")]
     UnsupportedRequest {
         /// The function code.
@@ -113,6 +119,25 @@ pub enum FrameError {
         /// The register count.
         count: u16,
     },
+}
+
+/// Modbus exception 05, ACKNOWLEDGE: the slave accepted a long request; poll again later.
+pub const EXCEPTION_ACKNOWLEDGE: u8 = 0x05;
+/// Modbus exception 06, SLAVE DEVICE BUSY: retry later.
+pub const EXCEPTION_BUSY: u8 = 0x06;
+
+impl Transient for FrameError {
+    fn is_transient(&self) -> bool {
+        match self {
+            Self::Exception(code) => matches!(*code, EXCEPTION_ACKNOWLEDGE | EXCEPTION_BUSY),
+            Self::UnsupportedRequest { .. } => false,
+            Self::TooShort(_)
+            | Self::Crc { .. }
+            | Self::WrongSlave { .. }
+            | Self::WrongFunction { .. }
+            | Self::ByteCount { .. } => true,
+        }
+    }
 }
 
 /// Checks and strips the CRC.
@@ -231,12 +256,23 @@ impl ReadRequest {
 /// Why a master read failed.
 #[derive(Debug, thiserror::Error)]
 pub enum MasterError {
-    /// The port failed, closed, or the slave did not answer in time.
+    /// The port failed, closed, or the slave did not answer in time (transient as the
+    /// [`TransportError`] says).
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// The reply frame is wrong (CRC, slave, function, exception, length).
+    /// The reply frame is wrong (CRC, slave, function, exception, length; transient as the
+    /// [`FrameError`] says).
     #[error(transparent)]
     Frame(#[from] FrameError),
+}
+
+impl Transient for MasterError {
+    fn is_transient(&self) -> bool {
+        match self {
+            Self::Transport(e) => e.is_transient(),
+            Self::Frame(e) => e.is_transient(),
+        }
+    }
 }
 
 /// A Modbus RTU master on one serial line.

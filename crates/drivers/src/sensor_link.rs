@@ -13,26 +13,38 @@ use tscal_core::link::{
 };
 use tscal_core::station::StationAngles;
 
-use crate::error::DriverError;
+use crate::error::{DriverError, Transient};
 use crate::transport::{Port, Transport, TransportError, hex};
 
 /// Why a sensor link operation failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SensorLinkFailure {
-    /// The port failed, closed, or the sensor did not answer in time.
+    /// The port failed, closed, or the sensor did not answer in time (transient as the
+    /// [`TransportError`] says).
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// The message could not be framed (larger than a link frame can carry).
+    /// The message could not be framed (larger than a link frame can carry). Not transient.
     #[error("cannot encode the frame: {0}")]
     Encode(link::LinkError),
     /// The sensor answered with a non-`Ok` status (e.g. `CalibrationBadCrc` for a corrupted
     /// upload, `CalibrationNotOrthonormal` for a blob whose rotation is not proper).
+    /// Not transient: the sensor decided on what it received (a corrupted upload is resent
+    /// by the caller deliberately, not retried blindly).
     #[error("the sensor refused: {0:?}")]
     Refused(StatusCode),
     /// The sensor answered with a frame the protocol does not allow for this request (a
-    /// firmware speaking another link version).
+    /// firmware speaking another link version). Not transient.
     #[error("unexpected answer {0}")]
     UnexpectedAnswer(String),
+}
+
+impl Transient for SensorLinkFailure {
+    fn is_transient(&self) -> bool {
+        match self {
+            Self::Transport(e) => e.is_transient(),
+            Self::Encode(_) | Self::Refused(_) | Self::UnexpectedAnswer(_) => false,
+        }
+    }
 }
 
 /// How the sensor answered a request.

@@ -14,6 +14,8 @@ mod duplex;
 use std::io::{self, Read, Write};
 use std::time::{Duration, Instant};
 
+use crate::error::Transient;
+
 pub use duplex::{DuplexEnd, duplex};
 
 /// A byte port whose reads can be bounded in time.
@@ -47,6 +49,7 @@ impl<P: Port + ?Sized> Port for &mut P {
 pub enum TransportError {
     /// Nothing complete arrived before the deadline: the instrument is busy, switched off, on
     /// another baud rate, or dropped the reply. `partial` holds what did arrive (possibly empty).
+    /// Transient: a lost or late reply is the commonest glitch on a serial line.
     #[error(
         "no complete reply within {waited:?} (received so far: {})",
         printable(partial)
@@ -59,10 +62,13 @@ pub enum TransportError {
     },
     /// The other end went away: the cable was pulled, the USB adapter vanished or the virtual
     /// device closed its end (end of file, broken pipe or EIO on a pty).
+    /// Not transient: the port must be reopened.
     #[error("the port was closed by the other end ({0})")]
     Disconnected(String),
     /// More than `limit` bytes arrived without a delimiter: wrong baud rate, wrong protocol or
     /// a stream of line noise.
+    /// Transient: the run is dropped and the next frame can be read (a wrong baud rate keeps
+    /// failing, which a bounded retry then reports).
     #[error("{limit} bytes without a delimiter (starts with {})", printable(head))]
     Overlong {
         /// The configured maximum frame length.
@@ -71,8 +77,15 @@ pub enum TransportError {
         head: Vec<u8>,
     },
     /// Any other I/O failure of the port (permissions, device errors).
+    /// Not transient.
     #[error("port I/O failed: {0}")]
     Io(#[from] io::Error),
+}
+
+impl Transient for TransportError {
+    fn is_transient(&self) -> bool {
+        matches!(self, Self::TimedOut { .. } | Self::Overlong { .. })
+    }
 }
 
 /// Renders bytes for an error message: printable ASCII as is, everything else as `\xHH`.

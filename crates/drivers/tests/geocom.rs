@@ -178,7 +178,7 @@ fn golden_session_covers_every_rpc() {
             length_incl_rad: -0.00002,
             incl_accuracy_rad: 0.000005,
             slope_distance_m: Some(12.3457),
-            dist_time_ms: 5120,
+            dist_time_ms: 5120.0,
         }
     );
     ts.call(&SetPrismType {
@@ -207,7 +207,7 @@ const TMC_ACCURACY_GUARANTEE: u16 = 1284;
 const TMC_ANGLE_OK: u16 = 1285;
 const TMC_ANGLE_NOT_FULL_CORR: u16 = 1288;
 const TMC_ANGLE_NO_ACC_GUARANTY: u16 = 1289;
-const TMC_DIST_ERROR: u16 = 1292;
+const TMC_DIST_PPM: u16 = 1291;
 const AUT_NO_TARGET: u16 = 8710;
 const GRC_NA: u16 = 27;
 const COM_PROC_UNAVAIL: u16 = 3081;
@@ -261,7 +261,7 @@ fn warnings_carry_values() {
 fn errors_are_named_and_carry_the_exchange() {
     let mut port = ScriptedPort::new([
         expect("%R1Q,2108,1:1000,1\r\n"),
-        reply(&format!("%R1P,0,1:{TMC_DIST_ERROR},0.5,1.5,0\r\n")),
+        reply(&format!("%R1P,0,1:{TMC_DIST_PPM},0.5,1.5,0\r\n")),
         expect("%R1Q,9037,2:0.01,0.01,0\r\n"),
         reply(&format!("%R1P,0,2:{AUT_NO_TARGET}\r\n")),
         expect("%R1Q,18005,3:1\r\n"),
@@ -279,12 +279,12 @@ fn errors_are_named_and_carry_the_exchange() {
         })
         .unwrap_err();
     assert!(
-        matches!(e.kind, GeoComFailure::Instrument(ReturnCode::TmcDistError)),
+        matches!(e.kind, GeoComFailure::Instrument(ReturnCode::TmcDistPpm)),
         "{e}"
     );
     assert_eq!(e.instrument, "TS15 (scripted)");
     assert_eq!(e.request, "%R1Q,2108,1:1000,1");
-    assert_eq!(e.reply, format!("%R1P,0,1:{TMC_DIST_ERROR},0.5,1.5,0"));
+    assert_eq!(e.reply, format!("%R1P,0,1:{TMC_DIST_PPM},0.5,1.5,0"));
     let e = ts
         .call(&FineAdjust {
             search_hz_rad: 0.01,
@@ -351,7 +351,7 @@ fn return_code_classes() {
 fn checksum_golden_vector() {
     assert_eq!(codec::checksum("%R1P,0,11:0"), 22896);
     assert_eq!(
-        codec::encode_reply(0, 11, Some(0), &[], true).unwrap(),
+        codec::encode_reply(0, 11, 0, &[], true).unwrap(),
         "%R1P,0,11,22896:0\r\n"
     );
     let frame = codec::parse_reply("%R1P,0,11,22896:0").unwrap();
@@ -518,7 +518,7 @@ fn value_encodings() {
     let line = codec::encode_reply(
         0,
         0,
-        Some(0),
+        0,
         &[
             Value::Str("a\"b\\c%d~e,f\u{e9}\n".into()),
             Value::Byte(0x2f),
@@ -620,6 +620,9 @@ mod fuzz {
             any::<f64>()
                 .prop_filter("finite", |x| x.is_finite())
                 .prop_map(Value::Double),
+            any::<f64>()
+                .prop_filter("finite", |x| x.is_finite())
+                .prop_map(Value::Decimal),
             any::<u8>().prop_map(Value::Byte),
             proptest::collection::vec(any::<u8>(), 0..20)
                 .prop_map(|bytes| Value::Str(bytes.into_iter().map(char::from).collect())),
@@ -631,6 +634,7 @@ mod fuzz {
             Value::Bool(_) => Value::Bool(fields.bool(index).unwrap()),
             Value::Long(_) => Value::Long(fields.long(index).unwrap()),
             Value::Double(_) => Value::Double(fields.double(index).unwrap()),
+            Value::Decimal(_) => Value::Decimal(fields.double(index).unwrap()),
             Value::Byte(_) => Value::Byte(fields.byte(index).unwrap()),
             Value::Str(_) => Value::Str(fields.string(index).unwrap()),
         }
@@ -660,7 +664,7 @@ mod fuzz {
             tr_id in any::<u16>(),
             with_checksum in any::<bool>(),
         ) {
-            let line = codec::encode_reply(0, i32::from(tr_id), Some(rc), &values, with_checksum).unwrap();
+            let line = codec::encode_reply(0, i32::from(tr_id), rc, &values, with_checksum).unwrap();
             let frame = codec::parse_reply(line.trim_end_matches("\r\n")).unwrap();
             prop_assert_eq!(frame.rc, Some(rc));
             prop_assert_eq!(frame.tr_id, Some(i32::from(tr_id)));

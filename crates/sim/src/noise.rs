@@ -21,6 +21,8 @@ pub enum Stream {
     /// The virtual instruments' reading noise, keyed by table position and instrument
     /// ([`Noise::keyed`]).
     VirtualReadings = 4,
+    /// The virtual total station's injected repeat codes (TMC_BUSY, TMC_DIST_ERROR).
+    StationRepeats = 5,
 }
 
 /// A seeded source of uniform, Gaussian and Poisson deviates.

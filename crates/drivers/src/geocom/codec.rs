@@ -37,8 +37,12 @@ pub enum Value {
     Bool(bool),
     /// Decimal integer (short, long, enum).
     Long(i64),
-    /// Decimal floating point; must be finite.
+    /// Decimal floating point; must be finite. Written as Rust prints it, so integral
+    /// values have no decimal point (`0`, `1.5`).
     Double(f64),
+    /// A double always written with a decimal point (`0.0`, `1.5`), as stations print their
+    /// doubles; the grammar reads both spellings as a double.
+    Decimal(f64),
     /// Two hex digits in single quotes, `'1F'`.
     Byte(u8),
     /// Latin-1 text in double quotes.
@@ -283,16 +287,16 @@ pub fn encode_request(
     ))
 }
 
-/// Encodes a reply line, terminator included. With `rc = None` (only sensible when
-/// `rc_com ≠ 0`) nothing follows the colon.
+/// Encodes a reply line, terminator included. The manual's grammar always has an `RC` after
+/// the colon, also when `rc_com ≠ 0` (then `0`, as GeoComPy writes such replies).
 pub fn encode_reply(
     rc_com: u16,
     tr_id: i32,
-    rc: Option<u16>,
+    rc: u16,
     values: &[Value],
     with_checksum: bool,
 ) -> Result<String, EncodeError> {
-    let mut body = rc.map(|rc| rc.to_string()).unwrap_or_default();
+    let mut body = rc.to_string();
     if !values.is_empty() {
         body.push(',');
         body.push_str(&encode_values(values)?);
@@ -323,7 +327,16 @@ fn encode_values(values: &[Value]) -> Result<String, EncodeError> {
             Value::Bool(b) => out.push(if *b { '1' } else { '0' }),
             Value::Long(n) => out.push_str(&n.to_string()),
             Value::Double(x) if x.is_finite() => out.push_str(&x.to_string()),
-            Value::Double(x) => return Err(EncodeError::NonFinite { index, value: *x }),
+            Value::Decimal(x) if x.is_finite() => {
+                let text = x.to_string();
+                out.push_str(&text);
+                if !text.contains('.') {
+                    out.push_str(".0");
+                }
+            }
+            Value::Double(x) | Value::Decimal(x) => {
+                return Err(EncodeError::NonFinite { index, value: *x });
+            }
             Value::Byte(b) => out.push_str(&format!("'{b:02X}'")),
             Value::Str(s) => {
                 out.push('"');

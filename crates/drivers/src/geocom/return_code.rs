@@ -215,6 +215,40 @@ return_codes! {
     AutNoData = 8722, Error;
 }
 
+impl ReturnCode {
+    /// True for the codes the manual answers with "repeat the measurement": `TMC_BUSY`
+    /// (1293, "TMC is currently busy. Repeat measurement!") and `TMC_DIST_ERROR` (1292,
+    /// "Error in distance measurement, target not found. Repeat sighting and measurement!"),
+    /// both routine while the station tracks a moving prism. The client repeats these itself
+    /// ([`crate::retry::RetryPolicy`]).
+    pub fn asks_repeat(self) -> bool {
+        matches!(self, Self::TmcBusy | Self::TmcDistError)
+    }
+
+    /// True when the same request can succeed later: the repeat codes, a busy or sleeping
+    /// instrument (`GRC_SYSBUSY`, `MOT_BUSY`, `GRC_COM_SRVR_IS_SLEEPING`), and the
+    /// communication failures a disturbed line produces (a garbled or checksum-failed request
+    /// or reply, a receive-buffer overrun, a time-out). Not transient: everything that names a
+    /// missing feature, licence, target or setting, or a hardware fault.
+    pub fn is_transient(self) -> bool {
+        self.asks_repeat()
+            || matches!(
+                self,
+                Self::SystemBusy
+                    | Self::MotBusy
+                    | Self::ComCantDecode
+                    | Self::ComTimedOut
+                    | Self::ComWrongFormat
+                    | Self::ComCantDecodeRequest
+                    | Self::ComTrIdMismatch
+                    | Self::ComOverrun
+                    | Self::ComServerRxChecksum
+                    | Self::ComClientRxChecksum
+                    | Self::ComServerSleeping
+            )
+    }
+}
+
 impl std::fmt::Display for ReturnCode {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{self:?} ({})", self.code())

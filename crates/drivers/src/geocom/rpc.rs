@@ -140,6 +140,26 @@ wire_enum! {
     }
 }
 
+wire_enum! {
+    /// AUT_POSMODE: how precisely a positioning (or face change) ends.
+    PosMode {
+        /// AUT_NORMAL: uses the current compensator value (fast).
+        Normal = 0,
+        /// AUT_PRECISE: measures the inclination at the target (slow, exact).
+        Precise = 1,
+    }
+}
+
+wire_enum! {
+    /// AUT_ATRMODE: whether a positioning ends on the angles or on the prism.
+    AtrMode {
+        /// AUT_POSITION: positions on the given (or mirrored) angles.
+        Position = 0,
+        /// AUT_TARGET: positions onto the prism with ATR (ATR must be on).
+        Target = 1,
+    }
+}
+
 /// GeoCOM or firmware version triple.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SwVersion {
@@ -197,8 +217,9 @@ pub struct FullMeasurement {
     pub incl_accuracy_rad: f64,
     /// Slope distance; `None` when only the angles are valid (warnings 1285, 1288, 1289).
     pub slope_distance_m: Option<f64>,
-    /// The instrument time of the distance measurement.
-    pub dist_time_ms: i64,
+    /// The instrument time of the distance measurement. The manual types it as a double, so
+    /// a station may send `0.0` as well as `0`.
+    pub dist_time_ms: f64,
 }
 
 /// True for the warnings that say the distance in the reply is not valid.
@@ -301,6 +322,21 @@ pub struct FineAdjust {
 unit_rpc!(FineAdjust = 9037, "AUT_FineAdjust", |this| vec![
     Value::Double(this.search_hz_rad),
     Value::Double(this.search_v_rad),
+    Value::Bool(false)
+]);
+
+/// AUT_ChangeFace (9028): turn the telescope to the other face (Hz + π, V mirrored). With
+/// [`AtrMode::Target`] the station ends on the prism again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChangeFace {
+    /// How precisely the turn ends.
+    pub pos_mode: PosMode,
+    /// Whether it ends on the prism (ATR) or on the mirrored angles.
+    pub atr_mode: AtrMode,
+}
+unit_rpc!(ChangeFace = 9028, "AUT_ChangeFace", |this| vec![
+    Value::Long(this.pos_mode.code()),
+    Value::Long(this.atr_mode.code()),
     Value::Bool(false)
 ]);
 
@@ -465,10 +501,18 @@ impl Rpc for GetFullMeas {
             length_incl_rad: values.double(4)?,
             incl_accuracy_rad: values.double(5)?,
             slope_distance_m: (!angles_only(warning)).then_some(slope_distance_m),
-            dist_time_ms: values.long(7)?,
+            dist_time_ms: values.double(7)?,
         })
     }
 }
+
+/// TMC_GetFace (2026): the telescope face the station is in now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GetFace;
+
+query_rpc!(GetFace = 2026, "TMC_GetFace", Face, |values| {
+    Face::from_field(values, 0)
+});
 
 /// AUS_GetUserLockState (18008): whether prism lock is enabled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

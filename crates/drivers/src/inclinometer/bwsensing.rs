@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use super::{Inclinometer, InclinometerError, InclinometerFailure, Tilt, TiltReading};
-use crate::error::DriverError;
+use crate::error::{DriverError, Transient};
 use crate::transport::{Port, Transport, TransportError, hex};
 
 /// First byte of every frame.
@@ -24,7 +24,8 @@ pub const READ_ANGLES: u8 = 0x04;
 /// Bit set in a reply's command byte.
 pub const REPLY_BIT: u8 = 0x80;
 
-/// Why a BWSENSING frame is not valid.
+/// Why a BWSENSING frame is not valid. Every variant is transient: each is what line noise,
+/// a truncated frame or a late reply produces, and the next request is framed afresh.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum FrameError {
     /// The frame does not start with 0x77.
@@ -59,6 +60,12 @@ pub enum FrameError {
     /// The angle data is not 12 bytes of packed BCD with a 0/1 sign nibble.
     #[error("angle data is not packed BCD: {0}")]
     BadBcd(String),
+}
+
+impl Transient for FrameError {
+    fn is_transient(&self) -> bool {
+        true
+    }
 }
 
 /// A decoded frame.

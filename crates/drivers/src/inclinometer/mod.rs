@@ -8,7 +8,7 @@
 pub mod bwsensing;
 pub mod modbus;
 
-use crate::error::DriverError;
+use crate::error::{DriverError, Transient};
 use crate::transport::TransportError;
 
 pub use tscal_core::inclinometer::Tilt;
@@ -52,18 +52,32 @@ pub enum TiltStatus {
 /// Why an inclinometer read failed.
 #[derive(Debug, thiserror::Error)]
 pub enum InclinometerFailure {
-    /// The port failed, closed, or the device did not answer in time.
+    /// The port failed, closed, or the device did not answer in time (transient as the
+    /// [`TransportError`] says).
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// A Modbus reply was wrong (CRC, slave, function, exception, length).
+    /// A Modbus reply was wrong (CRC, slave, function, exception, length; transient as the
+    /// [`crate::modbus::FrameError`] says).
     #[error("Modbus: {0}")]
     Modbus(#[from] crate::modbus::FrameError),
-    /// A BWSENSING reply was wrong (header, checksum, command, BCD digits).
+    /// A BWSENSING reply was wrong (header, checksum, command, BCD digits). Transient.
     #[error("BWSENSING: {0}")]
     Bwsensing(#[from] bwsensing::FrameError),
     /// A register decoded to a non-finite number (a float32 NaN from a failing sensor).
+    /// Not transient: the sensor itself reports garbage.
     #[error("register value is not a finite number")]
     NotFinite,
+}
+
+impl Transient for InclinometerFailure {
+    fn is_transient(&self) -> bool {
+        match self {
+            Self::Transport(e) => e.is_transient(),
+            Self::Modbus(e) => e.is_transient(),
+            Self::Bwsensing(e) => e.is_transient(),
+            Self::NotFinite => false,
+        }
+    }
 }
 
 /// A failed inclinometer exchange, with instrument, request and raw reply.

@@ -13,39 +13,95 @@ use std::time::Duration;
 
 pub use tscal_core::table::TableAngles;
 
-use crate::error::DriverError;
+use crate::error::{DriverError, Transient};
 use crate::transport::TransportError;
 
 /// Why a table command failed.
 #[derive(Debug, thiserror::Error)]
 pub enum TableFailure {
-    /// The port failed, closed, or the controller did not answer in time.
+    /// The port failed, closed, or the controller did not answer in time (transient as the
+    /// [`TransportError`] says).
     #[error(transparent)]
     Transport(#[from] TransportError),
     /// The reply line is not in the controller's protocol (noise, truncation, bad checksum).
+    /// Transient.
     #[error("malformed reply: {0}")]
     Malformed(#[from] zaber::ParseError),
     /// A PI GCS reply is not `<axis>=<value>` lines for the axes asked (wrong axis ids in the
-    /// configuration, or noise).
+    /// configuration, or noise; transient as the [`pi_gcs::ParseError`] says).
     #[error("malformed GCS reply: {0}")]
     MalformedGcs(#[from] pi_gcs::ParseError),
     /// The controller refused the command (`RJ` with its reason, e.g. `BADDATA` for a target
-    /// beyond the travel limits, `BADCOMMAND` for a command this firmware lacks).
+    /// beyond the travel limits, `BADCOMMAND` for a command this firmware lacks). Transient
+    /// only for Zaber's `AGAIN` ("send the command again").
     #[error("command rejected: {0}")]
     Rejected(String),
     /// The axis reports a fault flag (Zaber `F…`: stalled, driver disabled, encoder error);
-    /// the axis has stopped and needs attention.
-    #[error("axis fault flag {0}")]
+    /// the axis has stopped and needs attention. Not transient.
+    #[error("axis fault flag {flag} ({})", zaber::flags::flag_meaning(.0), flag = .0)]
     Fault(String),
     /// The requested angle is not finite or does not fit the controller's position range.
+    /// Not transient.
     #[error("target {angle_rad} rad is outside what the axis can represent")]
     TargetOutOfRange {
         /// The requested angle.
         angle_rad: f64,
     },
-    /// The axes were still moving when the settle timeout ran out.
+    /// The axes were still moving when the settle timeout ran out (a stall, or a timeout too
+    /// short for the move). Not transient.
     #[error("axes still moving after {0:?}")]
     NotSettled(Duration),
+    /// The axis has no reference position (Zaber `WR`) or was not homed (`WH`), so absolute
+    /// positions are about an arbitrary zero and the stage refuses absolute moves; homing was
+    /// not allowed ([`zaber::HomingPolicy::Refuse`]) or did not clear the flag. Not transient.
+    #[error(
+        "axis {axis} of device {device} is not referenced ({flag}: {}); home it, or allow \
+         homing at start-up",
+        zaber::flags::flag_meaning(flag)
+    )]
+    NotReferenced {
+        /// The device.
+        device: u8,
+        /// The axis.
+        axis: u8,
+        /// The flag that says so.
+        flag: String,
+    },
+    /// A configured device did not answer the start-up broadcast: wrong device number, a
+    /// device switched off, or a broken daisy chain. Not transient.
+    #[error("device {device} is not on the chain (devices that answered: {found:?})")]
+    DeviceMissing {
+        /// The configured device.
+        device: u8,
+        /// The devices that answered.
+        found: Vec<u8>,
+    },
+    /// The axis reports no units per turn (`limit.cycle.dist` = 0): it is not a rotary axis.
+    /// Not transient.
+    #[error("axis {axis} of device {device} is not rotary (limit.cycle.dist = 0)")]
+    NotRotary {
+        /// The device.
+        device: u8,
+        /// The axis.
+        axis: u8,
+    },
+}
+
+impl Transient for TableFailure {
+    fn is_transient(&self) -> bool {
+        match self {
+            Self::Transport(e) => e.is_transient(),
+            Self::Malformed(_) => true,
+            Self::MalformedGcs(e) => e.is_transient(),
+            Self::Rejected(reason) => reason == "AGAIN",
+            Self::Fault(_)
+            | Self::TargetOutOfRange { .. }
+            | Self::NotSettled(_)
+            | Self::NotReferenced { .. }
+            | Self::DeviceMissing { .. }
+            | Self::NotRotary { .. } => false,
+        }
+    }
 }
 
 /// How long a table driver waits: per reply, between settle polls, and after settling.

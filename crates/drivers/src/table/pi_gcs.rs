@@ -21,19 +21,26 @@ use super::{RotaryTable, TableAngles, TableError, TableFailure, TableTiming, pol
 use crate::error::DriverError;
 use crate::transport::{Port, Transport, TransportError, printable};
 
+impl crate::error::Transient for ParseError {
+    fn is_transient(&self) -> bool {
+        !matches!(self, Self::WrongAxis { .. })
+    }
+}
+
 /// The GCS error code `STP` leaves behind ("controller was stopped by command").
 pub const ERROR_STOPPED_BY_COMMAND: i64 = 10;
 
 /// Why a GCS reply could not be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ParseError {
-    /// A line is not `<axis>=<value>`.
+    /// A line is not `<axis>=<value>` (noise or a truncated reply). Transient.
     #[error("line {0:?} is not <axis>=<value>")]
     NotAxisValue(String),
-    /// A value is not a number of the expected kind.
+    /// A value is not a number of the expected kind (noise). Transient.
     #[error("{0:?} is not a number")]
     NotANumber(String),
-    /// The reply lists other axes than those asked for.
+    /// The reply lists other axes than those asked for: the configured axis ids are not the
+    /// controller's. Not transient.
     #[error("reply names axis {found:?}, expected {expected:?}")]
     WrongAxis {
         /// The axis asked for.

@@ -6,13 +6,24 @@
 //! (`AUT_NO_TARGET`); while not locked, the telescope keeps pointing where it last was and the
 //! distance RPCs answer `TMC_ANGLE_OK` (angles only). A checksummed request gets a checksummed
 //! reply; a request with a wrong checksum gets `GRC_COM_SRVR_RX_CHECKSUM_ERROR` with TrId 0.
+//! Every reply has the return code the manual's grammar requires after the colon; an unknown
+//! RPC is answered `%R1P,0,<TrId>:3081` (`GRC_COM_PROC_UNAVAIL`).
+//!
+//! [`Ts15Quirks`] make it answer as real stations do: doubles printed with a decimal point,
+//! repeat codes at a chosen rate, a start in face II, and collimation and index errors (see
+//! `tscal_drivers::geocom::faces` for the model they follow).
+
+use core::f64::consts::{PI, TAU};
 
 use tscal_core::station::StationAngles;
 use tscal_drivers::geocom::ReturnCode;
 use tscal_drivers::geocom::codec::{self, ParseError, RequestFrame, Value};
-use tscal_drivers::geocom::rpc::{self, IncMode, LockStatus, MeasurePrg, PrismType, Rpc};
+use tscal_drivers::geocom::rpc::{
+    self, AtrMode, Face, IncMode, LockStatus, MeasurePrg, PosMode, PrismType, Rpc,
+};
 
 use super::{Faults, Protocol, SharedPhysics, lock, take_lines};
+use crate::noise::{Noise, Stream};
 
 /// The identity the virtual station reports.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -35,15 +46,53 @@ impl Default for Ts15Identity {
     }
 }
 
+/// How the virtual station departs from a perfect, freshly set-up one. All off by default
+/// ([`Ts15Quirks::default`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ts15Quirks {
+    /// Print every double with a decimal point (`0.0`, `1234.0`) and send
+    /// `TMC_GetFullMeas`'s DistTime — a double in the manual — as one, as stations do.
+    pub decimals: bool,
+    /// Probability that a measuring RPC (`TMC_GetAngle1/5`, `TMC_GetSimpleMea`,
+    /// `TMC_GetFullMeas`) is answered with a "repeat the measurement" code instead:
+    /// `TMC_BUSY` (1293), or on the distance RPCs half the time `TMC_DIST_ERROR` (1292).
+    pub repeat_rate: f64,
+    /// Seed of the repeat draws (the same seed answers the same requests alike).
+    pub seed: u64,
+    /// The face the telescope is in at power-up.
+    pub start_face: Face,
+    /// Collimation error c, rad: face I reads Hz + c / sin V, face II Hz + π − c / sin V.
+    pub collimation_rad: f64,
+    /// Vertical index error i, rad: face I reads V + i, face II 2π − V + i.
+    pub index_rad: f64,
+}
+
+impl Default for Ts15Quirks {
+    fn default() -> Self {
+        Self {
+            decimals: false,
+            repeat_rate: 0.0,
+            seed: 0,
+            start_face: Face::One,
+            collimation_rad: 0.0,
+            index_rad: 0.0,
+        }
+    }
+}
+
 /// The virtual station's state.
 #[derive(Debug, Clone)]
 pub struct Ts15 {
     identity: Ts15Identity,
+    quirks: Ts15Quirks,
+    face: Face,
+    repeats: Noise,
     atr_on: bool,
     lock_enabled: bool,
     fine_adjusted: bool,
     lock: LockStatus,
-    /// Where the telescope points (the last reading taken while on the prism).
+    /// Where the telescope points (the last reading taken while on the prism), as the true
+    /// face I direction; [`Ts15::circle_reading`] turns it into what the circles read.
     pointing: StationAngles,
     /// The last distance, `None` until one was measured.
     distance_m: Option<f64>,
@@ -53,10 +102,20 @@ pub struct Ts15 {
 type Answer = (ReturnCode, Vec<Value>);
 
 impl Ts15 {
-    /// A station with `identity`, ATR and lock off, pointing at Hz = 0, V = 90°.
+    /// A perfect station with `identity`, ATR and lock off, in face I, pointing at Hz = 0,
+    /// V = 90°.
     pub fn new(identity: Ts15Identity) -> Self {
+        Self::with_quirks(identity, Ts15Quirks::default())
+    }
+
+    /// A station with `identity` and `quirks`, ATR and lock off, in `quirks.start_face`,
+    /// pointing at Hz = 0, V = 90° (true direction).
+    pub fn with_quirks(identity: Ts15Identity, quirks: Ts15Quirks) -> Self {
         Self {
             identity,
+            quirks,
+            face: quirks.start_face,
+            repeats: Noise::new(quirks.seed, Stream::StationRepeats),
             atr_on: false,
             lock_enabled: false,
             fine_adjusted: false,
@@ -92,11 +151,45 @@ impl Ts15 {
         self.fine_adjusted = false;
     }
 
+    /// What the circles read for the current pointing in the current face, with the
+    /// collimation and index errors.
+    fn circle_reading(&self) -> StationAngles {
+        let StationAngles { hz, v } = self.pointing;
+        let sin_v = v.sin();
+        // At the zenith the collimation term is undefined; no bench sights there.
+        let c = if sin_v.abs() > 1e-6 {
+            self.quirks.collimation_rad / sin_v
+        } else {
+            0.0
+        };
+        let i = self.quirks.index_rad;
+        match self.face {
+            Face::One => StationAngles {
+                hz: (hz + c).rem_euclid(TAU),
+                v: v + i,
+            },
+            Face::Two => StationAngles {
+                hz: (hz + PI - c).rem_euclid(TAU),
+                v: TAU - v + i,
+            },
+        }
+    }
+
     fn angles(&self) -> [Value; 2] {
-        [
-            Value::Double(self.pointing.hz),
-            Value::Double(self.pointing.v),
-        ]
+        let reading = self.circle_reading();
+        [Value::Double(reading.hz), Value::Double(reading.v)]
+    }
+
+    /// A repeat code instead of a measurement, at the configured rate.
+    fn repeat_code(&mut self, distance: bool) -> Result<(), ReturnCode> {
+        if self.quirks.repeat_rate <= 0.0 || self.repeats.uniform() >= self.quirks.repeat_rate {
+            return Ok(());
+        }
+        if distance && self.repeats.uniform() < 0.5 {
+            Err(ReturnCode::TmcDistError)
+        } else {
+            Err(ReturnCode::TmcBusy)
+        }
     }
 
     /// Answers one parsed request.
@@ -119,14 +212,16 @@ impl Ts15 {
             }
             rpc::GetAngle5::NUMBER => {
                 inc_mode(0)?;
+                self.repeat_code(false)?;
                 self.track(physics);
                 ok(self.angles().to_vec())
             }
             rpc::GetAngle1::NUMBER => {
                 inc_mode(0)?;
+                self.repeat_code(false)?;
                 self.track(physics);
                 let [hz, v] = self.angles();
-                let face = i64::from(self.pointing.v > core::f64::consts::PI);
+                let face = self.face.code();
                 let mut values = vec![hz, v, Value::Double(2.4e-6), Value::Long(0)];
                 values.extend([
                     Value::Double(0.0),
@@ -139,6 +234,7 @@ impl Ts15 {
             rpc::GetSimpleMea::NUMBER | rpc::GetFullMeas::NUMBER => {
                 params.long(0).map_err(|_| ReturnCode::InvalidParameter)?;
                 inc_mode(1)?;
+                self.repeat_code(true)?;
                 let on_prism = self.track(physics);
                 let code = if on_prism {
                     ReturnCode::Ok
@@ -161,7 +257,8 @@ impl Ts15 {
                         Value::Double(0.0),
                         Value::Double(0.0),
                     ];
-                    values.extend([Value::Double(2.4e-6), distance, Value::Long(0)]);
+                    // DistTime is a double in the manual.
+                    values.extend([Value::Double(2.4e-6), distance, Value::Double(0.0)]);
                     values
                 };
                 Ok((code, values))
@@ -220,6 +317,23 @@ impl Ts15 {
                 self.lock = LockStatus::LockedIn;
                 ok(vec![])
             }
+            rpc::GetFace::NUMBER => ok(vec![Value::Long(self.face.code())]),
+            rpc::ChangeFace::NUMBER => {
+                PosMode::from_field(params, 0).map_err(|_| ReturnCode::InvalidParameter)?;
+                let atr_mode =
+                    AtrMode::from_field(params, 1).map_err(|_| ReturnCode::InvalidParameter)?;
+                flag(2)?;
+                if atr_mode == AtrMode::Target && !self.atr_on {
+                    return Err(ReturnCode::AutNotEnabled);
+                }
+                // The telescope turns about both axes onto the same sight; a lock survives
+                // (ATR re-acquires the prism at the end of the turn).
+                self.face = match self.face {
+                    Face::One => Face::Two,
+                    Face::Two => Face::One,
+                };
+                ok(vec![])
+            }
             rpc::ReadLockStatus::NUMBER => {
                 self.track(physics);
                 ok(vec![Value::Long(self.lock.code())])
@@ -235,30 +349,36 @@ impl Ts15 {
         }
         let request = match codec::parse_request(line) {
             Ok(request) => request,
+            // A communication failure: RC_COM says it, the RC after the colon is 0.
             Err(ParseError::ChecksumMismatch { .. }) => {
-                return encode(ReturnCode::ComServerRxChecksum.code(), 0, None, false);
+                return encode_values(ReturnCode::ComServerRxChecksum.code(), 0, 0, &[], false);
             }
-            Err(_) => return encode(ReturnCode::ComCantDecodeRequest.code(), 0, None, false),
+            Err(_) => {
+                return encode_values(ReturnCode::ComCantDecodeRequest.code(), 0, 0, &[], false);
+            }
         };
         let tr_id = i32::from(request.tr_id.unwrap_or(0));
         match self.answer(&request, physics) {
             Ok((code, values)) => {
+                let values = if self.quirks.decimals {
+                    values.into_iter().map(with_decimal_point).collect()
+                } else {
+                    values
+                };
                 encode_values(0, tr_id, code.code(), &values, request.has_checksum)
             }
-            // An unknown RPC fails at the communication layer, without an RC.
-            Err(ReturnCode::ComProcUnavailable) => encode(
-                ReturnCode::ComProcUnavailable.code(),
-                tr_id,
-                None,
-                request.has_checksum,
-            ),
+            // Also an unknown RPC (GRC_COM_PROC_UNAVAIL): `%R1P,0,<TrId>:3081`.
             Err(code) => encode_values(0, tr_id, code.code(), &[], request.has_checksum),
         }
     }
 }
 
-fn encode(rc_com: u16, tr_id: i32, rc: Option<u16>, checksum: bool) -> Option<String> {
-    codec::encode_reply(rc_com, tr_id, rc, &[], checksum).ok()
+/// A double as a station prints it, always with a decimal point.
+fn with_decimal_point(value: Value) -> Value {
+    match value {
+        Value::Double(x) => Value::Decimal(x),
+        other => other,
+    }
 }
 
 fn encode_values(
@@ -270,12 +390,12 @@ fn encode_values(
 ) -> Option<String> {
     // Values come from the physics; a non-finite one would be a physics bug, answered as an
     // instrument error rather than a crash.
-    codec::encode_reply(rc_com, tr_id, Some(rc), values, checksum)
+    codec::encode_reply(rc_com, tr_id, rc, values, checksum)
         .or_else(|_| {
             codec::encode_reply(
                 rc_com,
                 tr_id,
-                Some(ReturnCode::InvalidResult.code()),
+                ReturnCode::InvalidResult.code(),
                 &[],
                 checksum,
             )
