@@ -3,11 +3,13 @@
 //! fault switched on once: the driver either recovers or fails with the expected typed error,
 //! and works again once the fault is gone (except after the device vanished).
 
+mod pty;
+
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Debug;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use pty::{TIMEOUT, lock_on, physics};
 use tscal_core::table::TableAngles;
 use tscal_drivers::error::DriverError;
 use tscal_drivers::geocom::rpc::*;
@@ -24,19 +26,7 @@ use tscal_drivers::transport::{Transport, TransportError};
 use tscal_sim::instruments::inclinometer::VirtualInclinometer;
 use tscal_sim::instruments::table::{VirtualTable, VirtualTableConfig};
 use tscal_sim::instruments::ts15::{Ts15, Ts15Identity};
-use tscal_sim::instruments::{
-    BenchPhysics, Faults, SharedPhysics, SimplePhysics, VirtualInstrument,
-};
-
-/// Reply timeout of every driver here: generous, because the machine running the tests may be
-/// loaded and a healthy reply must never time out.
-const TIMEOUT: Duration = Duration::from_millis(800);
-
-fn physics() -> (Arc<Mutex<SimplePhysics>>, SharedPhysics) {
-    let simple = Arc::new(Mutex::new(SimplePhysics::paper_like()));
-    let shared: SharedPhysics = simple.clone();
-    (simple, shared)
-}
+use tscal_sim::instruments::{BenchPhysics, Faults, SharedPhysics, VirtualInstrument};
 
 /// How a driver's failures look, for the fault drill.
 struct Expectations<K> {
@@ -108,17 +98,6 @@ fn ts15(
     config.drain_quiet = Duration::from_millis(50);
     let client = GeoComClient::new(Transport::new(device.take_port().unwrap()), config);
     (device, client)
-}
-
-fn lock_on(ts: &mut GeoComClient<serialport::TTYPort>) {
-    ts.call(&SetUserAtrState { on: true }).unwrap();
-    ts.call(&SetUserLockState { on: true }).unwrap();
-    ts.call(&FineAdjust {
-        search_hz_rad: 0.02,
-        search_v_rad: 0.02,
-    })
-    .unwrap();
-    ts.call(&LockIn).unwrap();
 }
 
 #[test]
