@@ -10,9 +10,13 @@
 //! | attitude sensor | [`sensor_link::SensorLink`] | `tscal_core::link` COBS frames |
 //!
 //! Every failure is a [`error::DriverError`] naming the instrument, the request and the raw
-//! reply, with a per-driver `kind`. Ports: anything implementing [`transport::Port`] — a
-//! `serialport` port (open it with `serialport::new(path, baud).open()`), or the in-memory
+//! reply, with a per-driver `kind` that says whether retrying can help
+//! ([`error::Transient`]). Ports: anything implementing [`transport::Port`] — a `serialport`
+//! port (open it with [`serial::SerialSettings::open`], which carries each protocol's
+//! documented baud rate, data bits, parity and stop bits), or the in-memory
 //! [`transport::duplex`] for tests; `tscal-sim`'s virtual instruments serve pty pairs.
+//! Retries, faults, time-outs and recoveries are `tracing` events; no subscriber is installed
+//! here.
 //! Angles are radians and distances metres at every API; configuration files name their units
 //! (`timeout_ms`, `range_rad`, `deg_per_unit`).
 #![warn(missing_docs)]
@@ -24,5 +28,6 @@ pub mod inclinometer;
 pub mod modbus;
 pub mod retry;
 pub mod sensor_link;
+pub mod serial;
 pub mod table;
 pub mod transport;

@@ -20,6 +20,7 @@ use tscal_drivers::inclinometer::modbus::{
 };
 use tscal_drivers::inclinometer::{Inclinometer, InclinometerFailure, TiltStatus};
 use tscal_drivers::modbus::ReadFunction;
+use tscal_drivers::serial::SerialSettings;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
 use tscal_drivers::table::{RotaryTable, TableFailure, TableTiming};
 use tscal_drivers::transport::{Transport, TransportError};
@@ -96,7 +97,15 @@ fn ts15(
     config.checksum = checksum;
     config.timeout = TIMEOUT;
     config.drain_quiet = Duration::from_millis(50);
-    let client = GeoComClient::new(Transport::new(device.take_port().unwrap()), config);
+    let client = GeoComClient::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::geocom())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    );
     (device, client)
 }
 
@@ -286,7 +295,15 @@ fn table(
     };
     let mut device =
         VirtualInstrument::spawn("table", VirtualTable::new(virtual_config), physics).unwrap();
-    let driver = ZaberTable::new(Transport::new(device.take_port().unwrap()), config);
+    let driver = ZaberTable::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::zaber_ascii())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    );
     (device, driver)
 }
 
@@ -388,8 +405,16 @@ fn modbus_inclinometer(
         timeout: TIMEOUT,
         map: register_map(),
     };
-    let driver =
-        ModbusInclinometer::new(Transport::new(device.take_port().unwrap()), config).unwrap();
+    let driver = ModbusInclinometer::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::modbus_rtu())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    )
+    .unwrap();
     (device, driver)
 }
 
@@ -443,7 +468,15 @@ fn bwsensing_inclinometer_fault_drill() {
         timeout: TIMEOUT,
         range_rad: 15f64.to_radians(),
     };
-    let mut incl = BwInclinometer::new(Transport::new(device.take_port().unwrap()), config);
+    let mut incl = BwInclinometer::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::bwsensing())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    );
     simple.lock().unwrap().move_table(&TableAngles {
         alpha: 0.0,
         beta: -0.02,
@@ -475,7 +508,15 @@ mod sensor {
         let mut device = VirtualInstrument::spawn("sensor", sensor, physics).unwrap();
         let mut config = SensorLinkConfig::new("virtual sensor");
         config.timeout = TIMEOUT;
-        let link = SensorLink::new(Transport::new(device.take_port().unwrap()), config);
+        let link = SensorLink::new(
+            Transport::new(
+                device
+                    .take_port_with(&SerialSettings::sensor_link())
+                    .unwrap()
+                    .unwrap(),
+            ),
+            config,
+        );
         (device, link)
     }
 

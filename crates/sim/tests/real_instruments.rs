@@ -16,6 +16,7 @@ use tscal_core::table::TableAngles;
 use tscal_drivers::geocom::rpc::*;
 use tscal_drivers::geocom::{GeoComClient, GeoComConfig};
 use tscal_drivers::retry::RetryPolicy;
+use tscal_drivers::serial::SerialSettings;
 use tscal_drivers::table::zaber::{
     HomingPolicy, ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable,
 };
@@ -52,7 +53,15 @@ fn ts15(
         initial_delay: Duration::ZERO,
         max_delay: Duration::ZERO,
     };
-    let client = GeoComClient::new(Transport::new(device.take_port().unwrap()), config);
+    let client = GeoComClient::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::geocom())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    );
     (device, client)
 }
 
@@ -337,7 +346,12 @@ fn the_driver_homes_a_stage_of_another_resolution_and_moves_it() {
     let mut device = VirtualInstrument::spawn("table", virtual_table(stage), shared).unwrap();
     // The configuration still names the factory scale: the device's is used.
     let mut table = ZaberTable::new(
-        Transport::new(device.take_port().unwrap()),
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::zaber_ascii())
+                .unwrap()
+                .unwrap(),
+        ),
         table_config(STAGE_UNITS_PER_RAD),
     );
     let info = table.connect().unwrap();
@@ -375,7 +389,12 @@ fn the_driver_refuses_an_unreferenced_stage_when_told_not_to_home() {
     let mut device =
         VirtualInstrument::spawn("table", virtual_table(VirtualStage::default()), shared).unwrap();
     let mut table = ZaberTable::new(
-        Transport::new(device.take_port().unwrap()),
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::zaber_ascii())
+                .unwrap()
+                .unwrap(),
+        ),
         table_config(STAGE_UNITS_PER_RAD),
     )
     .with_homing(HomingPolicy::Refuse);

@@ -140,9 +140,11 @@ pub const MAX_TR_ID: u16 = 32767;
 ///
 /// ```no_run
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// use std::time::Duration;
 /// use tscal_drivers::geocom::{GeoComClient, GeoComConfig, rpc::{GetAngle5, IncMode}};
+/// use tscal_drivers::serial::SerialSettings;
 /// use tscal_drivers::transport::Transport;
-/// let port = serialport::new("/dev/ttyUSB0", 19200).open()?;
+/// let port = SerialSettings::geocom().open("/dev/ttyUSB0", Duration::from_secs(15))?;
 /// let mut ts = GeoComClient::new(Transport::new(port), GeoComConfig::new("TS15"));
 /// ts.wake()?;
 /// let angles = ts.call(&GetAngle5 { inc_mode: IncMode::Auto })?.value;

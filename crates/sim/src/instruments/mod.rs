@@ -32,6 +32,8 @@ use std::time::Duration;
 
 #[cfg(unix)]
 use serialport::{SerialPort, TTYPort};
+#[cfg(unix)]
+use tscal_drivers::serial::SerialSettings;
 
 pub use faults::Faults;
 pub use physics::{BenchPhysics, SharedPhysics, SimplePhysics, StationView};
@@ -123,6 +125,17 @@ impl VirtualInstrument {
     /// The host end of the port (what a driver opens), once.
     pub fn take_port(&mut self) -> Option<TTYPort> {
         self.host_end.take()
+    }
+
+    /// The host end of the port set up with `settings`, once: the settings are passed through
+    /// to the pseudo-terminal as to a real port, which accepts them but cannot enforce parity
+    /// (see `tscal_drivers::serial`).
+    pub fn take_port_with(
+        &mut self,
+        settings: &SerialSettings,
+    ) -> Option<Result<TTYPort, serialport::Error>> {
+        let mut port = self.host_end.take()?;
+        Some(settings.apply(&mut port).map(|()| port))
     }
 
     /// The fault switches, shared with the device thread.
