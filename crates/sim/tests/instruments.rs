@@ -91,22 +91,10 @@ fn ts15(
     physics: SharedPhysics,
     checksum: bool,
 ) -> (VirtualInstrument, GeoComClient<serialport::TTYPort>) {
-    let mut device =
-        VirtualInstrument::spawn("TS15", Ts15::new(Ts15Identity::default()), physics).unwrap();
     let mut config = GeoComConfig::new("virtual TS15");
     config.checksum = checksum;
-    config.timeout = TIMEOUT;
     config.drain_quiet = Duration::from_millis(50);
-    let client = GeoComClient::new(
-        Transport::new(
-            device
-                .take_port_with(&SerialSettings::geocom())
-                .unwrap()
-                .unwrap(),
-        ),
-        config,
-    );
-    (device, client)
+    pty::ts15(physics, Ts15::new(Ts15Identity::default()), config)
 }
 
 #[test]

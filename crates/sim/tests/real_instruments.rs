@@ -43,26 +43,18 @@ fn ts15(
     physics: SharedPhysics,
     quirks: Ts15Quirks,
 ) -> (VirtualInstrument, GeoComClient<serialport::TTYPort>) {
-    let station = Ts15::with_quirks(Ts15Identity::default(), quirks);
-    let mut device = VirtualInstrument::spawn("TS15", station, physics).unwrap();
     let mut config = GeoComConfig::new("virtual TS15");
-    config.timeout = TIMEOUT;
     config.drain_quiet = Duration::from_millis(20);
     config.repeat = RetryPolicy {
         retries: 20,
         initial_delay: Duration::ZERO,
         max_delay: Duration::ZERO,
     };
-    let client = GeoComClient::new(
-        Transport::new(
-            device
-                .take_port_with(&SerialSettings::geocom())
-                .unwrap()
-                .unwrap(),
-        ),
+    pty::ts15(
+        physics,
+        Ts15::with_quirks(Ts15Identity::default(), quirks),
         config,
-    );
-    (device, client)
+    )
 }
 
 /// Regression: an unknown RPC was answered `%R1P,3081,5:` with nothing after the colon, which

@@ -4,9 +4,12 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use tscal_drivers::geocom::GeoComClient;
 use tscal_drivers::geocom::rpc::{FineAdjust, LockIn, SetUserAtrState, SetUserLockState};
-use tscal_sim::instruments::{SharedPhysics, SimplePhysics};
+use tscal_drivers::geocom::{GeoComClient, GeoComConfig};
+use tscal_drivers::serial::SerialSettings;
+use tscal_drivers::transport::Transport;
+use tscal_sim::instruments::ts15::Ts15;
+use tscal_sim::instruments::{SharedPhysics, SimplePhysics, VirtualInstrument};
 
 /// Reply timeout of every driver here: generous, because the machine running the tests may be
 /// loaded and a healthy reply must never time out.
@@ -29,4 +32,20 @@ pub fn lock_on(ts: &mut GeoComClient<serialport::TTYPort>) {
     })
     .unwrap();
     ts.call(&LockIn).unwrap();
+}
+
+/// `station` on a pty pair, and a client with `config` (its timeout set to [`TIMEOUT`]) on the
+/// host end, opened with GeoCOM's serial settings.
+pub fn ts15(
+    physics: SharedPhysics,
+    station: Ts15,
+    mut config: GeoComConfig,
+) -> (VirtualInstrument, GeoComClient<serialport::TTYPort>) {
+    let mut device = VirtualInstrument::spawn("TS15", station, physics).unwrap();
+    config.timeout = TIMEOUT;
+    let port = device
+        .take_port_with(&SerialSettings::geocom())
+        .unwrap()
+        .unwrap();
+    (device, GeoComClient::new(Transport::new(port), config))
 }
