@@ -42,6 +42,30 @@ impl<K: Transient> DriverError<K> {
     }
 }
 
+impl<K: Transient + fmt::Display> DriverError<K> {
+    /// Emits the failure as a `tracing` event — a warning when it is transient (a time-out, a
+    /// corrupted frame: the caller may retry), an error otherwise — and returns it. Drivers
+    /// whose failures have no more specific event call it where the failure leaves them.
+    pub(crate) fn logged(self) -> Self {
+        if self.is_transient() {
+            tracing::warn!(
+                instrument = %self.instrument,
+                request = %self.request,
+                reply = %self.reply,
+                "{}", self.kind,
+            );
+        } else {
+            tracing::error!(
+                instrument = %self.instrument,
+                request = %self.request,
+                reply = %self.reply,
+                "{}", self.kind,
+            );
+        }
+        self
+    }
+}
+
 impl<K: fmt::Display> fmt::Display for DriverError<K> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(

@@ -247,11 +247,14 @@ impl<P: Port> SensorLink<P> {
             if let Some(frame) = self.queue.pop_front() {
                 return Ok(frame);
             }
-            self.fill(deadline).map_err(|e| DriverError {
-                instrument: self.config.instrument.clone(),
-                request: "read frame".into(),
-                reply: hex(&self.last_bytes),
-                kind: e.into(),
+            self.fill(deadline).map_err(|e| {
+                DriverError {
+                    instrument: self.config.instrument.clone(),
+                    request: "read frame".into(),
+                    reply: hex(&self.last_bytes),
+                    kind: e.into(),
+                }
+                .logged()
             })?;
         }
     }
@@ -262,7 +265,16 @@ impl<P: Port> SensorLink<P> {
             .transport
             .read_some(deadline.saturating_duration_since(Instant::now()))?;
         self.last_bytes = bytes.iter().rev().take(64).rev().copied().collect();
-        let frames: Vec<SensorFrame> = self.decoder.feed(&bytes).filter_map(Result::ok).collect();
+        let instrument = &self.config.instrument;
+        let frames: Vec<SensorFrame> = self
+            .decoder
+            .feed(&bytes)
+            .filter_map(|frame| {
+                frame
+                    .map_err(|e| tracing::debug!(%instrument, error = ?e, "rejected a frame"))
+                    .ok()
+            })
+            .collect();
         for frame in frames {
             self.count_seq(frame.seq);
             self.enqueue(frame);
@@ -275,9 +287,12 @@ impl<P: Port> SensorLink<P> {
             let expected = last.wrapping_add(1);
             if seq == 0 && last != u32::MAX {
                 self.stats.sensor_restarts += 1;
+                tracing::warn!(instrument = %self.config.instrument, last, "the sensor restarted");
             } else if seq != expected {
                 self.stats.seq_gaps += 1;
-                self.stats.lost_frames += u64::from(seq.wrapping_sub(expected));
+                let lost = seq.wrapping_sub(expected);
+                self.stats.lost_frames += u64::from(lost);
+                tracing::warn!(instrument = %self.config.instrument, lost, "frames lost");
             }
         }
         self.last_sensor_seq = Some(seq);
@@ -309,5 +324,6 @@ impl<P: Port> SensorLink<P> {
             reply: hex(&self.last_bytes),
             kind,
         }
+        .logged()
     }
 }

@@ -58,6 +58,39 @@ fn client(port: &mut ScriptedPort, retries: u32) -> (GeoComClient<&mut ScriptedP
     (ts, sleeper)
 }
 
+/// A `tracing` subscriber that keeps every event's level and message.
+#[derive(Debug, Clone, Default)]
+struct Events(Arc<Mutex<Vec<(tracing::Level, String)>>>);
+
+impl tracing::Subscriber for Events {
+    fn enabled(&self, _: &tracing::Metadata<'_>) -> bool {
+        true
+    }
+    fn new_span(&self, _: &tracing::span::Attributes<'_>) -> tracing::span::Id {
+        tracing::span::Id::from_u64(1)
+    }
+    fn record(&self, _: &tracing::span::Id, _: &tracing::span::Record<'_>) {}
+    fn record_follows_from(&self, _: &tracing::span::Id, _: &tracing::span::Id) {}
+    fn event(&self, event: &tracing::Event<'_>) {
+        struct Message(String);
+        impl tracing::field::Visit for Message {
+            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+                if field.name() == "message" {
+                    self.0 = format!("{value:?}");
+                }
+            }
+        }
+        let mut message = Message(String::new());
+        event.record(&mut message);
+        self.0
+            .lock()
+            .unwrap()
+            .push((*event.metadata().level(), message.0));
+    }
+    fn enter(&self, _: &tracing::span::Id) {}
+    fn exit(&self, _: &tracing::span::Id) {}
+}
+
 #[test]
 fn the_new_rpcs_have_the_manuals_numbers() {
     assert_eq!(GetFace::NUMBER, TMC_GETFACE);
@@ -108,6 +141,42 @@ fn tmc_busy_is_repeated_after_a_backoff() {
     assert_eq!(sleeper.delays_ms(), [10, 20]);
     assert_eq!(ts.stats().repeats, 2);
     drop(ts);
+    port.finish();
+}
+
+/// Every repeat is a warning and the recovery an info event.
+#[test]
+fn repeats_and_the_recovery_are_logged() {
+    let mut port = ScriptedPort::new([
+        expect(&format!("%R1Q,{TMC_GETANGLE5},1:1\r\n")),
+        reply(&format!("%R1P,0,1:{TMC_BUSY}\r\n")),
+        expect(&format!("%R1Q,{TMC_GETANGLE5},2:1\r\n")),
+        reply("%R1P,0,2:0,0.25,1.5\r\n"),
+    ]);
+    let events = Events::default();
+    tracing::subscriber::with_default(events.clone(), || {
+        let (mut ts, _) = client(&mut port, 5);
+        ts.call(&GetAngle5 {
+            inc_mode: IncMode::Auto,
+        })
+        .unwrap();
+    });
+    let events = events.0.lock().unwrap().clone();
+    let of = |level| {
+        events
+            .iter()
+            .filter(|(l, _)| *l == level)
+            .map(|(_, m)| m.as_str())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        of(tracing::Level::WARN),
+        ["the station asks to repeat the measurement; repeating"]
+    );
+    assert_eq!(
+        of(tracing::Level::INFO),
+        ["the measurement succeeded after repeating"]
+    );
     port.finish();
 }
 

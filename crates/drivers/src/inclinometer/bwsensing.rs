@@ -223,6 +223,13 @@ impl<P: Port> BwInclinometer<P> {
 
 impl<P: Port> Inclinometer for BwInclinometer<P> {
     fn read_tilt(&mut self) -> Result<TiltReading, InclinometerError> {
+        self.read_angles().map_err(DriverError::logged)
+    }
+}
+
+impl<P: Port> BwInclinometer<P> {
+    /// One reading: the read-angles exchange, decoded and classified.
+    fn read_angles(&mut self) -> Result<TiltReading, InclinometerError> {
         let request = Frame {
             address: self.config.address,
             command: READ_ANGLES,

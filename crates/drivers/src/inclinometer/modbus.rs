@@ -176,6 +176,13 @@ impl<P: Port> ModbusInclinometer<P> {
 
 impl<P: Port> Inclinometer for ModbusInclinometer<P> {
     fn read_tilt(&mut self) -> Result<TiltReading, InclinometerError> {
+        self.read_registers().map_err(DriverError::logged)
+    }
+}
+
+impl<P: Port> ModbusInclinometer<P> {
+    /// One reading: the register block, decoded and classified.
+    fn read_registers(&mut self) -> Result<TiltReading, InclinometerError> {
         let fail = |request: String, reply: String, kind| DriverError {
             instrument: self.config.instrument.clone(),
             request,

@@ -155,6 +155,7 @@ impl<P: Port> PiGcsTable<P> {
             reply: reply.to_owned(),
             kind,
         }
+        .logged()
     }
 
     /// Sends `line` and reads the reply's lines (up to the first not ending in a space).

@@ -432,6 +432,7 @@ impl<P: Port> ZaberTable<P> {
         Ok(self.connect()?.each_ref().map(|info| info.units_per_rad))
     }
 
+    /// The failure of `request`, logged ([`DriverError::logged`]).
     fn error(&self, request: &str, reply: &str, kind: TableFailure) -> TableError {
         DriverError {
             instrument: self.config.instrument.clone(),
@@ -439,6 +440,7 @@ impl<P: Port> ZaberTable<P> {
             reply: reply.to_owned(),
             kind,
         }
+        .logged()
     }
 
     /// Sends `command` with a fresh message id to `device`/`axis` (0 = all) and returns the
@@ -515,12 +517,6 @@ impl<P: Port> ZaberTable<P> {
         match self.receive(&request, (axis.device, axis.axis, id), timeout)? {
             Some((raw, reply)) => self.check(&request, &raw, reply),
             None => {
-                tracing::warn!(
-                    instrument = %self.config.instrument,
-                    %request,
-                    waited_ms = timeout.as_millis() as u64,
-                    "no reply in time",
-                );
                 let timed_out = TransportError::TimedOut {
                     waited: timeout,
                     partial: Vec::new(),
