@@ -406,3 +406,88 @@ fn the_driver_refuses_an_unreferenced_stage_when_told_not_to_home() {
         "{e}"
     );
 }
+
+/// One position after another on a rig with every quirk at once — decimals, repeat codes at
+/// 5 %, face II at power-up, 10″ collimation and index errors, an unreferenced table at 128
+/// microsteps a step, an 8E1 inclinometer — through the drivers: the station is turned to face
+/// I, the table homed and scaled by the device, and the two-face mean of every sight is the
+/// truth while face I alone is off by the errors.
+#[test]
+fn a_rig_with_every_quirk_measures_the_truth() {
+    use tscal_drivers::inclinometer::Inclinometer;
+    use tscal_drivers::inclinometer::modbus::ModbusInclinometer;
+    use tscal_sim::instruments::rig::{RigConfig, VirtualRig};
+
+    let (simple, shared) = physics();
+    let config = RigConfig::with_every_quirk(11);
+    let mut rig = VirtualRig::spawn(&config, &shared).unwrap();
+    let mut geocom = GeoComConfig::new("rig TS15");
+    geocom.drain_quiet = Duration::from_millis(20);
+    geocom.repeat = RetryPolicy {
+        retries: 20,
+        initial_delay: Duration::ZERO,
+        max_delay: Duration::ZERO,
+    };
+    geocom.timeout = TIMEOUT;
+    let port = |device: &mut VirtualInstrument, settings: &SerialSettings| {
+        Transport::new(device.take_port_with(settings).unwrap().unwrap())
+    };
+    let mut ts = GeoComClient::new(port(&mut rig.ts15, &SerialSettings::geocom()), geocom);
+    let mut table = ZaberTable::new(
+        port(&mut rig.table, &SerialSettings::zaber_ascii()),
+        config.zaber_config(TIMEOUT),
+    );
+    let mut incl = ModbusInclinometer::new(
+        port(&mut rig.inclinometer, &config.inclinometer_serial),
+        config.inclinometer_config(TIMEOUT),
+    )
+    .unwrap();
+
+    ts.wake().unwrap();
+    lock_on(&mut ts);
+    assert!(
+        ts.ensure_face(Face::One, true).unwrap(),
+        "started in face II"
+    );
+    let info = table.connect().unwrap();
+    assert!(info.iter().all(|axis| axis.homed && axis.resolution == 128));
+    let measure = GetFullMeas {
+        wait_ms: 1000,
+        inc_mode: IncMode::Auto,
+    };
+    let per_unit = 1.0 / (2.0 * tscal_sim::instruments::rig::STAGE_UNITS_PER_RAD);
+    for k in 0..12 {
+        let target = TableAngles {
+            alpha: 0.002 * f64::from(k),
+            beta: -0.001 * f64::from(k),
+            gamma: 0.0005 * f64::from(k),
+        };
+        table.move_to(target).unwrap();
+        let settled = table.wait_settled(Duration::from_secs(2)).unwrap();
+        assert!(
+            (settled.alpha - target.alpha).abs() <= per_unit,
+            "{settled:?}"
+        );
+        let truth = simple.lock().unwrap().station_reading().unwrap();
+        let two = ts.measure_two_faces(&measure, true).unwrap();
+        assert!(
+            (two.mean.hz - truth.angles.hz).abs() < 1e-12,
+            "{:?}",
+            two.mean
+        );
+        assert!(
+            (two.mean.v - truth.angles.v).abs() < 1e-12,
+            "{:?}",
+            two.mean
+        );
+        assert_eq!(two.slope_distance_m, Some(truth.slope_distance_m));
+        let face_one_error = two.face_one.angles.v - truth.angles.v;
+        assert!(
+            (face_one_error - TEN_ARCSEC).abs() < 1e-12,
+            "{face_one_error}"
+        );
+        assert!(two.face_one.dist_time_ms.abs() < f64::EPSILON);
+        incl.read_tilt().unwrap();
+    }
+    assert!(ts.stats().repeats > 0, "{:?}", ts.stats());
+}
