@@ -585,6 +585,20 @@ fn a_broadcast_collects_every_device() {
     port.finish();
 }
 
+/// A command to a whole device (axis 0), answered by the device.
+#[test]
+fn a_device_scope_command() {
+    let mut port = ScriptedPort::new(exchange(1, 2, 0, "get deviceid", "OK IDLE -- 50081"));
+    let mut table = ZaberTable::new(Transport::new(&mut port), config(false));
+    let reply = table.command(2, 0, "get deviceid").unwrap();
+    assert_eq!(
+        (reply.device, reply.axis, reply.data.as_str()),
+        (2, 0, "50081")
+    );
+    drop(table);
+    port.finish();
+}
+
 mod fuzz {
     use proptest::prelude::*;
     use tscal_drivers::table::zaber;

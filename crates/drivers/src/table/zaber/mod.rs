@@ -526,6 +526,18 @@ impl<P: Port> ZaberTable<P> {
         }
     }
 
+    /// Sends `command` to axis `axis` of `device`, or with `axis = 0` to the whole device
+    /// (`/1 0 get deviceid`), and returns its checked reply (`RJ`, faults and an unreferenced
+    /// axis's refusal are errors). For every device at once, see [`ZaberTable::broadcast`].
+    pub fn command(&mut self, device: u8, axis: u8, command: &str) -> Result<Reply, TableError> {
+        let address = ZaberAxis {
+            device,
+            axis,
+            units_per_rad: 1.0,
+        };
+        self.exchange(address, command)
+    }
+
     /// Sends `command` to every device (`/0 0 …`) and returns each device's checked reply, in
     /// the order they came: replies are collected until the line has been quiet for 100 ms
     /// after the first (at most the reply timeout before it).
