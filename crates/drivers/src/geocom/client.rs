@@ -56,9 +56,11 @@ impl Transient for GeoComFailure {
     fn is_transient(&self) -> bool {
         match self {
             Self::Transport(e) => e.is_transient(),
-            Self::Malformed(_) => true,
+            Self::Malformed(e) => e.is_transient(),
             Self::Communication(code) | Self::Instrument(code) => code.is_transient(),
-            Self::Encode(_) | Self::MissingChecksum | Self::Fields(_) => false,
+            Self::Encode(e) => e.is_transient(),
+            Self::Fields(e) => e.is_transient(),
+            Self::MissingChecksum => false,
         }
     }
 }

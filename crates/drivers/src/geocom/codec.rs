@@ -16,6 +16,8 @@ use std::fmt::Write as _;
 
 use crc::{CRC_16_ARC, Crc};
 
+use crate::error::Transient;
+
 /// Start of every request line.
 pub const REQUEST_PREFIX: &str = "%R1Q";
 /// Start of every reply line.
@@ -154,6 +156,27 @@ pub enum FieldError {
         /// The raw field.
         found: String,
     },
+}
+
+impl Transient for EncodeError {
+    /// Never: the same request cannot be encoded a second time either.
+    fn is_transient(&self) -> bool {
+        false
+    }
+}
+
+impl Transient for ParseError {
+    /// Always: a reply that does not parse was corrupted or cut on the line.
+    fn is_transient(&self) -> bool {
+        true
+    }
+}
+
+impl Transient for FieldError {
+    /// Never: the reply parsed, but its values do not fit the RPC (another firmware's layout).
+    fn is_transient(&self) -> bool {
+        false
+    }
 }
 
 /// The comma-separated fields of a request's parameters or a reply's values, raw as on the wire

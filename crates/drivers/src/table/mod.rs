@@ -91,7 +91,7 @@ impl Transient for TableFailure {
     fn is_transient(&self) -> bool {
         match self {
             Self::Transport(e) => e.is_transient(),
-            Self::Malformed(_) => true,
+            Self::Malformed(e) => e.is_transient(),
             Self::MalformedGcs(e) => e.is_transient(),
             Self::Rejected(reason) => reason == "AGAIN",
             Self::Fault(_)

@@ -90,6 +90,13 @@ pub enum ParseError {
     },
 }
 
+impl crate::error::Transient for ParseError {
+    /// Always: a line that does not parse (or fails its checksum) was disturbed on the line.
+    fn is_transient(&self) -> bool {
+        true
+    }
+}
+
 /// The line after its start character without the `:CC` suffix, which (if present) must match.
 fn verified_body(rest: &str) -> Result<&str, ParseError> {
     let Some((body, cc)) = rest.rsplit_once(':') else {

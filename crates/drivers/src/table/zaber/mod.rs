@@ -251,80 +251,78 @@ impl<P: Port> ZaberTable<P> {
         axis: ZaberAxis,
         chain: &[Reply],
     ) -> Result<ZaberAxisInfo, TableError> {
-        {
-            let Some(identity) = chain.iter().find(|reply| reply.device == axis.device) else {
-                return Err(self.error(
-                    words::DEVICE_ID,
-                    "",
-                    TableFailure::DeviceMissing {
-                        device: axis.device,
-                        found: chain.iter().map(|reply| reply.device).collect(),
-                    },
-                ));
-            };
-            let device_id = identity.data.clone();
-            let device = ZaberAxis { axis: 0, ..axis };
-            let firmware = self.exchange(device, words::VERSION)?.data;
-            let serial = self.exchange(device, words::SERIAL)?.data;
-            let peripheral_id = self.exchange(axis, words::PERIPHERAL_ID)?.data;
-            let resolution = self.setting(axis, words::RESOLUTION)?;
-            let units_per_turn: u64 = self.setting(axis, words::UNITS_PER_TURN)?;
-            if units_per_turn == 0 {
-                return Err(self.error(
-                    words::UNITS_PER_TURN,
-                    "0",
-                    TableFailure::NotRotary {
-                        device: axis.device,
-                        axis: axis.axis,
-                    },
-                ));
-            }
-            // u64 → f64 is exact below 2^53; no stage turns that many units a revolution.
-            let device_units_per_rad = units_per_turn as f64 / core::f64::consts::TAU;
-            let configured = axis.units_per_rad.abs();
-            let agrees =
-                (configured - device_units_per_rad).abs() <= SCALE_TOLERANCE * device_units_per_rad;
-            if !agrees {
-                tracing::warn!(
-                    instrument = %self.config.instrument,
-                    device = axis.device,
-                    axis = axis.axis,
-                    configured_units_per_rad = axis.units_per_rad,
-                    device_units_per_rad,
-                    "the configured scale is not the device's; using the device's",
-                );
-            }
-            let flags_at_start = self.warnings(axis)?;
-            let homed = self.reference(axis, &flags_at_start)?;
-            let info = ZaberAxisInfo {
-                device: axis.device,
-                axis: axis.axis,
-                device_id,
-                firmware,
-                serial,
-                peripheral_id,
-                resolution,
-                units_per_turn,
-                units_per_rad: device_units_per_rad.copysign(axis.units_per_rad),
-                configured_units_per_rad: axis.units_per_rad,
-                flags_at_start,
-                homed,
-            };
-            tracing::info!(
-                instrument = %self.config.instrument,
-                device = info.device,
-                axis = info.axis,
-                device_id = %info.device_id,
-                firmware = %info.firmware,
-                serial = %info.serial,
-                peripheral_id = %info.peripheral_id,
-                resolution = info.resolution,
-                units_per_turn = info.units_per_turn,
-                homed = info.homed,
-                "axis ready",
-            );
-            Ok(info)
+        let Some(identity) = chain.iter().find(|reply| reply.device == axis.device) else {
+            return Err(self.error(
+                words::DEVICE_ID,
+                "",
+                TableFailure::DeviceMissing {
+                    device: axis.device,
+                    found: chain.iter().map(|reply| reply.device).collect(),
+                },
+            ));
+        };
+        let device_id = identity.data.clone();
+        let device = ZaberAxis { axis: 0, ..axis };
+        let firmware = self.exchange(device, words::VERSION)?.data;
+        let serial = self.exchange(device, words::SERIAL)?.data;
+        let peripheral_id = self.exchange(axis, words::PERIPHERAL_ID)?.data;
+        let resolution = self.setting(axis, words::RESOLUTION)?;
+        let units_per_turn: u64 = self.setting(axis, words::UNITS_PER_TURN)?;
+        if units_per_turn == 0 {
+            return Err(self.error(
+                words::UNITS_PER_TURN,
+                "0",
+                TableFailure::NotRotary {
+                    device: axis.device,
+                    axis: axis.axis,
+                },
+            ));
         }
+        // u64 → f64 is exact below 2^53; no stage turns that many units a revolution.
+        let device_units_per_rad = units_per_turn as f64 / core::f64::consts::TAU;
+        let configured = axis.units_per_rad.abs();
+        let agrees =
+            (configured - device_units_per_rad).abs() <= SCALE_TOLERANCE * device_units_per_rad;
+        if !agrees {
+            tracing::warn!(
+                instrument = %self.config.instrument,
+                device = axis.device,
+                axis = axis.axis,
+                configured_units_per_rad = axis.units_per_rad,
+                device_units_per_rad,
+                "the configured scale is not the device's; using the device's",
+            );
+        }
+        let flags_at_start = self.warnings(axis)?;
+        let homed = self.reference(axis, &flags_at_start)?;
+        let info = ZaberAxisInfo {
+            device: axis.device,
+            axis: axis.axis,
+            device_id,
+            firmware,
+            serial,
+            peripheral_id,
+            resolution,
+            units_per_turn,
+            units_per_rad: device_units_per_rad.copysign(axis.units_per_rad),
+            configured_units_per_rad: axis.units_per_rad,
+            flags_at_start,
+            homed,
+        };
+        tracing::info!(
+            instrument = %self.config.instrument,
+            device = info.device,
+            axis = info.axis,
+            device_id = %info.device_id,
+            firmware = %info.firmware,
+            serial = %info.serial,
+            peripheral_id = %info.peripheral_id,
+            resolution = info.resolution,
+            units_per_turn = info.units_per_turn,
+            homed = info.homed,
+            "axis ready",
+        );
+        Ok(info)
     }
 
     /// The axis's flags (`warnings`), each logged as its class says.
