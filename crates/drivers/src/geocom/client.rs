@@ -3,7 +3,8 @@
 //! measurement" codes repeated with a bounded backoff, and the telescope face read, changed
 //! and measured in both positions.
 //!
-//! Every repeat, time-out and recovery is a `tracing` event (target `tscal_drivers::geocom`);
+//! Every repeat, time-out and recovery is a `tracing` event (target
+//! `tscal_drivers::geocom::client`);
 //! the library installs no subscriber.
 
 use std::time::Duration;

@@ -155,7 +155,7 @@ impl Ts15 {
     /// collimation and index errors.
     fn circle_reading(&self) -> StationAngles {
         let StationAngles { hz, v } = self.pointing;
-        let sin_v = v.sin();
+        let sin_v = libm::sin(v);
         // At the zenith the collimation term is undefined; no bench sights there.
         let c = if sin_v.abs() > 1e-6 {
             self.quirks.collimation_rad / sin_v
