@@ -585,6 +585,21 @@ fn a_broadcast_collects_every_device() {
     port.finish();
 }
 
+/// The homing policy is configured by name, with its timeout in milliseconds.
+#[test]
+fn the_homing_policy_is_configured_by_name() {
+    let home = HomingPolicy::Home {
+        timeout: Duration::from_secs(30),
+    };
+    let json = serde_json::to_string(&home).unwrap();
+    assert_eq!(json, r#"{"home":{"timeout_ms":30000}}"#);
+    assert_eq!(serde_json::from_str::<HomingPolicy>(&json).unwrap(), home);
+    assert_eq!(
+        serde_json::from_str::<HomingPolicy>(r#""refuse""#).unwrap(),
+        HomingPolicy::Refuse
+    );
+}
+
 /// A command to a whole device (axis 0), answered by the device.
 #[test]
 fn a_device_scope_command() {
