@@ -21,8 +21,10 @@ pub enum Stream {
     /// The virtual instruments' reading noise, keyed by table position and instrument
     /// ([`Noise::keyed`]).
     VirtualReadings = 4,
+    /// The virtual total station's injected repeat codes (TMC_BUSY, TMC_DIST_ERROR).
+    StationRepeats = 5,
     /// The N-theodolite stations' table-angle noise ([`crate::ntheo`]).
-    NtheoAngles = 5,
+    NtheoAngles = 6,
 }
 
 /// A seeded source of uniform, Gaussian and Poisson deviates.
