@@ -8,8 +8,9 @@
 # FIRMWARE_IGNORE_BUDGET=1 reports an overrun as OVER TARGET and passes anyway.
 #
 # Needs Debian's second Rust toolchain (rustc-web, cargo-web, rust-web-src: /usr/bin/rustc and
-# /usr/bin/cargo, 1.96, with the standard library's source), lld and qemu-system-arm; installs them
-# with apt-get when missing. The host workspace keeps using rustup's toolchain.
+# /usr/bin/cargo, 1.96, with the standard library's source), lld and qemu-system-arm;
+# .ci/firmware-toolchain.sh installs them with apt-get when missing. The host workspace keeps using
+# rustup's toolchain.
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -26,20 +27,7 @@ started_s=$(date +%s)
 log() { printf 'firmware-check: %s\n' "$*" >&2; }
 
 # --- 1. toolchain -------------------------------------------------------------------------------
-packages=(rustc-web cargo-web rust-web-src lld qemu-system-arm)
-have_toolchain() {
-    [[ -x /usr/bin/rustc && -x /usr/bin/cargo && -d /usr/lib/rustlib/src/rust/library/core ]] &&
-        command -v ld.lld >/dev/null && command -v qemu-system-arm >/dev/null
-}
-if ! have_toolchain; then
-    log "installing ${packages[*]}"
-    sudo_cmd=()
-    [[ $(id -u) -eq 0 ]] || sudo_cmd=(sudo)
-    export DEBIAN_FRONTEND=noninteractive
-    "${sudo_cmd[@]}" apt-get update
-    "${sudo_cmd[@]}" apt-get install -y --no-install-recommends "${packages[@]}"
-    have_toolchain || { log "toolchain still incomplete after apt-get"; exit 1; }
-fi
+bash "$repo/.ci/firmware-toolchain.sh"
 log "$(/usr/bin/rustc -V); $(qemu-system-arm --version | head -n1)"
 
 # --- 2. build -----------------------------------------------------------------------------------

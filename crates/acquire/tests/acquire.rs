@@ -392,7 +392,11 @@ fn a_slow_station_is_waited_for() {
 fn an_inclinometer_slower_than_the_timeout_stops_the_run_and_it_resumes() {
     fault_drill(
         "too-slow",
-        |b| b.inclinometer.faults().set_reply_delay(TIMEOUT + TIMEOUT / 4),
+        |b| {
+            b.inclinometer
+                .faults()
+                .set_reply_delay(TIMEOUT + TIMEOUT / 4)
+        },
         nothing,
         Expected::Stops {
             instrument: "inclinometer",

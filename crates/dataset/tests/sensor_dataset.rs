@@ -295,7 +295,7 @@ fn truncated_json_reports_line_and_column() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(2000)))]
 
     /// Random bytes never panic the parser.
     #[test]

@@ -6,13 +6,14 @@
 
 use std::time::{Duration, Instant};
 
+use crate::error::{DriverError, Transient};
 use crate::geocom::rpc::{
     DoMeasure, FineAdjust, GetFullMeas, GetInstrumentName, GetInstrumentNo, GetSwVersion, IncMode,
     LockIn, LockStatus, MeasurePrg, ReadLockStatus, SetUserAtrState, SetUserLockState,
 };
 use crate::geocom::{GeoComClient, GeoComError};
 use crate::sensor_link::{SensorLink, SensorLinkError, SensorLinkFailure};
-use crate::transport::{Port, TransportError};
+use crate::transport::Port;
 use tscal_core::link::{Command, RawWindow, SensorMessage, StatusCode};
 
 pub use crate::inclinometer::{Inclinometer, InclinometerError, TiltReading, TiltStatus};
@@ -59,71 +60,16 @@ impl std::fmt::Display for ExchangeFailure {
     }
 }
 
-impl ExchangeFailure {
-    fn from_driver<K: std::fmt::Display>(
-        e: &crate::error::DriverError<K>,
-        transient: bool,
-    ) -> Self {
+impl<K: Transient + std::fmt::Display> From<&DriverError<K>> for ExchangeFailure {
+    /// The failure of any driver, transient as the driver says ([`Transient`]).
+    fn from(e: &DriverError<K>) -> Self {
         Self {
             instrument: e.instrument.clone(),
             request: e.request.clone(),
             reply: e.reply.clone(),
             reason: e.kind.to_string(),
-            transient,
+            transient: e.is_transient(),
         }
-    }
-}
-
-fn transport_is_transient(e: &TransportError) -> bool {
-    matches!(
-        e,
-        TransportError::TimedOut { .. } | TransportError::Overlong { .. }
-    )
-}
-
-impl From<&GeoComError> for ExchangeFailure {
-    fn from(e: &GeoComError) -> Self {
-        use crate::geocom::GeoComFailure as F;
-        let transient = match &e.kind {
-            F::Transport(t) => transport_is_transient(t),
-            F::Malformed(_) | F::MissingChecksum | F::Communication(_) => true,
-            F::Encode(_) | F::Instrument(_) | F::Fields(_) => false,
-        };
-        Self::from_driver(e, transient)
-    }
-}
-
-impl From<&TableError> for ExchangeFailure {
-    fn from(e: &TableError) -> Self {
-        use crate::table::TableFailure as F;
-        let transient = match &e.kind {
-            F::Transport(t) => transport_is_transient(t),
-            F::Malformed(_) => true,
-            _ => false,
-        };
-        Self::from_driver(e, transient)
-    }
-}
-
-impl From<&InclinometerError> for ExchangeFailure {
-    fn from(e: &InclinometerError) -> Self {
-        use crate::inclinometer::InclinometerFailure as F;
-        let transient = match &e.kind {
-            F::Transport(t) => transport_is_transient(t),
-            F::Modbus(_) | F::Bwsensing(_) => true,
-            F::NotFinite => false,
-        };
-        Self::from_driver(e, transient)
-    }
-}
-
-impl From<&SensorLinkError> for ExchangeFailure {
-    fn from(e: &SensorLinkError) -> Self {
-        let transient = match &e.kind {
-            SensorLinkFailure::Transport(t) => transport_is_transient(t),
-            _ => false,
-        };
-        Self::from_driver(e, transient)
     }
 }
 

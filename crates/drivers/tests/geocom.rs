@@ -641,7 +641,7 @@ mod fuzz {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(20_000)))]
 
         #[test]
         fn parsers_never_panic_on_random_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..80)) {

@@ -328,7 +328,7 @@ mod fuzz {
     use proptest::prelude::*;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(20_000)))]
 
         #[test]
         fn frame_parsers_never_panic(frame in proptest::collection::vec(any::<u8>(), 0..40)) {
@@ -357,7 +357,7 @@ mod fuzz {
     // Each case waits out a 1 ms timeout; fewer cases keep this to seconds, and the parsers
     // themselves are fuzzed with 20 000 cases above.
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(2_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(2_000)))]
 
         #[test]
         fn drivers_never_panic_on_random_replies(reply in proptest::collection::vec(any::<u8>(), 0..30)) {

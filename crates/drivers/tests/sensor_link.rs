@@ -210,7 +210,7 @@ mod fuzz {
     use proptest::prelude::*;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(5_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(5_000)))]
 
         #[test]
         fn random_bytes_never_panic(noise in proptest::collection::vec(any::<u8>(), 0..300)) {

@@ -619,7 +619,7 @@ mod fuzz {
     use tscal_drivers::table::zaber;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(20_000)))]
 
         #[test]
         fn parsers_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..60)) {
@@ -724,7 +724,7 @@ mod pi_gcs {
         use tscal_drivers::table::pi_gcs;
 
         proptest! {
-            #![proptest_config(ProptestConfig::with_cases(20_000))]
+            #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(20_000)))]
 
             #[test]
             fn axis_value_parser_never_panics(lines in proptest::collection::vec(".{0,20}", 0..4)) {

@@ -733,7 +733,7 @@ mod fuzz {
     use tscal_sim::instruments::sensor::VirtualSensor;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(3_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(3_000)))]
 
         /// Every virtual device takes whatever the host sends without panicking.
         #[test]

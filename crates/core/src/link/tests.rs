@@ -244,7 +244,7 @@ where
 
 proptest! {
     // The decoder is a parser of untrusted bytes: fuzz it longer than the default 256 cases.
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(2000)))]
 
     #[test]
     fn sensor_decoder_resynchronises_after_garbage(
