@@ -2,11 +2,12 @@
 //! bench link a file records.
 
 use nalgebra::Matrix3;
-use tscal_dataset::RotationRows;
+use tscal_core::camera::Intrinsics;
 use tscal_dataset::calibration::{
     BenchRecord, CALIBRATION_FORMAT, CALIBRATION_VERSION, CalibrationFile, FitSummary,
-    IntrinsicsRecord, MIN_OBSERVATION_SIGMA_RAD,
+    MIN_OBSERVATION_SIGMA_RAD,
 };
+use tscal_dataset::{IntrinsicsRecord, RotationRows};
 
 use super::calibrate::{Calibration, CalibrationParams};
 use super::verify::BenchLink;
@@ -34,8 +35,10 @@ pub fn calibration_file(
         version: CALIBRATION_VERSION,
         source: source.to_owned(),
         sensor_id,
-        intrinsics: IntrinsicsRecord::from_array(p.intrinsics.to_array()),
-        intrinsics_sigma: IntrinsicsRecord::from_array(core::array::from_fn(|i| sd[4 + i])),
+        intrinsics: IntrinsicsRecord::from_intrinsics(&p.intrinsics),
+        intrinsics_sigma: IntrinsicsRecord::from_intrinsics(&Intrinsics::from_array(
+            core::array::from_fn(|i| sd[4 + i]),
+        )),
         c_from_i: RotationRows::from_matrix(&p.c_from_i),
         c_from_i_sigma_deg: rotation_sigma_deg(&calibration.c_from_i_covariance),
         beam_sigma_rad: (imaging.covariance.s2.sqrt() / mean_scale).max(MIN_OBSERVATION_SIGMA_RAD),

@@ -163,12 +163,9 @@ mod tests {
             phi,
             c_from_r: so3::exp(&Vector3::from(tilt)) * nominal,
             intrinsics: Intrinsics {
-                ax: 2269.28,
-                ay: 2269.53,
-                u0: 628.28,
-                v0: 509.80,
                 k1: k.0,
                 k2: k.1,
+                ..Intrinsics::PAPER_TABLE1
             },
         }
     }

@@ -38,14 +38,7 @@ impl Truth {
             imaging: ImagingParams {
                 phi: 1.0f64.to_radians(),
                 c_from_r: so3::exp(&Vector3::new(0.004, -0.006, 0.003)) * nominal_c_from_r(),
-                intrinsics: Intrinsics {
-                    ax: 2269.28,
-                    ay: 2269.53,
-                    u0: 628.28,
-                    v0: 509.80,
-                    k1: 0.045,
-                    k2: -0.007,
-                },
+                intrinsics: Intrinsics::PAPER_TABLE1,
             },
             i_from_r: so3::exp(&Vector3::new(0.002, 0.003, -0.004)),
             theta0: 0.7,

@@ -26,12 +26,9 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(pixels.len() as u64));
     for (name, k1, k2) in [("paper", 0.045, -0.007), ("strong", 0.3, -0.1)] {
         let cam = Intrinsics {
-            ax: 2269.28,
-            ay: 2269.53,
-            u0: 628.28,
-            v0: 509.80,
             k1,
             k2,
+            ..Intrinsics::PAPER_TABLE1
         };
         // The sensor builds the unprojector once, when it loads its calibration.
         let unprojector = Unprojector::new(&cam).expect("valid intrinsics");

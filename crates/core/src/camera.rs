@@ -40,6 +40,18 @@ impl Intrinsics {
     /// [`Projection::d_pixel_d_intrinsics`].
     pub const PARAM_COUNT: usize = 6;
 
+    /// The calibrated intrinsics of \[G\]'s prototype (Table 1, "calibrated result"; the camera
+    /// of \[G\] §4: 1280 × 1024 pixels of 5.3 µm behind a 12 mm lens): the reference sensor of
+    /// the simulator's default bench, the examples and the tests.
+    pub const PAPER_TABLE1: Self = Self {
+        ax: 2269.28,
+        ay: 2269.53,
+        u0: 628.28,
+        v0: 509.80,
+        k1: 0.045,
+        k2: -0.007,
+    };
+
     /// The ideal intrinsics of a sensor's design (\[G\] Table 1, "ideal value"): scale factors
     /// focal length over pixel pitch, principal point at the image centre, no distortion.
     ///

@@ -136,14 +136,7 @@ fn strong_distortion_outside_the_fold_is_an_error() {
 #[test]
 fn paper_distortion_is_invertible_everywhere() {
     // Table 1's calibrated k1 = 0.045, k2 = -0.007: monotonic far beyond the image.
-    let cam = Intrinsics {
-        ax: 2269.28,
-        ay: 2269.53,
-        u0: 628.28,
-        v0: 509.80,
-        k1: 0.045,
-        k2: -0.007,
-    };
+    let cam = Intrinsics::PAPER_TABLE1;
     assert!(cam.invertible_radius() > 1.5);
 }
 
@@ -180,14 +173,7 @@ fn beams_behind_the_camera_and_bad_input_are_errors() {
 
 #[test]
 fn principal_point_is_the_optical_axis() {
-    let cam = Intrinsics {
-        ax: 2269.28,
-        ay: 2269.53,
-        u0: 628.28,
-        v0: 509.80,
-        k1: 0.045,
-        k2: -0.007,
-    };
+    let cam = Intrinsics::PAPER_TABLE1;
     let beam = cam
         .unproject(Pixel {
             u: cam.u0,

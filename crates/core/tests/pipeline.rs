@@ -22,14 +22,7 @@ fn calibration() -> SensorCalibration {
     );
     SensorCalibration::new(
         7,
-        Intrinsics {
-            ax: 2269.28,
-            ay: 2269.53,
-            u0: 628.28,
-            v0: 509.80,
-            k1: 0.045,
-            k2: -0.007,
-        },
+        Intrinsics::PAPER_TABLE1,
         so3::project_to_so3(&printed).unwrap(),
         ObservationSigmas {
             beam: 0.164 / 2269.0,

@@ -13,9 +13,9 @@ use serde::{Deserialize, Serialize};
 use tscal_core::calibration::{
     CalibrationError as CoreRecordError, ObservationSigmas, SensorCalibration as CoreCalibration,
 };
-use tscal_core::camera::Intrinsics;
 
 use crate::error::FileError;
+use crate::intrinsics::IntrinsicsRecord;
 use crate::io::VersionedFile;
 use crate::rotation::RotationRows;
 
@@ -58,46 +58,6 @@ pub struct CalibrationFile {
     pub bench: BenchRecord,
     /// How the fit went.
     pub fit: FitSummary,
-}
-
-/// The six intrinsics with their units.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IntrinsicsRecord {
-    /// Scale factor along u, px.
-    pub ax_px: f64,
-    /// Scale factor along v, px.
-    pub ay_px: f64,
-    /// Principal point column, px.
-    pub u0_px: f64,
-    /// Principal point row, px.
-    pub v0_px: f64,
-    /// First radial distortion coefficient.
-    pub k1: f64,
-    /// Second radial distortion coefficient.
-    pub k2: f64,
-}
-
-impl IntrinsicsRecord {
-    /// The record of the six intrinsics in [`Intrinsics::to_array`]'s order.
-    pub fn from_array(p: [f64; 6]) -> Self {
-        let [ax_px, ay_px, u0_px, v0_px, k1, k2] = p;
-        Self {
-            ax_px,
-            ay_px,
-            u0_px,
-            v0_px,
-            k1,
-            k2,
-        }
-    }
-
-    /// The core's intrinsics.
-    pub fn to_intrinsics(&self) -> Intrinsics {
-        Intrinsics::from_array([
-            self.ax_px, self.ay_px, self.u0_px, self.v0_px, self.k1, self.k2,
-        ])
-    }
 }
 
 /// How the sensor sat on the bench during the calibration.

@@ -18,6 +18,7 @@
 pub mod calibration;
 pub mod error;
 pub mod frame;
+mod intrinsics;
 mod io;
 pub mod ntheo;
 pub mod rotation;
@@ -26,6 +27,7 @@ pub mod truth;
 mod validate;
 
 pub use error::{FieldProblem, FileError, Location, Section};
+pub use intrinsics::IntrinsicsRecord;
 pub use io::{
     VersionedFile, field_path, load_file, load_sensor_dataset, load_sensor_truth, parse_file,
     parse_sensor_dataset, parse_sensor_truth, save_file, to_pretty_json, write_sensor_dataset,
@@ -37,6 +39,6 @@ pub use sensor::{
     SensorDataset, SensorDesign, Spot, StatedAccuracies, StationReading, TableAnglesDeg,
 };
 pub use truth::{
-    IntrinsicsTruth, PositionTruth, RunsTruth, SENSOR_TRUTH_FORMAT, SENSOR_TRUTH_VERSION,
-    SensorTruth, SpotTruth, TiltTruth,
+    PositionTruth, RunsTruth, SENSOR_TRUTH_FORMAT, SENSOR_TRUTH_VERSION, SensorTruth, SpotTruth,
+    TiltTruth,
 };

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use tscal_core::camera::{Intrinsics, Pixel};
 use tscal_core::inclinometer::Tilt;
 
+use crate::intrinsics::IntrinsicsRecord;
 use crate::rotation::RotationRows;
 use crate::sensor::{StationReading, TableAnglesDeg};
 
@@ -28,7 +29,7 @@ pub struct SensorTruth {
     /// The seed the simulation ran with.
     pub seed: u64,
     /// The true intrinsics (\[G\] Eqs. 1–3).
-    pub intrinsics: IntrinsicsTruth,
+    pub intrinsics: IntrinsicsRecord,
     /// The true camera mounting on the table's internal frame.
     pub c_from_r: RotationRows,
     /// The true inclinometer mounting on the table's internal frame.
@@ -75,50 +76,6 @@ impl SensorTruth {
     /// The true `c_from_r` as a matrix.
     pub fn c_from_r(&self) -> Matrix3<f64> {
         self.c_from_r.to_matrix()
-    }
-}
-
-/// The true intrinsics with units in their names.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IntrinsicsTruth {
-    /// Scale factor along u, px.
-    pub ax_px: f64,
-    /// Scale factor along v, px.
-    pub ay_px: f64,
-    /// Principal point column, px.
-    pub u0_px: f64,
-    /// Principal point row, px.
-    pub v0_px: f64,
-    /// First radial distortion coefficient (dimensionless).
-    pub k1: f64,
-    /// Second radial distortion coefficient (dimensionless).
-    pub k2: f64,
-}
-
-impl IntrinsicsTruth {
-    /// The record of the core's intrinsics.
-    pub fn from_intrinsics(k: &Intrinsics) -> Self {
-        Self {
-            ax_px: k.ax,
-            ay_px: k.ay,
-            u0_px: k.u0,
-            v0_px: k.v0,
-            k1: k.k1,
-            k2: k.k2,
-        }
-    }
-
-    /// The core's intrinsics.
-    pub fn to_intrinsics(&self) -> Intrinsics {
-        Intrinsics {
-            ax: self.ax_px,
-            ay: self.ay_px,
-            u0: self.u0_px,
-            v0: self.v0_px,
-            k1: self.k1,
-            k2: self.k2,
-        }
     }
 }
 

@@ -2,7 +2,8 @@
 //! `Default` = the bench of \[G\] §4.
 
 use serde::{Deserialize, Serialize};
-use tscal_dataset::{IntrinsicsTruth, RotationRows};
+use tscal_core::camera::Intrinsics;
+use tscal_dataset::{IntrinsicsRecord, RotationRows};
 
 /// The whole simulated bench.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -120,7 +121,7 @@ pub struct SensorConfig {
     /// Design focal length, mm.
     pub focal_length_mm: f64,
     /// The true intrinsics (default: \[G\] Table 1, calibrated result).
-    pub intrinsics: IntrinsicsTruth,
+    pub intrinsics: IntrinsicsRecord,
     /// The true camera-from-inclinometer rotation before projection onto SO(3) (default: the
     /// printed matrix of \[G\] Table 1, whose determinant is 0.99992).
     pub c_from_i_unprojected: RotationRows,
@@ -151,14 +152,7 @@ impl Default for SensorConfig {
             image_height_px: 1024,
             pixel_pitch_um: 5.3,
             focal_length_mm: 12.0,
-            intrinsics: IntrinsicsTruth {
-                ax_px: 2269.28,
-                ay_px: 2269.53,
-                u0_px: 628.28,
-                v0_px: 509.80,
-                k1: 0.045,
-                k2: -0.007,
-            },
+            intrinsics: IntrinsicsRecord::from_intrinsics(&Intrinsics::PAPER_TABLE1),
             c_from_i_unprojected: RotationRows([
                 [-0.0135, 0.9999, 0.0053],
                 [0.0036, -0.0052, 0.9999],

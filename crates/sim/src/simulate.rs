@@ -8,7 +8,7 @@ use tscal_core::so3;
 use tscal_core::table::TableAngles;
 use tscal_dataset::frame::GreyFrame;
 use tscal_dataset::{
-    IntrinsicsTruth, Position, PositionTruth, RotationRows, RunsTruth, SENSOR_TRUTH_FORMAT,
+    IntrinsicsRecord, Position, PositionTruth, RotationRows, RunsTruth, SENSOR_TRUTH_FORMAT,
     SENSOR_TRUTH_VERSION, SensorDataset, SensorDesign, SensorTruth, StatedAccuracies,
 };
 
@@ -247,7 +247,7 @@ pub fn simulate(config: &SimConfig, seed: u64) -> Result<Simulation, SimError> {
         format: SENSOR_TRUTH_FORMAT.to_owned(),
         version: SENSOR_TRUTH_VERSION,
         seed,
-        intrinsics: IntrinsicsTruth::from_intrinsics(&scene.intrinsics),
+        intrinsics: IntrinsicsRecord::from_intrinsics(&scene.intrinsics),
         c_from_r: RotationRows::from_matrix(&scene.c_from_r),
         i_from_r: RotationRows::from_matrix(&scene.i_from_r),
         c_from_i: RotationRows::from_matrix(&c_from_i),

@@ -353,7 +353,11 @@ mod tests {
     const CASES: [(f64, f64); 2] = [(0.045, -0.007), (0.3, -0.1)];
 
     fn unprojector(k1: f64, k2: f64) -> Unprojector {
-        let cam = Intrinsics::from_array([2269.28, 2269.53, 628.28, 509.80, k1, k2]);
+        let cam = Intrinsics {
+            k1,
+            k2,
+            ..Intrinsics::PAPER_TABLE1
+        };
         match Unprojector::new(&cam) {
             Ok(unprojector) => unprojector,
             Err(error) => panic!("valid intrinsics: {error}"),

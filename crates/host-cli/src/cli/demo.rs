@@ -5,6 +5,7 @@ use std::fmt::{self, Write as _};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use tscal_core::camera::Intrinsics;
 use tscal_sim::SimConfig;
 
 use tscal_calibration::calibrate::{CalibrationOptions, calibrate};
@@ -97,32 +98,32 @@ pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
     let mut paper = vec![
         PaperLine {
             quantity: "ax [px]".into(),
-            paper: 2269.28,
+            paper: Intrinsics::PAPER_TABLE1.ax,
             this_run: value("ax"),
         },
         PaperLine {
             quantity: "ay [px]".into(),
-            paper: 2269.53,
+            paper: Intrinsics::PAPER_TABLE1.ay,
             this_run: value("ay"),
         },
         PaperLine {
             quantity: "u0 [px]".into(),
-            paper: 628.28,
+            paper: Intrinsics::PAPER_TABLE1.u0,
             this_run: value("u0"),
         },
         PaperLine {
             quantity: "v0 [px]".into(),
-            paper: 509.80,
+            paper: Intrinsics::PAPER_TABLE1.v0,
             this_run: value("v0"),
         },
         PaperLine {
             quantity: "k1".into(),
-            paper: 0.045,
+            paper: Intrinsics::PAPER_TABLE1.k1,
             this_run: value("k1"),
         },
         PaperLine {
             quantity: "k2".into(),
-            paper: -0.007,
+            paper: Intrinsics::PAPER_TABLE1.k2,
             this_run: value("k2"),
         },
         PaperLine {
