@@ -56,7 +56,7 @@ pub const ORTHONORMAL_TOLERANCE: f64 = 1e-9;
 const BLOB_CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Byte offsets of the blob's fields (see the module table).
-mod offset {
+pub(crate) mod offset {
     pub const MAGIC: usize = 0;
     pub const VERSION: usize = 4;
     pub const LENGTH: usize = 6;
@@ -327,7 +327,7 @@ impl SensorCalibration {
         {
             chunk.copy_from_slice(&value.to_le_bytes());
         }
-        let crc = BLOB_CRC.checksum(&blob[..offset::CRC]);
+        let crc = blob_crc(&blob);
         blob[offset::CRC..].copy_from_slice(&crc.to_le_bytes());
         blob
     }
@@ -350,7 +350,7 @@ impl SensorCalibration {
         }
         let blob: &[u8; BLOB_LEN] = bytes.try_into().map_err(|_| too_short)?;
         let stored = u32::from_le_bytes(bytes_at(blob, offset::CRC));
-        let computed = BLOB_CRC.checksum(&blob[..offset::CRC]);
+        let computed = blob_crc(blob);
         if stored != computed {
             return Err(BlobError::BadCrc { stored, computed });
         }
@@ -378,6 +378,11 @@ impl SensorCalibration {
             float(offset::INCLINOMETER_RANGE),
         )?)
     }
+}
+
+/// The CRC a blob must carry: that of its bytes before the CRC field.
+pub(crate) fn blob_crc(blob: &[u8; BLOB_LEN]) -> u32 {
+    BLOB_CRC.checksum(&blob[..offset::CRC])
 }
 
 /// The `N` bytes at `at`. Every caller passes a field offset from the layout, so

@@ -9,6 +9,8 @@ extern crate self as tscal_core;
 pub mod calibration;
 pub mod camera;
 pub mod centroid;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod inclinometer;
 pub mod link;
 pub mod pipeline;

@@ -179,6 +179,11 @@ pub enum LinkError {
     },
 }
 
+/// The CRC a frame carries after `body`.
+pub(crate) fn frame_crc(body: &[u8]) -> u32 {
+    FRAME_CRC.checksum(body)
+}
+
 /// Encodes `frame` into `out` and returns the encoded bytes, both delimiters included.
 ///
 /// `out` must hold the frame's worst-case length (body + CRC stuffed, plus two delimiters);
@@ -193,7 +198,7 @@ pub fn encode<'b, M: Serialize>(
         .map_err(|_| LinkError::MessageTooLarge)?
         .len();
     let raw_len = body_len + CRC_LEN;
-    let crc = FRAME_CRC.checksum(&raw[..body_len]);
+    let crc = frame_crc(&raw[..body_len]);
     raw[body_len..raw_len].copy_from_slice(&crc.to_le_bytes());
 
     // `max_encoded_len` counts the trailing delimiter; add the leading one.

@@ -17,6 +17,8 @@
 
 pub mod error;
 pub mod frame;
+#[doc(hidden)]
+pub mod fuzzing;
 mod io;
 pub mod rotation;
 pub mod sensor;

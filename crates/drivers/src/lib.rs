@@ -19,6 +19,8 @@
 
 pub mod duration_ms;
 pub mod error;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod geocom;
 pub mod inclinometer;
 pub mod modbus;

@@ -4,7 +4,7 @@ use core::marker::PhantomData;
 
 use serde::de::DeserializeOwned;
 
-use super::{CRC_LEN, FRAME_CRC, Frame, LinkError, MAX_STUFFED_LEN};
+use super::{CRC_LEN, Frame, LinkError, MAX_STUFFED_LEN, frame_crc};
 
 /// Counts of what a [`Decoder`] has seen since it was made. Counters wrap at `u32::MAX`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -128,7 +128,7 @@ impl<M: DeserializeOwned> Decoder<M> {
         // `crc_bytes` is exactly `CRC_LEN` = 4 bytes long.
         let (body, crc_bytes) = raw.split_at(body_len);
         let stored = u32::from_le_bytes([crc_bytes[0], crc_bytes[1], crc_bytes[2], crc_bytes[3]]);
-        let computed = FRAME_CRC.checksum(body);
+        let computed = frame_crc(body);
         if stored != computed {
             return Err(LinkError::Crc { stored, computed });
         }
