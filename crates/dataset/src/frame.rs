@@ -88,21 +88,12 @@ impl FileKind {
 impl GreyFrame {
     /// A black frame.
     pub fn new(width_px: u32, height_px: u32, bit_depth: u8) -> Result<Self, FrameError> {
-        let shape_ok = (1..=MAX_SIDE_PX).contains(&width_px)
-            && (1..=MAX_SIDE_PX).contains(&height_px)
-            && (bit_depth == 8 || bit_depth == 12);
-        if !shape_ok {
-            return Err(FrameError::Shape {
-                width_px,
-                height_px,
-                bit_depth,
-            });
-        }
+        let count = pixel_count(width_px, height_px, bit_depth)?;
         Ok(Self {
             width_px,
             height_px,
             bit_depth,
-            pixels: vec![0; width_px as usize * height_px as usize],
+            pixels: vec![0; count],
         })
     }
 
@@ -113,19 +104,23 @@ impl GreyFrame {
         bit_depth: u8,
         pixels: Vec<u16>,
     ) -> Result<Self, FrameError> {
-        let mut frame = Self::new(width_px, height_px, bit_depth)?;
-        if pixels.len() != frame.pixels.len() {
+        if pixels.len() != pixel_count(width_px, height_px, bit_depth)? {
             return Err(FrameError::Shape {
                 width_px,
                 height_px,
                 bit_depth,
             });
         }
+        let frame = Self {
+            width_px,
+            height_px,
+            bit_depth,
+            pixels,
+        };
         let max = frame.max_value();
-        if let Some(&value) = pixels.iter().find(|&&p| p > max) {
+        if let Some(&value) = frame.pixels.iter().find(|&&p| p > max) {
             return Err(FrameError::ValueTooLarge { value, bit_depth });
         }
-        frame.pixels = pixels;
         Ok(frame)
     }
 
@@ -146,7 +141,7 @@ impl GreyFrame {
 
     /// The largest value a pixel can hold (255 or 4095): a saturated pixel.
     pub fn max_value(&self) -> u16 {
-        (1u16 << self.bit_depth) - 1
+        max_value(self.bit_depth)
     }
 
     /// The row-major pixel values.
@@ -212,12 +207,13 @@ impl GreyFrame {
             _ => return Err(FrameError::Pgm("no whitespace after maxval")),
         };
         let [width_px, height_px, maxval] = header;
-        let mut frame = Self::new(width_px, height_px, bit_depth)?;
-        if maxval != u32::from(frame.max_value()) {
+        // Nothing is allocated before the raster is known to be there in full.
+        let count = pixel_count(width_px, height_px, bit_depth)?;
+        if maxval != u32::from(max_value(bit_depth)) {
             return Err(FrameError::Pgm("maxval does not match the bit depth"));
         }
         let bytes_per_pixel = if bit_depth == 8 { 1 } else { 2 };
-        if rest.len() != frame.pixels.len() * bytes_per_pixel {
+        if rest.len() != count * bytes_per_pixel {
             return Err(FrameError::Pgm("raster size does not match the header"));
         }
         let pixels: Vec<u16> = if bit_depth == 8 {
@@ -227,11 +223,7 @@ impl GreyFrame {
                 .map(|c| u16::from_be_bytes([c[0], c[1]]))
                 .collect()
         };
-        if let Some(&value) = pixels.iter().find(|&&p| p > frame.max_value()) {
-            return Err(FrameError::ValueTooLarge { value, bit_depth });
-        }
-        frame.pixels = pixels;
-        Ok(frame)
+        Self::from_pixels(width_px, height_px, bit_depth, pixels)
     }
 
     /// The frame as a grey PNG (8-bit, or 16-bit holding 12-bit values).
@@ -261,7 +253,7 @@ impl GreyFrame {
             .read_info()
             .map_err(png_error)?;
         let (width_px, height_px) = reader.info().size();
-        let mut frame = Self::new(width_px, height_px, bit_depth)?;
+        pixel_count(width_px, height_px, bit_depth)?;
         let expected_depth = if bit_depth == 8 {
             png::BitDepth::Eight
         } else {
@@ -276,6 +268,14 @@ impl GreyFrame {
         let size = reader
             .output_buffer_size()
             .ok_or_else(|| FrameError::Png("image too large".into()))?;
+        // Deflate expands at most 1032:1, so a file cannot hold more than 1032 bytes of image
+        // data per byte: a header claiming more is refused before the buffer is allocated.
+        if size > bytes.len().saturating_mul(MAX_DEFLATE_RATIO) {
+            return Err(FrameError::Png(format!(
+                "{width_px} × {height_px} px cannot be stored in {} bytes",
+                bytes.len()
+            )));
+        }
         let mut data = vec![0; size];
         let info = reader.next_frame(&mut data).map_err(png_error)?;
         let data = &data[..info.buffer_size()];
@@ -286,16 +286,7 @@ impl GreyFrame {
                 .map(|c| u16::from_be_bytes([c[0], c[1]]))
                 .collect()
         };
-        if pixels.len() != frame.pixels.len() {
-            return Err(FrameError::Png(
-                "pixel count does not match the header".into(),
-            ));
-        }
-        if let Some(&value) = pixels.iter().find(|&&p| p > frame.max_value()) {
-            return Err(FrameError::ValueTooLarge { value, bit_depth });
-        }
-        frame.pixels = pixels;
-        Ok(frame)
+        Self::from_pixels(width_px, height_px, bit_depth, pixels)
     }
 
     /// Writes the frame, as PGM or PNG by the file's extension.
@@ -329,6 +320,31 @@ impl GreyFrame {
             FileKind::Png => Self::decode_png(&bytes, bit_depth),
         }
     }
+}
+
+/// Deflate's largest expansion, output bytes per input byte (zlib's technical details: a
+/// 258-byte match in 2 bits at best, so at most 1032 bytes per input byte).
+const MAX_DEFLATE_RATIO: usize = 1032;
+
+/// The number of pixels of a frame of this shape, or why the shape is not supported.
+fn pixel_count(width_px: u32, height_px: u32, bit_depth: u8) -> Result<usize, FrameError> {
+    let shape_ok = (1..=MAX_SIDE_PX).contains(&width_px)
+        && (1..=MAX_SIDE_PX).contains(&height_px)
+        && (bit_depth == 8 || bit_depth == 12);
+    if !shape_ok {
+        return Err(FrameError::Shape {
+            width_px,
+            height_px,
+            bit_depth,
+        });
+    }
+    // Both sides are at most MAX_SIDE_PX = 2¹⁴, so the product fits 2²⁸.
+    Ok(width_px as usize * height_px as usize)
+}
+
+/// The largest value of a pixel of `bit_depth` (8 or 12) bits.
+fn max_value(bit_depth: u8) -> u16 {
+    (1u16 << bit_depth) - 1
 }
 
 fn skip_space_and_comments(mut bytes: &[u8]) -> &[u8] {
