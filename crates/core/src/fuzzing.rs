@@ -132,9 +132,12 @@ fn single<M: Message>(encoded: &[u8]) -> Result<Frame<M>, LinkError> {
 /// `body` with its CRC, COBS-stuffed between delimiters as [`link::encode`] frames a message;
 /// `None` when it is longer than a body can be.
 fn frame_body<'b>(body: &[u8], out: &'b mut [u8; MAX_ENCODED_LEN]) -> Option<&'b [u8]> {
+    if body.len() > MAX_BODY_LEN {
+        return None;
+    }
     let mut raw = [0u8; MAX_BODY_LEN + CRC_LEN];
     let raw_len = body.len() + CRC_LEN;
-    raw.get_mut(..body.len())?.copy_from_slice(body);
+    raw[..body.len()].copy_from_slice(body);
     raw[body.len()..raw_len].copy_from_slice(&link::frame_crc(body).to_le_bytes());
     out[0] = corncobs::ZERO;
     // `out` holds `MAX_ENCODED_LEN` bytes, the worst case for a raw frame of at most
