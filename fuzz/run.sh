@@ -59,7 +59,10 @@ for target in "${targets[@]}"; do
         status=1
         echo "$target: exit $rc, see $log and artifacts/$target" >&2
     fi
-    cargo fuzz cmin -s none "$target" "$corpus" > "$log_dir/$target.cmin.log" 2>&1 || status=1
+    # Minimised on edge coverage alone (`-use_counters=0`): the same edges in a fraction of the
+    # files that hit-count buckets would keep, small enough to commit and to run in the tests.
+    cargo fuzz cmin -s none "$target" "$corpus" -- -use_counters=0 \
+        > "$log_dir/$target.cmin.log" 2>&1 || status=1
     stat() { sed -n "s/^stat::$1: *//p" "$log" | tail -1; }
     files=$(find "$corpus" -type f | wc -l)
     bytes=$(find "$corpus" -type f -printf '%s\n' | awk '{s += $1} END {print s + 0}')
