@@ -18,6 +18,8 @@
 pub mod calibration;
 pub mod error;
 pub mod frame;
+#[doc(hidden)]
+pub mod fuzzing;
 mod intrinsics;
 mod io;
 pub mod ntheo;
