@@ -334,10 +334,7 @@ fn assert_bad(
 #[test]
 fn beam_correction_off_is_a_bad_fit() {
     let (run, _) = simulate(&SimConfig::default(), 11);
-    let options = CalibrationOptions {
-        beam_correction: BeamCorrection::Off,
-        ..Default::default()
-    };
+    let options = CalibrationOptions::default().with_beam_correction(BeamCorrection::Off);
     let calibration = assert_bad(&run, &options, "beam correction off")
         .expect("without the beam correction the fit runs and is judged");
     // The RMS rises only 1.34× (the lever arm's effect is mostly absorbed by ax, ay), but the

@@ -97,6 +97,7 @@ pub struct TableConfig {
 /// The table controllers the drivers speak.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum TableDialect {
     /// Zaber ASCII, one axis per table angle on a daisy chain.
     Zaber(ZaberConfig),
@@ -117,6 +118,7 @@ pub struct InclinometerConfig {
 /// The inclinometer protocols the drivers speak.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum InclinometerProtocol {
     /// Modbus RTU through a register map.
     Modbus(ModbusInclinometerConfig),
@@ -166,6 +168,7 @@ pub struct Ports<P> {
 
 /// Why a configuration cannot be used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConfigError {
     /// The file cannot be used: unreadable, malformed, another format or version, or a value
     /// out of its range (a zero baud rate or timeout, a zero or non-finite axis scale, an

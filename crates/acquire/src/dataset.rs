@@ -14,6 +14,7 @@ const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 /// Why a run file cannot be loaded as a dataset.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum LoadError {
     /// A JSON dataset that does not load (its error names the file, position and field).
     #[error(transparent)]

@@ -14,6 +14,8 @@
 //! file (every completed position) is copied into `RUN.mcap.partial`, which then replaces
 //! `RUN.mcap` (an atomic rename) before the remaining positions are measured into it.
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod dataset;
 pub mod plan;

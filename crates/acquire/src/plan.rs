@@ -90,16 +90,17 @@ impl RunKind {
 /// One position of a plan, in measuring order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannedPosition {
-    /// Its run.
+    /// The run (sweep) it belongs to.
     pub run: RunKind,
     /// Its id within the run (its index in the plan's list).
     pub id: u32,
-    /// The commanded angles.
+    /// The table angles (α, β, γ) the table is moved to, degrees.
     pub commanded: TableAnglesDeg,
 }
 
 /// Why the paper's plan cannot be built.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PlanError {
     /// A plan file cannot be used (unreadable, malformed, another format or version; no
     /// samples, a non-positive or non-finite settle timeout, a non-finite commanded angle).
@@ -186,7 +187,8 @@ impl Plan {
         plan
     }
 
-    /// The settle timeout.
+    /// How long the sequencer waits, per attempt, for the table to settle at a position (the
+    /// plan's `settle_timeout_s`); a table still moving then is asked again, up to `retries`.
     pub fn settle_timeout(&self) -> Duration {
         // `check` proved it finite and positive; a plan built in code with a bad value waits
         // the shortest time rather than panicking.

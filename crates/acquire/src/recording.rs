@@ -28,6 +28,7 @@ pub const INSTRUMENTS_METADATA: &str = "tscal.instruments";
 
 /// Why a recording cannot be written or read.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum RecordingError {
     /// The file could not be created, written, renamed or read.
     #[error("{path}: {source}")]
@@ -221,24 +222,24 @@ impl RecordingWriter {
 /// One message read back.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordedMessage {
-    /// Its topic.
+    /// The channel (instrument or position record) it was written on.
     pub topic: Topic,
     /// Its log time, ns since the Unix epoch.
     pub log_time_ns: u64,
-    /// Its JSON bytes.
+    /// The message body as written: JSON of the topic's schema.
     pub data: Vec<u8>,
 }
 
 /// A `/position` message: the dataset record of one position.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct PositionMessage {
-    /// Foxglove time.
+    /// When the position was recorded, in Foxglove's time format (for its timeline).
     pub timestamp: FoxgloveTime,
-    /// The run.
+    /// The run (sweep) the position belongs to.
     pub run: RunKind,
-    /// The id within the run.
+    /// The position's index within its run.
     pub id: u32,
-    /// The record.
+    /// The averaged readings of the position, as the dataset file stores them.
     pub position: tscal_dataset::Position,
 }
 

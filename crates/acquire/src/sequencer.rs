@@ -47,6 +47,7 @@ impl std::fmt::Debug for Instruments {
 
 /// Why a run stopped before its end.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum AcquireError {
     /// An instrument failed and retrying did not help (or could not: the port closed, the
     /// command was refused, the prism cannot be found).
@@ -56,7 +57,7 @@ pub enum AcquireError {
     Instrument {
         /// The position (`imaging #17 (α 5°, β −12°, γ 0°)`), or `setup` before the first.
         position: String,
-        /// The last failure.
+        /// The failure of the last attempt (the instrument, the request and its reply).
         failure: Box<ExchangeFailure>,
         /// How many times the exchange was tried.
         attempts: u32,
@@ -87,7 +88,7 @@ pub enum Outcome {
 /// during the run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PositionSummary {
-    /// The position.
+    /// The position's label, e.g. `imaging #17 (α 5°, β −12°, γ 0°)`.
     pub label: String,
     /// The station's Hz spread, arcsec.
     pub hz_std_arcsec: f64,

@@ -55,6 +55,7 @@ pub struct SimulatedBench {
 
 /// Why the simulated bench could not start.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SimulatedError {
     /// The simulator's scene could not be built from the configuration.
     #[error("cannot build the simulated bench: {0}")]

@@ -19,10 +19,7 @@ fn bench(c: &mut Criterion) {
         .expect("simulated centroids")
         .run;
     assert_eq!((run.imaging.len(), run.inclinometer.len()), (208, 25));
-    let plain = CalibrationOptions {
-        outliers: Outliers::Keep,
-        ..CalibrationOptions::default()
-    };
+    let plain = CalibrationOptions::default().with_outliers(Outliers::Keep);
     let robust = CalibrationOptions::default();
     // Measure successful calibrations, not early refusals.
     assert!(calibrate(&run, &plain).expect("calibrates").quality.good);

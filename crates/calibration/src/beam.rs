@@ -26,6 +26,7 @@ pub struct BeamDeviation {
 
 /// Whether the beam is corrected with the station's readings ([G] §3.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum BeamCorrection {
     /// Use the station's Hz and V at every position (the paper's method; the only right one).
     #[default]

@@ -32,6 +32,7 @@ use tscal_dataset::calibration::CalibrationFile;
 
 /// How gross spot errors are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum Outliers {
     /// Robust fit (Huber), reject the positions it flags, refit the rest (default).
     #[default]
@@ -40,14 +41,35 @@ pub enum Outliers {
     Keep,
 }
 
-/// Options of [`calibrate`].
+/// Options of [`calibrate`]. The default is the paper's method with gross-error rejection; build
+/// others from it with the `with_*` methods (the struct may gain fields), e.g.
+/// `CalibrationOptions::default().with_outliers(Outliers::Keep)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct CalibrationOptions {
     /// Beam correction from the station's readings; [`BeamCorrection::Off`] only for the test
     /// that shows the fit then fails.
     pub beam_correction: BeamCorrection,
     /// Gross-error handling.
     pub outliers: Outliers,
+}
+
+impl CalibrationOptions {
+    /// Sets [`beam_correction`](Self::beam_correction): whether the beam is corrected with the
+    /// station's readings ([G] Eq. 11).
+    #[must_use]
+    pub fn with_beam_correction(mut self, beam_correction: BeamCorrection) -> Self {
+        self.beam_correction = beam_correction;
+        self
+    }
+
+    /// Sets [`outliers`](Self::outliers): whether gross spot errors are rejected by a robust fit
+    /// or kept in a plain least-squares fit.
+    #[must_use]
+    pub fn with_outliers(mut self, outliers: Outliers) -> Self {
+        self.outliers = outliers;
+        self
+    }
 }
 
 /// Huber scale, in units of the expected block norm σ√2 of a spot residual.
@@ -78,6 +100,7 @@ const SAME_ANGLE_RAD: f64 = 1e-6;
 
 /// Why a run could not be calibrated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CalibrationError {
     /// Fewer imaging positions than unknowns: the imaging model is not determined.
     #[error(
@@ -218,7 +241,7 @@ pub struct FitQuality {
 /// The imaging fit: estimate, covariance, residuals, how the LM ended.
 #[derive(Debug, Clone)]
 pub struct ImagingFit {
-    /// The estimate.
+    /// The imaging parameters at the final LM solution ([G] Eqs. 11–14).
     pub params: ImagingParams,
     /// The closed-form start.
     pub start: ImagingParams,
@@ -243,18 +266,18 @@ pub struct ImagingFit {
 /// A calibration: the parameters and everything the report states about them.
 #[derive(Debug, Clone)]
 pub struct Calibration {
-    /// The calibrated parameters.
+    /// The calibrated parameters: the sensor's ([G] Table 1) and the bench link.
     pub params: CalibrationParams,
     /// The inclinometer's range, rad (from the dataset).
     pub inclinometer_range_rad: f64,
-    /// The imaging fit.
+    /// The imaging model's LM fit, with its covariance and residuals ([G] Eqs. 11–14).
     pub imaging: ImagingFit,
-    /// The inclinometer fit.
+    /// `i_from_r` by Procrustes from the inclinometer sweep ([G] Eqs. 15–20).
     pub inclinometer: InclinometerFit,
     /// Covariance of the left rotation vector of `c_from_i`, rad²:
     /// `cov(c_from_r) + c_from_i · cov(i_from_r) · c_from_iᵀ` (the two fits are independent).
     pub c_from_i_covariance: Matrix3<f64>,
-    /// The verdict.
+    /// Whether the imaging fit is consistent with the stated spot noise, and if not, why.
     pub quality: FitQuality,
 }
 
@@ -273,15 +296,12 @@ pub fn calibrate(
     let mut iterations = fit.iterations;
     let mut rejected = vec![false; points.len()];
     if options.outliers == Outliers::Reject {
-        let robust_options = lm::Options {
-            robust: Some(Robust {
-                loss: Loss::Huber,
-                scale: HUBER_SCALE * sigma_block,
-                reject_norm: REJECT_NORM * sigma_block,
-            }),
-            covariance: false,
-            ..lm::Options::default()
-        };
+        let robust_options = lm::Options::default()
+            .with_robust(Some(
+                Robust::new(Loss::Huber, HUBER_SCALE * sigma_block)
+                    .with_reject_norm(REJECT_NORM * sigma_block),
+            ))
+            .with_covariance(false);
         let robust = lm::solve(
             &ImagingProblem { points: &points },
             fit.params,

@@ -17,6 +17,7 @@ use super::run::{
 
 /// Why a dataset cannot be calibrated as it stands.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum RunError {
     /// The position's spot is a frame reference; the calibration works from centroids.
     #[error("{path}: {id}: the spot is an image ({file}); extract the centroids first")]
@@ -25,7 +26,7 @@ pub enum RunError {
         path: PathBuf,
         /// The position.
         id: PositionId,
-        /// The referenced frame.
+        /// The image file the position refers to instead of a centroid.
         file: String,
     },
     /// The inclinometer saturated (its out-of-range flag is set) where its reading is needed.
@@ -41,7 +42,8 @@ pub enum RunError {
 /// A run converted from a dataset, with the positions that had no spot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadedRun {
-    /// The run.
+    /// The run's design, accuracies and observations, ready for
+    /// [`calibrate`](crate::calibrate::calibrate).
     pub run: CalibrationRun,
     /// Imaging or verification positions where the camera saw no spot (skipped).
     pub no_spot: Vec<PositionId>,

@@ -83,7 +83,7 @@ impl ImagingParams {
 /// station read, and the measured spot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImagingPoint {
-    /// Where it came from.
+    /// The position it was measured at (sweep and index), for messages and reports.
     pub id: PositionId,
     /// `r_from_base` at the table's reading ([G] Eq. 10).
     pub r_from_base: Matrix3<f64>,

@@ -34,6 +34,7 @@ pub struct InclinometerFit {
 
 /// Why the inclinometer could not be calibrated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum InclinometerFitError {
     /// A reading is outside the instrument's range or not a valid tilt.
     #[error("{id}: {source}")]

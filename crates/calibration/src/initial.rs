@@ -42,6 +42,7 @@ pub struct Start {
 
 /// Why no start could be found.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum StartError {
     /// A spot cannot be back-projected with the design's intrinsics (only possible for a spot
     /// far outside any sensible image).

@@ -16,6 +16,8 @@
 //! - [`rotation`]: rotation vectors of small rotations, robust to rounding;
 //! - [`truth`]: a calibration against a simulation's truth.
 
+#![warn(missing_docs)]
+
 pub mod beam;
 pub mod calibrate;
 pub mod dataset;

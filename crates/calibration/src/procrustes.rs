@@ -35,6 +35,7 @@ impl ProcrustesFit {
 
 /// Why a Procrustes fit has no answer.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ProcrustesError {
     /// The correlation matrix has a NaN or infinite entry (a non-finite observation).
     #[error("the observations have a non-finite component")]

@@ -291,13 +291,13 @@ pub struct VerificationVariant {
     pub label: String,
     /// What the parameters and the link are.
     pub description: String,
-    /// Yaw, pitch, roll statistics.
+    /// Statistics of the yaw deviations (α of [G] Eq. 10), degrees.
     pub yaw: AngleStatsDeg,
-    /// Pitch statistics.
+    /// Statistics of the pitch deviations (β), degrees.
     pub pitch: AngleStatsDeg,
-    /// Roll statistics.
+    /// Statistics of the roll deviations (γ), degrees.
     pub roll: AngleStatsDeg,
-    /// Every position.
+    /// Every verification position's deviation, in run order.
     pub positions: Vec<PositionDeviationDeg>,
 }
 

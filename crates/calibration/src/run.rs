@@ -86,7 +86,7 @@ pub struct StatedAccuracy {
 /// One position of the imaging sweep: the table's reading, the station's reading, the spot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImagingObservation {
-    /// Where it came from.
+    /// The position it was measured at (sweep and index), for messages and reports.
     pub id: PositionId,
     /// The table's angle reading (γ = 0 in this sweep), rad.
     pub table: TableAngles,
@@ -99,7 +99,7 @@ pub struct ImagingObservation {
 /// One position of the inclinometer sweep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InclinometerObservation {
-    /// Where it came from.
+    /// The position it was measured at (sweep and index), for messages and reports.
     pub id: PositionId,
     /// The table's angle reading (α = 0 in this sweep), rad.
     pub table: TableAngles,
@@ -111,7 +111,7 @@ pub struct InclinometerObservation {
 /// reading as the reference.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VerificationObservation {
-    /// Where it came from.
+    /// The position it was measured at (sweep and index), for messages and reports.
     pub id: PositionId,
     /// The table's angle reading: the reference attitude, rad.
     pub table: TableAngles,

@@ -67,6 +67,7 @@ pub struct Verification {
 
 /// Why a verification position gives no attitude.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum VerifyError {
     /// The spot cannot be back-projected with these intrinsics.
     #[error("{id}: the spot cannot be back-projected: {source}")]

@@ -61,6 +61,7 @@ impl Covariance {
 
 /// Why no covariance is available at the solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CovarianceError {
     /// The normal matrix `JᵀJ` is singular or nearly so: some combination of these parameters
     /// leaves every residual unchanged (e.g. two offsets entering only as their sum, or a sweep

@@ -62,6 +62,8 @@
 //! assert_eq!(cov.std_dev.len(), 2);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod covariance;
 mod factor;
 mod options;

@@ -12,7 +12,11 @@ use super::{EvalError, Robust};
 /// With `ftol` the parameters are within about `√(ftol·(m − n))` of their own standard deviation
 /// of the minimum (2e-4 σ for the sensor calibration at the default); set 1e-15 to go to the
 /// limit of double precision.
+///
+/// Outside this crate, build it from the defaults with the `with_*` methods (the struct may gain
+/// fields): `Options::default().with_max_iterations(50).with_robust(Some(robust))`.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct Options {
     /// Relative cost reduction tolerance: stop when both the actual and the predicted relative
     /// reduction of the cost in a step are at most `ftol` (MINPACK info 1).
@@ -58,6 +62,7 @@ pub struct Options {
 /// the Jacobian (`R⁻¹R⁻ᵀ`, its existence decided by the singular values of R), whichever solver
 /// took the steps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum StepSolver {
     /// One SVD of `A` per Jacobian, every λ from it at O(n): exact at any conditioning (the
     /// sensor calibration's raw Jacobian has condition ~1e5). Costs one QR and one n × n SVD per
@@ -88,6 +93,92 @@ impl Default for Options {
             conditioning: true,
             step_solver: StepSolver::Svd,
         }
+    }
+}
+
+impl Options {
+    /// Sets [`ftol`](Self::ftol): the relative cost-reduction tolerance (dimensionless).
+    #[must_use]
+    pub fn with_ftol(mut self, ftol: f64) -> Self {
+        self.ftol = ftol;
+        self
+    }
+
+    /// Sets [`xtol`](Self::xtol): the relative step tolerance (dimensionless).
+    #[must_use]
+    pub fn with_xtol(mut self, xtol: f64) -> Self {
+        self.xtol = xtol;
+        self
+    }
+
+    /// Sets [`gtol`](Self::gtol): the gradient tolerance (a cosine).
+    #[must_use]
+    pub fn with_gtol(mut self, gtol: f64) -> Self {
+        self.gtol = gtol;
+        self
+    }
+
+    /// Sets [`step_bound`](Self::step_bound): the initial trust radius in units of `‖D m‖`.
+    #[must_use]
+    pub fn with_step_bound(mut self, step_bound: f64) -> Self {
+        self.step_bound = step_bound;
+        self
+    }
+
+    /// Sets [`max_iterations`](Self::max_iterations): the cap on Jacobian evaluations.
+    #[must_use]
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Self {
+        self.max_iterations = max_iterations;
+        self
+    }
+
+    /// Sets [`max_evaluations`](Self::max_evaluations): the cap on residual evaluations (`None`: MINPACK's `100·(n+1)`).
+    #[must_use]
+    pub fn with_max_evaluations(mut self, max_evaluations: Option<usize>) -> Self {
+        self.max_evaluations = max_evaluations;
+        self
+    }
+
+    /// Sets [`max_failed_evaluations`](Self::max_failed_evaluations): how many consecutive unevaluable trial points end the solve.
+    #[must_use]
+    pub fn with_max_failed_evaluations(mut self, max_failed_evaluations: usize) -> Self {
+        self.max_failed_evaluations = max_failed_evaluations;
+        self
+    }
+
+    /// Sets [`robust`](Self::robust): the robust loss (`None`: plain least squares).
+    #[must_use]
+    pub fn with_robust(mut self, robust: Option<Robust>) -> Self {
+        self.robust = robust;
+        self
+    }
+
+    /// Sets [`singular_tolerance`](Self::singular_tolerance): the relative singular value below which a parameter counts as undeterminable.
+    #[must_use]
+    pub fn with_singular_tolerance(mut self, singular_tolerance: f64) -> Self {
+        self.singular_tolerance = singular_tolerance;
+        self
+    }
+
+    /// Sets [`covariance`](Self::covariance): whether the covariance is computed at the solution.
+    #[must_use]
+    pub fn with_covariance(mut self, covariance: bool) -> Self {
+        self.covariance = covariance;
+        self
+    }
+
+    /// Sets [`conditioning`](Self::conditioning): whether the covariance also carries the two condition numbers.
+    #[must_use]
+    pub fn with_conditioning(mut self, conditioning: bool) -> Self {
+        self.conditioning = conditioning;
+        self
+    }
+
+    /// Sets [`step_solver`](Self::step_solver): how each damped step is solved.
+    #[must_use]
+    pub fn with_step_solver(mut self, step_solver: StepSolver) -> Self {
+        self.step_solver = step_solver;
+        self
     }
 }
 

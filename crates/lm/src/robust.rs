@@ -8,6 +8,7 @@
 
 /// The shape of the robust loss `ρ(s)` of a block's squared norm `s`, with scale `a`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Loss {
     /// Huber: `ρ(s) = s` for `s ≤ a²`, `2a√s − a²` beyond; weight `ρ' = min(1, a/√s)`.
     /// Convex: keeps a unique minimum; outliers keep a weight falling as `1/‖r‖`.
@@ -18,7 +19,10 @@ pub enum Loss {
 }
 
 /// A robust loss applied to every residual block (see [`Problem::blocks`](super::Problem::blocks)).
+/// Build it with [`Robust::new`] (and [`Robust::with_reject_norm`] for another rejection
+/// threshold); the struct may gain fields.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct Robust {
     /// The loss shape.
     pub loss: Loss,
@@ -38,6 +42,15 @@ impl Robust {
             scale,
             reject_norm: 3.0 * scale,
         }
+    }
+
+    /// The same loss, reporting as rejected the blocks whose residual norm at the solution
+    /// exceeds `reject_norm` (residual units) instead of `3a`. Only the report changes: the
+    /// weights, and so the solution, do not depend on it.
+    #[must_use]
+    pub fn with_reject_norm(mut self, reject_norm: f64) -> Self {
+        self.reject_norm = reject_norm;
+        self
     }
 
     /// `ρ(s)`.

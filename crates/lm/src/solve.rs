@@ -48,6 +48,7 @@ impl<P> Solution<P> {
 
 /// Why [`solve`] could not start.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SolveError {
     /// The problem declares no parameters to estimate.
     #[error("the problem has no parameters (tangent dimension 0)")]

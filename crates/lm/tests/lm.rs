@@ -229,12 +229,10 @@ const BOX_BOD: Certified = Certified {
 /// 7 significant digits (LRE ≥ 7): the cost resolves a parameter only to about
 /// `σ·√(ε·m/s²)·s`, which for MGH09's poorly determined b2 is ≈ 4e-8 relative.
 fn check_certified(label: &str, problem: &CurveFit, start: &[f64], certified: &Certified) {
-    let options = Options {
-        ftol: 1e-15,
-        xtol: 1e-15,
-        gtol: 1e-15,
-        ..Options::default()
-    };
+    let options = Options::default()
+        .with_ftol(1e-15)
+        .with_xtol(1e-15)
+        .with_gtol(1e-15);
     let solution = solve(problem, start.to_vec(), &options).unwrap();
     assert!(
         solution.termination.converged(),
@@ -342,7 +340,9 @@ proptest::proptest! {
         let truth = [amplitude, rate, offset];
         let start: Vec<f64> = truth.iter().zip(factors).map(|(t, f)| t * f).collect();
         let robust = robust.then(|| Robust::new(Loss::Cauchy, 0.01));
-        let options = Options { robust, step_solver: step_solver(normal_equations), ..Options::default() };
+        let options = Options::default()
+            .with_robust(robust)
+            .with_step_solver(step_solver(normal_equations));
         let solution = solve(&exponential(&truth), start, &options).unwrap();
         proptest::prop_assert!(solution.termination.converged(), "{:?}", solution.termination);
         for (got, want) in solution.params.iter().zip(&truth) {
@@ -353,10 +353,7 @@ proptest::proptest! {
 
 #[test]
 fn rosenbrock_stops_at_the_iteration_cap_when_told() {
-    let options = Options {
-        max_iterations: 2,
-        ..Options::default()
-    };
+    let options = Options::default().with_max_iterations(2);
     let solution = solve(&Rosenbrock, [-1.2, 1.0], &options).unwrap();
     assert_eq!(solution.termination, Termination::IterationLimit);
     assert_eq!(solution.iterations, 2);
@@ -497,7 +494,7 @@ proptest::proptest! {
             a_from_b: Rotation3::from_scaled_axis(Vector3::from(start_axis)) * truth.a_from_b,
             scale: 1.0,
         };
-        let options = Options { step_solver: step_solver(normal_equations), ..Options::default() };
+        let options = Options::default().with_step_solver(step_solver(normal_equations));
         let solution = solve(&problem, start, &options).unwrap();
         proptest::prop_assert!(solution.termination.converged(), "{:?}", solution.termination);
         // ‖ΔR‖_F ≈ √2·angle, without the √ε floor of an acos-based angle.
@@ -532,11 +529,9 @@ fn parameters_entering_only_as_a_sum_are_named_undeterminable() {
     // The normal matrix is singular here: its Gauss–Newton step is the minimum-norm one too.
     for step_solver in [StepSolver::Svd, StepSolver::NormalEquations] {
         for conditioning in [true, false] {
-            let options = Options {
-                step_solver,
-                conditioning,
-                ..Options::default()
-            };
+            let options = Options::default()
+                .with_step_solver(step_solver)
+                .with_conditioning(conditioning);
             let solution = solve(&problem, vec![0.0, 0.0, 0.0], &options).unwrap();
             undeterminable_sum_is_named(&solution);
         }
@@ -611,10 +606,7 @@ fn a_well_posed_variant_of_the_same_fit_has_a_covariance() {
 fn without_the_condition_numbers_the_covariance_is_the_same() {
     let problem = well_posed();
     let with = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
-    let options = Options {
-        conditioning: false,
-        ..Options::default()
-    };
+    let options = Options::default().with_conditioning(false);
     let without = solve(&problem, vec![0.0, 0.0, 0.0], &options).unwrap();
     let (with, without) = (with.covariance.unwrap(), without.covariance.unwrap());
     assert_eq!(with.matrix, without.matrix);
@@ -631,10 +623,10 @@ fn the_existence_test_is_exact_where_the_bound_is_loose() {
     let reference = solve(&problem, vec![0.0, 0.0, 0.0], &Options::default()).unwrap();
     let scaled_condition = reference.covariance.unwrap().scaled_condition.unwrap();
     for conditioning in [true, false] {
-        let at = |factor: f64| Options {
-            singular_tolerance: factor / scaled_condition,
-            conditioning,
-            ..Options::default()
+        let at = |factor: f64| {
+            Options::default()
+                .with_singular_tolerance(factor / scaled_condition)
+                .with_conditioning(conditioning)
         };
         let regular = solve(&problem, vec![0.0, 0.0, 0.0], &at(0.99)).unwrap();
         assert!(regular.covariance.is_ok(), "{:?}", regular.covariance);
@@ -652,10 +644,7 @@ fn the_existence_test_is_exact_where_the_bound_is_loose() {
 
 #[test]
 fn no_covariance_when_none_is_asked_for() {
-    let options = Options {
-        covariance: false,
-        ..Options::default()
-    };
+    let options = Options::default().with_covariance(false);
     let solution = solve(&well_posed(), vec![0.0, 0.0, 0.0], &options).unwrap();
     assert!(solution.termination.converged());
     assert_eq!(
@@ -747,10 +736,7 @@ fn robust_loss_keeps_the_fit_near_truth_and_flags_the_outliers() {
     for loss in [Loss::Huber, Loss::Cauchy] {
         let (track, outliers) = track_with_outliers(sigma, 11);
         let plain = solve(&track, [0.0; 4], &Options::default()).unwrap();
-        let options = Options {
-            robust: Some(Robust::new(loss, 2.0 * sigma)),
-            ..Options::default()
-        };
+        let options = Options::default().with_robust(Some(Robust::new(loss, 2.0 * sigma)));
         // Start the robust fit from the plain one, as a caller would.
         let robust = solve(&track, plain.params, &options).unwrap();
         assert!(
@@ -918,10 +904,7 @@ fn malformed_problems_and_options_are_refused() {
         t: vec![0.0, 1.0, 2.0],
         observed: vec![[0.0; 2]; 3],
     };
-    let options = Options {
-        ftol: -1.0,
-        ..Options::default()
-    };
+    let options = Options::default().with_ftol(-1.0);
     assert_eq!(
         solve(&odd, [0.0; 4], &options).unwrap_err(),
         SolveError::InvalidOption {
@@ -1288,10 +1271,7 @@ fn repeated_failed_trials_end_with_the_last_error_and_the_start_kept() {
         inner: LogFit { target: 1e-3 },
         calls: std::cell::Cell::new(0),
     };
-    let options = Options {
-        max_failed_evaluations: 4,
-        ..Options::default()
-    };
+    let options = Options::default().with_max_failed_evaluations(4);
     let solution = solve(&problem, 3.0, &options).unwrap();
     assert_eq!(
         solution.termination,

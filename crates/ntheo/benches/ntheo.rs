@@ -51,10 +51,7 @@ fn bench(c: &mut Criterion) {
             (run.stations, run.calibration, config.angle_sigma_rad)
         }
     };
-    let options = BundleOptions {
-        angle_sigma_rad: sigma,
-        ..BundleOptions::default()
-    };
+    let options = BundleOptions::default().with_angle_sigma_rad(sigma);
     let adjustment = first_adjustment(&stations, &aims, &options).expect("a start");
     // Measure successful adjustments, not early refusals.
     let solution = adjustment.solve(&options.lm).expect("converges");

@@ -50,9 +50,9 @@ impl State {
 /// units of σ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
-    /// Index of the target.
+    /// The target's index in the aim set.
     pub target: usize,
-    /// Index of the station.
+    /// The aiming station's index (0 is the reference station).
     pub station: usize,
     /// The sight line at the aim's angles, station frame.
     pub line: Line,
@@ -79,7 +79,7 @@ type Matrix2x3 = nalgebra::Matrix2x3<f64>;
 /// A bar as the adjustment uses it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BarTerm {
-    /// Its end targets.
+    /// Indices of its two end targets in the aim set.
     pub ends: [usize; 2],
     /// Certified length, mm.
     pub length_mm: f64,
@@ -92,13 +92,13 @@ pub struct BarTerm {
 pub struct Adjustment {
     /// The aims used, in target-then-station order.
     pub observations: Vec<Observation>,
-    /// The bars used.
+    /// The scale bars this adjustment uses, each fixing one length of the network.
     pub bars: Vec<BarTerm>,
-    /// Number of stations.
+    /// Stations of the system, the reference station included.
     pub station_count: usize,
     /// Every target's name (in aim-set order).
     pub target_names: Vec<String>,
-    /// The start.
+    /// The state the solver starts from (closed form, or an earlier adjustment's solution).
     pub start: State,
     /// For each target, its first tangent column, or `None` if no aim of it is used.
     columns: Vec<Option<usize>>,
@@ -107,11 +107,11 @@ pub struct Adjustment {
 /// The result of one adjustment.
 #[derive(Debug, Clone)]
 pub struct Adjusted {
-    /// The solution.
+    /// The adjusted poses and target points.
     pub state: State,
     /// Its covariance (a-priori: `unscaled` trusts the angle σ).
     pub covariance: lm::Covariance,
-    /// Solver iterations.
+    /// LM iterations the solve took.
     pub iterations: usize,
     /// The whitened residuals at the solution: two per observation, then one per bar.
     pub residuals: Vec<f64>,

@@ -28,9 +28,9 @@ pub struct Bar {
 pub struct AimSet {
     /// Number of stations every target's `aims` has an entry for.
     pub station_count: usize,
-    /// The targets.
+    /// The aimed-at points, each with its aims; bars and reports refer to them by index.
     pub targets: Vec<Target>,
-    /// The bars between targets.
+    /// The scale bars between targets, which alone fix the system's scale ([W] Eq. 14).
     pub bars: Vec<Bar>,
 }
 

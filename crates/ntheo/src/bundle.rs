@@ -28,8 +28,12 @@ use super::station::Station;
 use super::triangulate::triangulate;
 use tscal_lm::{self as lm, Options, Problem};
 
-/// Settings of the calibration.
+/// Settings of the extrinsic calibration ([`calibrate`]): the angle noise that weighs the aims,
+/// the gross-error thresholds and the solver. Build them from the defaults with the `with_*`
+/// methods (the struct may gain fields), e.g.
+/// `BundleOptions::default().with_angle_sigma_rad(sigma).with_min_bars(2)`.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct BundleOptions {
     /// 1σ of a table angle, rad.
     pub angle_sigma_rad: f64,
@@ -62,24 +66,71 @@ impl Default for BundleOptions {
             reject_mm: None,
             min_bars: 1,
             reject_aim_sigma: 4.0,
-            lm: Options {
-                step_solver: lm::StepSolver::NormalEquations,
-                conditioning: false,
-                ..Options::default()
-            },
+            lm: Options::default()
+                .with_step_solver(lm::StepSolver::NormalEquations)
+                .with_conditioning(false),
         }
+    }
+}
+
+impl BundleOptions {
+    /// Sets [`angle_sigma_rad`](Self::angle_sigma_rad): the 1σ of a table angle reading, rad,
+    /// which weighs every aim.
+    #[must_use]
+    pub fn with_angle_sigma_rad(mut self, angle_sigma_rad: f64) -> Self {
+        self.angle_sigma_rad = angle_sigma_rad;
+        self
+    }
+
+    /// Sets [`reject_sigma`](Self::reject_sigma): the bar rejection threshold in units of each
+    /// bar's predicted σ (used when no [`reject_mm`](Self::reject_mm) is given).
+    #[must_use]
+    pub fn with_reject_sigma(mut self, reject_sigma: f64) -> Self {
+        self.reject_sigma = reject_sigma;
+        self
+    }
+
+    /// Sets [`reject_mm`](Self::reject_mm): a fixed bar rejection threshold, mm, in place of the
+    /// σ-based one (`None`: use [`reject_sigma`](Self::reject_sigma)).
+    #[must_use]
+    pub fn with_reject_mm(mut self, reject_mm: Option<f64>) -> Self {
+        self.reject_mm = reject_mm;
+        self
+    }
+
+    /// Sets [`min_bars`](Self::min_bars): the fewest bars that must remain after rejection.
+    #[must_use]
+    pub fn with_min_bars(mut self, min_bars: usize) -> Self {
+        self.min_bars = min_bars;
+        self
+    }
+
+    /// Sets [`reject_aim_sigma`](Self::reject_aim_sigma): the aim rejection threshold of the data
+    /// snooping, in σ of each aim's own predicted residual spread.
+    #[must_use]
+    pub fn with_reject_aim_sigma(mut self, reject_aim_sigma: f64) -> Self {
+        self.reject_aim_sigma = reject_aim_sigma;
+        self
+    }
+
+    /// Sets [`lm`](Self::lm): the solver's options for every adjustment of the calibration.
+    #[must_use]
+    pub fn with_lm(mut self, lm: Options) -> Self {
+        self.lm = lm;
+        self
     }
 }
 
 /// The calibration cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CalibrateError {
     /// The aims name a different number of stations than were given.
     #[error("the aims are for {aims} stations but {given} station files were given")]
     StationCount {
-        /// In the aims.
+        /// Stations the aim set names.
         aims: usize,
-        /// Given.
+        /// Station intrinsics passed to the calibration.
         given: usize,
     },
     /// Fewer than two stations: there is nothing to calibrate.
@@ -88,9 +139,9 @@ pub enum CalibrateError {
     /// A target is aimed at by fewer than two stations, so it constrains nothing.
     #[error("target {name:?} is aimed at by {count} station(s); every target needs two")]
     TargetSeenOnce {
-        /// Target name.
+        /// The target's name in the aims file.
         name: String,
-        /// Stations that aimed at it.
+        /// Stations that aimed at it (0 or 1).
         count: usize,
     },
     /// Fewer bars than needed to fix the scale (none given, or too few left after rejection).
@@ -98,13 +149,13 @@ pub enum CalibrateError {
         "{remaining} bar(s) left (of {given}; {rejected} rejected), at least {needed} needed to fix the scale"
     )]
     TooFewBars {
-        /// Bars given.
+        /// Bars in the aim set.
         given: usize,
-        /// Rejected as gross errors.
+        /// Bars rejected as gross errors (or lost with a rejected end target).
         rejected: usize,
-        /// Left.
+        /// Bars still used: `given − rejected`.
         remaining: usize,
-        /// Needed.
+        /// The least number of bars that must remain ([`BundleOptions::min_bars`], at least 1).
         needed: usize,
     },
     /// The angle σ is not a positive number.
@@ -116,16 +167,16 @@ pub enum CalibrateError {
     /// A target's sight lines are parallel at the start.
     #[error("target {name:?}: the sight lines are parallel, so it cannot be triangulated")]
     ParallelSightLines {
-        /// Target name.
+        /// The target's name in the aims file.
         name: String,
     },
     /// A sight line does not move when its table angles change (the beam along the vertical
     /// axis), so the angle noise cannot be mapped onto the offset.
     #[error("target {name:?}, station {station}: the sight line is insensitive to one table angle")]
     InsensitiveAim {
-        /// Target name.
+        /// The target's name in the aims file.
         name: String,
-        /// Station index.
+        /// The station's index in the aim set (0 is the reference station).
         station: usize,
     },
     /// The solver could not start.
@@ -142,7 +193,7 @@ pub enum CalibrateError {
 /// One bar's outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BarReport {
-    /// Index in the aim set.
+    /// The bar's index in [`AimSet::bars`].
     pub index: usize,
     /// Certified length, mm.
     pub certified_mm: f64,
@@ -182,7 +233,7 @@ pub struct TargetReport {
 /// An aim rejected as a blunder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RejectedAim {
-    /// The target.
+    /// The target's index in [`AimSet::targets`].
     pub target: usize,
     /// The station whose aim was rejected, or `None` when the target was aimed at by only two
     /// stations: its two aims then explain the misclosure equally, so the target was left out.
@@ -205,9 +256,9 @@ pub struct Calibration {
     /// The a-priori 6×6 covariance of each pose in its tangent `[δω (rad), δT (mm)]` (zero for
     /// the first).
     pub pose_covariances: Vec<Matrix6<f64>>,
-    /// Targets.
+    /// Every target's adjusted point, in [`AimSet::targets`] order.
     pub targets: Vec<TargetReport>,
-    /// Bars.
+    /// Every bar's adjusted length against its certified one, in [`AimSet::bars`] order.
     pub bars: Vec<BarReport>,
     /// Aims rejected as blunders, in the order they were found.
     pub rejected_aims: Vec<RejectedAim>,

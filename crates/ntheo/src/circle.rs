@@ -13,6 +13,7 @@ use tscal_lm::{self as lm, EvalError, Options, Problem};
 
 /// Which criterion the circle fit minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum CircleCriterion {
     /// Least squares of the geometric distances (the default; gives a covariance).
     #[default]
@@ -44,6 +45,7 @@ pub struct CircleFit {
 
 /// The circle fit failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CircleError {
     /// The closed-form start failed (too few or degenerate points).
     #[error(transparent)]
@@ -55,9 +57,9 @@ pub enum CircleError {
     /// The angle list does not match the points.
     #[error("{points} points but {angles} table angles")]
     AngleCount {
-        /// Points.
+        /// Points of the bead trace.
         points: usize,
-        /// Angles.
+        /// Table angle readings given with them (one per point is needed).
         angles: usize,
     },
 }
@@ -175,10 +177,7 @@ fn run(
     start: Circle,
     covariance: bool,
 ) -> Result<lm::Solution<Circle>, CircleError> {
-    let options = Options {
-        covariance,
-        ..Options::default()
-    };
+    let options = Options::default().with_covariance(covariance);
     let solution =
         lm::solve(problem, start, &options).map_err(|e| CircleError::Solver(e.to_string()))?;
     if let lm::Termination::EvaluationFailed(e) = &solution.termination {

@@ -25,6 +25,7 @@ use super::system::{IntrinsicsCovariance, MeasuringSystem, SystemStation};
 
 /// A file cannot be used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FileError {
     /// The file cannot be read, is not JSON of the expected shape, or is of another format or
     /// version (the error names the file, the line and column or the field).
@@ -35,7 +36,7 @@ pub enum FileError {
     BadLine {
         /// Path of the field, e.g. `sight.direction`.
         field: String,
-        /// Why.
+        /// What is wrong with the line (its direction's norm, a non-finite number).
         source: LineError,
     },
     /// A value is out of its meaningful range (a negative σ, a non-rotation matrix, a
@@ -58,9 +59,9 @@ pub enum FileError {
     /// Two targets share a name, so bars and lengths could not say which is meant.
     #[error("targets[{index}]: name {name:?} is used twice")]
     DuplicateTarget {
-        /// Index of the second use.
+        /// Index in `targets` of the second target with the name.
         index: usize,
-        /// The name.
+        /// The name used twice.
         name: String,
     },
 }
@@ -205,9 +206,9 @@ fn check_convention(c: &ReadingConvention, field: &str) -> Result<(), FileError>
 /// A station read from a file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StationData {
-    /// Name.
+    /// The station's name, as the aims and system files refer to it.
     pub name: String,
-    /// Intrinsics.
+    /// Its 18 intrinsic parameters: the three axis lines of [W] §II (vertical, horizontal, sight).
     pub station: Station,
     /// Their covariance, if given.
     pub covariance: Option<IntrinsicsCovariance>,
@@ -299,9 +300,10 @@ pub struct AimsData {
     pub stations: Vec<String>,
     /// 1σ of a reading, rad.
     pub angle_sigma_rad: f64,
-    /// Targets with readings.
+    /// Every target's name and, per station in `stations` order, its reading (`None`: that
+    /// station did not aim at it).
     pub targets: Vec<(String, Vec<Option<AimReading>>)>,
-    /// Bars.
+    /// The scale bars (and lengths to report) between the targets.
     pub bars: Vec<BarData>,
 }
 
@@ -485,7 +487,7 @@ pub fn write_aims(stations: &[String], angle_sigma_rad: f64, set: &AimSet) -> St
 /// A system read from a file, with each station's reading convention.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SystemData {
-    /// The system.
+    /// The stations' intrinsics and poses, ready to measure points.
     pub system: MeasuringSystem,
     /// Reading conventions in station order.
     pub readings: Vec<ReadingConvention>,

@@ -9,13 +9,14 @@ use super::line::Line;
 
 /// A fit cannot be made from the points given.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum FitError {
     /// Too few points for the shape (a circle needs 4 for redundancy, a line 3).
     #[error("{got} points given; the fit needs at least {needed}")]
     TooFewPoints {
-        /// Minimum number.
+        /// The fewest points the fit takes.
         needed: usize,
-        /// Number given.
+        /// Points given.
         got: usize,
     },
     /// A point has a NaN or infinite coordinate.
@@ -28,7 +29,7 @@ pub enum FitError {
     /// single point (the table did not turn), or laser spots all at one place.
     #[error("the points are degenerate for this fit ({what})")]
     Degenerate {
-        /// What was degenerate.
+        /// Which condition failed, in words (points on a line, all spots at one place, ...).
         what: &'static str,
     },
 }

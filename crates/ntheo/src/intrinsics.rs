@@ -14,13 +14,14 @@ use super::system::IntrinsicsCovariance;
 
 /// An axis could not be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum IntrinsicsError {
     /// A bead trace does not give a circle.
     #[error("{axis} trace: {source}")]
     Circle {
         /// "vertical" or "horizontal".
         axis: &'static str,
-        /// Why.
+        /// Why the circle fit failed.
         source: CircleError,
     },
     /// The laser spots do not give a line.

@@ -3,6 +3,8 @@
 //! calibrated intrinsically on a CMM and extrinsically with scale bars, then used to triangulate
 //! points. Lengths in this module are millimetres (every name says `_mm`), angles radians.
 
+#![warn(missing_docs)]
+
 pub mod adjustment;
 pub mod aims;
 pub mod bundle;

@@ -11,6 +11,7 @@ pub const UNIT_NORM_TOLERANCE: f64 = 1e-3;
 
 /// A direction given for a line is not usable.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum LineError {
     /// The direction (or point) has a NaN or infinite component: the producer wrote garbage.
     #[error("line has a non-finite component")]
@@ -37,7 +38,8 @@ pub enum LineError {
 pub struct Line {
     /// A point on the line, mm.
     pub point_mm: Vector3<f64>,
-    /// The unit direction.
+    /// The unit direction (dimensionless): the laser's propagation sense, or the axis's
+    /// right-handed rotation sense.
     pub direction: Unit<Vector3<f64>>,
 }
 

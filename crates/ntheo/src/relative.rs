@@ -17,6 +17,7 @@ pub const MIN_COMMON_TARGETS: usize = 8;
 
 /// No starting pose can be computed.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum RelativeError {
     /// Too few targets were aimed at by both stations: fewer than eight intersections leave the
     /// linear coplanarity system without a unique solution.
@@ -25,9 +26,9 @@ pub enum RelativeError {
          at least {MIN_COMMON_TARGETS} needed"
     )]
     TooFewCommonTargets {
-        /// The station.
+        /// The station's index (≥ 1; 0 is the reference station).
         station: usize,
-        /// Targets in common.
+        /// Targets aimed at by both it and the first station.
         found: usize,
     },
     /// The targets are in a configuration that does not determine the relative orientation

@@ -61,6 +61,7 @@ impl SightRates {
 
 /// No table angles aim the beam at the requested point.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum AimError {
     /// The point is out of the beam's reach: no pitch puts the beam at the point's distance from
     /// the vertical axis at the point's height (e.g. a point on the vertical axis itself, which

@@ -53,6 +53,7 @@ pub struct MeasuredPoint {
 
 /// A measurement cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MeasureError {
     /// The aim list does not have one entry per station of the system.
     #[error("point {point}: {given} aims given for a system of {stations} stations")]

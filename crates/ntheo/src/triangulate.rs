@@ -13,6 +13,7 @@ pub const MIN_INTERSECTION_ANGLE_RAD: f64 = 1e-6;
 
 /// The lines do not determine a point.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TriangulationError {
     /// Fewer than two lines: one sight line fixes a line, not a point.
     #[error("{count} sight line(s) given; a point needs at least two")]

@@ -184,10 +184,7 @@ fn bad_inputs_are_clear_errors() {
         Err(CalibrateError::TooFewBars { remaining: 0, .. })
     ));
     // Fewer bars than asked for.
-    let strict = BundleOptions {
-        min_bars: 5,
-        ..BundleOptions::default()
-    };
+    let strict = BundleOptions::default().with_min_bars(5);
     assert!(matches!(
         calibrate(&run.stations, &run.calibration, &strict),
         Err(CalibrateError::TooFewBars { needed: 5, .. })

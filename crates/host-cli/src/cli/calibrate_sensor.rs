@@ -41,14 +41,12 @@ pub struct CalibrateSensorArgs {
 /// Runs the command.
 pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
     let loaded = super::load_run(&args.dataset)?;
-    let options = CalibrationOptions {
-        outliers: if args.keep_outliers {
-            Outliers::Keep
-        } else {
-            Outliers::Reject
-        },
-        ..CalibrationOptions::default()
+    let outliers = if args.keep_outliers {
+        Outliers::Keep
+    } else {
+        Outliers::Reject
     };
+    let options = CalibrationOptions::default().with_outliers(outliers);
     let calibration = calibrate(&loaded.run, &options)
         .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
     let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);

@@ -323,14 +323,12 @@ fn run_calibrate(
     let set = aims
         .to_aim_set(&conventions)
         .with_context(|| format!("in {}", aims_path.display()))?;
-    let options = BundleOptions {
-        angle_sigma_rad: aims.angle_sigma_rad,
-        reject_sigma: args.reject_sigma,
-        reject_aim_sigma: args.reject_aim_sigma,
-        reject_mm: args.reject_mm,
-        min_bars: args.min_bars,
-        ..BundleOptions::default()
-    };
+    let options = BundleOptions::default()
+        .with_angle_sigma_rad(aims.angle_sigma_rad)
+        .with_reject_sigma(args.reject_sigma)
+        .with_reject_aim_sigma(args.reject_aim_sigma)
+        .with_reject_mm(args.reject_mm)
+        .with_min_bars(args.min_bars);
     let intrinsics: Vec<_> = stations.iter().map(|s| s.station).collect();
     let calibration = calibrate(&intrinsics, &set, &options)?;
     let system = system_of(&stations, &calibration, aims.angle_sigma_rad);
