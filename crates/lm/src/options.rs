@@ -14,7 +14,19 @@ use super::{EvalError, Robust};
 /// limit of double precision.
 ///
 /// Outside this crate, build it from the defaults with the `with_*` methods (the struct may gain
-/// fields): `Options::default().with_max_iterations(50).with_robust(Some(robust))`.
+/// fields):
+///
+/// ```
+/// use tscal_lm::{Loss, Options, Robust};
+///
+/// // A Huber loss for 2-D spot residuals of σ ≈ 0.18 px per axis (scale 2σ√2 ≈ 0.5 px),
+/// // at most 50 iterations; everything else at its default.
+/// let options = Options::default()
+///     .with_max_iterations(50)
+///     .with_robust(Some(Robust::new(Loss::Huber, 0.5)));
+/// assert_eq!(options.max_iterations, 50);
+/// assert!(options.covariance && options.robust.is_some());
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct Options {
@@ -132,14 +144,16 @@ impl Options {
         self
     }
 
-    /// Sets [`max_evaluations`](Self::max_evaluations): the cap on residual evaluations (`None`: MINPACK's `100·(n+1)`).
+    /// Sets [`max_evaluations`](Self::max_evaluations): the cap on residual evaluations
+    /// (`None`: MINPACK's `100·(n+1)`).
     #[must_use]
     pub fn with_max_evaluations(mut self, max_evaluations: Option<usize>) -> Self {
         self.max_evaluations = max_evaluations;
         self
     }
 
-    /// Sets [`max_failed_evaluations`](Self::max_failed_evaluations): how many consecutive unevaluable trial points end the solve.
+    /// Sets [`max_failed_evaluations`](Self::max_failed_evaluations): how many consecutive
+    /// unevaluable trial points end the solve.
     #[must_use]
     pub fn with_max_failed_evaluations(mut self, max_failed_evaluations: usize) -> Self {
         self.max_failed_evaluations = max_failed_evaluations;
@@ -153,7 +167,8 @@ impl Options {
         self
     }
 
-    /// Sets [`singular_tolerance`](Self::singular_tolerance): the relative singular value below which a parameter counts as undeterminable.
+    /// Sets [`singular_tolerance`](Self::singular_tolerance): the relative singular value of the
+    /// column-normalised Jacobian below which parameters count as undeterminable.
     #[must_use]
     pub fn with_singular_tolerance(mut self, singular_tolerance: f64) -> Self {
         self.singular_tolerance = singular_tolerance;
@@ -167,7 +182,8 @@ impl Options {
         self
     }
 
-    /// Sets [`conditioning`](Self::conditioning): whether the covariance also carries the two condition numbers.
+    /// Sets [`conditioning`](Self::conditioning): whether the covariance also carries the
+    /// Jacobian's two condition numbers (two n × n SVDs more).
     #[must_use]
     pub fn with_conditioning(mut self, conditioning: bool) -> Self {
         self.conditioning = conditioning;
