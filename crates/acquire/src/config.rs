@@ -88,7 +88,7 @@ pub struct StationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableConfig {
-    /// Baud rate.
+    /// Baud rate of the serial line, bit/s (framing 8N1, the serial port crate's default).
     pub baud: u32,
     /// The controller's dialect, with its axes, timing and command words.
     pub dialect: TableDialect,
@@ -109,7 +109,7 @@ pub enum TableDialect {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InclinometerConfig {
-    /// Baud rate.
+    /// Baud rate of the serial line, bit/s (framing 8N1, the serial port crate's default).
     pub baud: u32,
     /// The protocol, with its register map or address.
     pub protocol: InclinometerProtocol,
@@ -132,7 +132,7 @@ pub enum InclinometerProtocol {
 pub struct SensorConfig {
     /// Its name in messages.
     pub instrument: String,
-    /// Baud rate.
+    /// Baud rate of the serial line, bit/s (framing 8N1, the serial port crate's default).
     pub baud: u32,
     /// How long a command may wait for its answer.
     pub timeout_ms: u64,

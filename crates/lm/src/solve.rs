@@ -64,9 +64,9 @@ pub enum SolveError {
     /// `param_names` does not name every tangent coordinate exactly once.
     #[error("param_names gives {names} names for {params} tangent coordinates")]
     NameCount {
-        /// Names given.
+        /// Names `param_names` returned.
         names: usize,
-        /// Tangent dimension.
+        /// Tangent coordinates of the problem (`tangent_dim`).
         params: usize,
     },
     /// [`Problem::blocks`] does not tile the residuals into non-empty consecutive blocks.
@@ -82,7 +82,7 @@ pub enum SolveError {
     InvalidOption {
         /// The option's field name.
         name: &'static str,
-        /// Its value.
+        /// The value given, out of the field's range.
         value: f64,
     },
     /// The residuals or Jacobian cannot be evaluated (or are not finite) at the starting point.
