@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs the criterion benches of one area and writes their table into BENCHMARKS.md (section
 # `core` or `host`, by bench/criterion_table.py and bench/update_section.py).
-#   core: cargo bench -p tscal-core --bench camera --bench wahba --bench centroid
+#   core: cargo bench -p tscal-core --features simd --bench camera --bench wahba --bench centroid
 #   host: cargo bench -p tscal-calibration --bench calibration; cargo bench -p tscal-ntheo --bench ntheo
 # Usage: bash bench/run_criterion.sh core|host   (from anywhere; honours CARGO_TARGET_DIR)
 set -euo pipefail
@@ -17,7 +17,7 @@ esac
 load_start="$(cut -d' ' -f1-3 /proc/loadavg)"
 start="$(date +%s)"
 if [[ "$area" == core ]]; then
-    cargo bench -q -p tscal-core --bench camera --bench wahba --bench centroid
+    cargo bench -q -p tscal-core --features simd --bench camera --bench wahba --bench centroid
 else
     cargo bench -q -p tscal-calibration --bench calibration
     cargo bench -q -p tscal-ntheo --bench ntheo

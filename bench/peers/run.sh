@@ -12,7 +12,7 @@ out="$repo/bench/out/peers"
 source "$repo/bench/venv.sh"
 mkdir -p "$out"
 load_start="$(cut -d' ' -f1-3 /proc/loadavg)"
-cargo build --release --quiet -p tscal-core --example peers --manifest-path "$repo/Cargo.toml"
+cargo build --release --quiet -p tscal-core --features simd --example peers --manifest-path "$repo/Cargo.toml"
 {
     "$venv/bin/python" -c 'import cv2, numpy, scipy; print(f"Peers: opencv {cv2.__version__}, numpy {numpy.__version__}, scipy {scipy.__version__}.")'
     echo

@@ -76,7 +76,7 @@
 //! | 0x0604 | `CalibrationBadVersion` | blob format version unsupported |
 //! | 0x0605 | `CalibrationBadCrc` | blob CRC mismatch |
 //! | 0x0606 | `CalibrationNonFinite` | blob field NaN/∞ |
-//! | 0x0607 | `CalibrationNotOrthonormal` | `cam_from_incl` not a proper rotation |
+//! | 0x0607 | `CalibrationNotOrthonormal` | `c_from_i` not a proper rotation |
 //! | 0x0608 | `CalibrationOutOfRange` | blob field outside its physical range |
 //! | 0x0701 | `UnknownMessage` | host frame with good CRC that does not parse |
 //! | 0x0702 | `LinkCrc` | host frame CRC mismatch or too short |
@@ -134,6 +134,7 @@ pub const MAX_ENCODED_LEN: usize = MAX_STUFFED_LEN + 2;
 
 /// Why a frame could not be encoded or was rejected by the [`Decoder`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum LinkError {
     /// Encoding: the message serializes to more than [`MAX_BODY_LEN`] bytes (a message type
     /// outside this module's).

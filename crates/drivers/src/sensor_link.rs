@@ -13,26 +13,38 @@ use tscal_core::link::{
 };
 use tscal_core::station::StationAngles;
 
-use crate::error::DriverError;
+use crate::error::{DriverError, Transient};
 use crate::transport::{Port, Transport, TransportError, hex};
 
 /// Why a sensor link operation failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SensorLinkFailure {
-    /// The port failed, closed, or the sensor did not answer in time.
+    /// The port failed, closed, or the sensor did not answer in time (transient as the
+    /// [`TransportError`] says).
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// The message could not be framed (larger than a link frame can carry).
+    /// The message could not be framed (larger than a link frame can carry). Not transient.
     #[error("cannot encode the frame: {0}")]
     Encode(link::LinkError),
     /// The sensor answered with a non-`Ok` status (e.g. `CalibrationBadCrc` for a corrupted
     /// upload, `CalibrationNotOrthonormal` for a blob whose rotation is not proper).
+    /// Not transient: the sensor decided on what it received (a corrupted upload is resent
+    /// by the caller deliberately, not retried blindly).
     #[error("the sensor refused: {0:?}")]
     Refused(StatusCode),
     /// The sensor answered with a frame the protocol does not allow for this request (a
-    /// firmware speaking another link version).
+    /// firmware speaking another link version). Not transient.
     #[error("unexpected answer {0}")]
     UnexpectedAnswer(String),
+}
+
+impl Transient for SensorLinkFailure {
+    fn is_transient(&self) -> bool {
+        match self {
+            Self::Transport(e) => e.is_transient(),
+            Self::Encode(_) | Self::Refused(_) | Self::UnexpectedAnswer(_) => false,
+        }
+    }
 }
 
 /// How the sensor answered a request.
@@ -235,11 +247,14 @@ impl<P: Port> SensorLink<P> {
             if let Some(frame) = self.queue.pop_front() {
                 return Ok(frame);
             }
-            self.fill(deadline).map_err(|e| DriverError {
-                instrument: self.config.instrument.clone(),
-                request: "read frame".into(),
-                reply: hex(&self.last_bytes),
-                kind: e.into(),
+            self.fill(deadline).map_err(|e| {
+                DriverError {
+                    instrument: self.config.instrument.clone(),
+                    request: "read frame".into(),
+                    reply: hex(&self.last_bytes),
+                    kind: e.into(),
+                }
+                .logged()
             })?;
         }
     }
@@ -250,7 +265,16 @@ impl<P: Port> SensorLink<P> {
             .transport
             .read_some(deadline.saturating_duration_since(Instant::now()))?;
         self.last_bytes = bytes.iter().rev().take(64).rev().copied().collect();
-        let frames: Vec<SensorFrame> = self.decoder.feed(&bytes).filter_map(Result::ok).collect();
+        let instrument = &self.config.instrument;
+        let frames: Vec<SensorFrame> = self
+            .decoder
+            .feed(&bytes)
+            .filter_map(|frame| {
+                frame
+                    .map_err(|e| tracing::debug!(%instrument, error = ?e, "rejected a frame"))
+                    .ok()
+            })
+            .collect();
         for frame in frames {
             self.count_seq(frame.seq);
             self.enqueue(frame);
@@ -263,9 +287,12 @@ impl<P: Port> SensorLink<P> {
             let expected = last.wrapping_add(1);
             if seq == 0 && last != u32::MAX {
                 self.stats.sensor_restarts += 1;
+                tracing::warn!(instrument = %self.config.instrument, last, "the sensor restarted");
             } else if seq != expected {
                 self.stats.seq_gaps += 1;
-                self.stats.lost_frames += u64::from(seq.wrapping_sub(expected));
+                let lost = seq.wrapping_sub(expected);
+                self.stats.lost_frames += u64::from(lost);
+                tracing::warn!(instrument = %self.config.instrument, lost, "frames lost");
             }
         }
         self.last_sensor_seq = Some(seq);
@@ -297,5 +324,6 @@ impl<P: Port> SensorLink<P> {
             reply: hex(&self.last_bytes),
             kind,
         }
+        .logged()
     }
 }

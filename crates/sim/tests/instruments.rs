@@ -3,11 +3,13 @@
 //! fault switched on once: the driver either recovers or fails with the expected typed error,
 //! and works again once the fault is gone (except after the device vanished).
 
+mod pty;
+
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Debug;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use pty::{TIMEOUT, lock_on, physics};
 use tscal_core::table::TableAngles;
 use tscal_drivers::error::DriverError;
 use tscal_drivers::geocom::rpc::*;
@@ -18,25 +20,14 @@ use tscal_drivers::inclinometer::modbus::{
 };
 use tscal_drivers::inclinometer::{Inclinometer, InclinometerFailure, TiltStatus};
 use tscal_drivers::modbus::ReadFunction;
+use tscal_drivers::serial::SerialSettings;
 use tscal_drivers::table::zaber::{ZaberAxis, ZaberCommands, ZaberConfig, ZaberTable};
 use tscal_drivers::table::{RotaryTable, TableFailure, TableTiming};
 use tscal_drivers::transport::{Transport, TransportError};
 use tscal_sim::instruments::inclinometer::VirtualInclinometer;
 use tscal_sim::instruments::table::{VirtualTable, VirtualTableConfig};
 use tscal_sim::instruments::ts15::{Ts15, Ts15Identity};
-use tscal_sim::instruments::{
-    BenchPhysics, Faults, SharedPhysics, SimplePhysics, VirtualInstrument,
-};
-
-/// Reply timeout of every driver here: generous, because the machine running the tests may be
-/// loaded and a healthy reply must never time out.
-const TIMEOUT: Duration = Duration::from_millis(800);
-
-fn physics() -> (Arc<Mutex<SimplePhysics>>, SharedPhysics) {
-    let simple = Arc::new(Mutex::new(SimplePhysics::paper_like()));
-    let shared: SharedPhysics = simple.clone();
-    (simple, shared)
-}
+use tscal_sim::instruments::{BenchPhysics, Faults, SharedPhysics, VirtualInstrument};
 
 /// How a driver's failures look, for the fault drill.
 struct Expectations<K> {
@@ -100,25 +91,10 @@ fn ts15(
     physics: SharedPhysics,
     checksum: bool,
 ) -> (VirtualInstrument, GeoComClient<serialport::TTYPort>) {
-    let mut device =
-        VirtualInstrument::spawn("TS15", Ts15::new(Ts15Identity::default()), physics).unwrap();
     let mut config = GeoComConfig::new("virtual TS15");
     config.checksum = checksum;
-    config.timeout = TIMEOUT;
     config.drain_quiet = Duration::from_millis(50);
-    let client = GeoComClient::new(Transport::new(device.take_port().unwrap()), config);
-    (device, client)
-}
-
-fn lock_on(ts: &mut GeoComClient<serialport::TTYPort>) {
-    ts.call(&SetUserAtrState { on: true }).unwrap();
-    ts.call(&SetUserLockState { on: true }).unwrap();
-    ts.call(&FineAdjust {
-        search_hz_rad: 0.02,
-        search_v_rad: 0.02,
-    })
-    .unwrap();
-    ts.call(&LockIn).unwrap();
+    pty::ts15(physics, Ts15::new(Ts15Identity::default()), config)
 }
 
 #[test]
@@ -307,7 +283,15 @@ fn table(
     };
     let mut device =
         VirtualInstrument::spawn("table", VirtualTable::new(virtual_config), physics).unwrap();
-    let driver = ZaberTable::new(Transport::new(device.take_port().unwrap()), config);
+    let driver = ZaberTable::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::zaber_ascii())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    );
     (device, driver)
 }
 
@@ -409,8 +393,16 @@ fn modbus_inclinometer(
         timeout: TIMEOUT,
         map: register_map(),
     };
-    let driver =
-        ModbusInclinometer::new(Transport::new(device.take_port().unwrap()), config).unwrap();
+    let driver = ModbusInclinometer::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::modbus_rtu())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    )
+    .unwrap();
     (device, driver)
 }
 
@@ -464,7 +456,15 @@ fn bwsensing_inclinometer_fault_drill() {
         timeout: TIMEOUT,
         range_rad: 15f64.to_radians(),
     };
-    let mut incl = BwInclinometer::new(Transport::new(device.take_port().unwrap()), config);
+    let mut incl = BwInclinometer::new(
+        Transport::new(
+            device
+                .take_port_with(&SerialSettings::bwsensing())
+                .unwrap()
+                .unwrap(),
+        ),
+        config,
+    );
     simple.lock().unwrap().move_table(&TableAngles {
         alpha: 0.0,
         beta: -0.02,
@@ -496,7 +496,15 @@ mod sensor {
         let mut device = VirtualInstrument::spawn("sensor", sensor, physics).unwrap();
         let mut config = SensorLinkConfig::new("virtual sensor");
         config.timeout = TIMEOUT;
-        let link = SensorLink::new(Transport::new(device.take_port().unwrap()), config);
+        let link = SensorLink::new(
+            Transport::new(
+                device
+                    .take_port_with(&SerialSettings::sensor_link())
+                    .unwrap()
+                    .unwrap(),
+            ),
+            config,
+        );
         (device, link)
     }
 
@@ -725,7 +733,7 @@ mod fuzz {
     use tscal_sim::instruments::sensor::VirtualSensor;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(3_000))]
+        #![proptest_config(ProptestConfig::with_cases(tscal_testkit::cases(3_000)))]
 
         /// Every virtual device takes whatever the host sends without panicking.
         #[test]
