@@ -88,7 +88,7 @@ pub struct StationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableConfig {
-    /// Baud rate.
+    /// Baud rate of the serial line, bit/s (framing 8N1, the serial port crate's default).
     pub baud: u32,
     /// The controller's dialect, with its axes, timing and command words.
     pub dialect: TableDialect,
@@ -97,6 +97,7 @@ pub struct TableConfig {
 /// The table controllers the drivers speak.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum TableDialect {
     /// Zaber ASCII, one axis per table angle on a daisy chain.
     Zaber(ZaberConfig),
@@ -108,7 +109,7 @@ pub enum TableDialect {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InclinometerConfig {
-    /// Baud rate.
+    /// Baud rate of the serial line, bit/s (framing 8N1, the serial port crate's default).
     pub baud: u32,
     /// The protocol, with its register map or address.
     pub protocol: InclinometerProtocol,
@@ -117,6 +118,7 @@ pub struct InclinometerConfig {
 /// The inclinometer protocols the drivers speak.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum InclinometerProtocol {
     /// Modbus RTU through a register map.
     Modbus(ModbusInclinometerConfig),
@@ -130,7 +132,7 @@ pub enum InclinometerProtocol {
 pub struct SensorConfig {
     /// Its name in messages.
     pub instrument: String,
-    /// Baud rate.
+    /// Baud rate of the serial line, bit/s (framing 8N1, the serial port crate's default).
     pub baud: u32,
     /// How long a command may wait for its answer.
     pub timeout_ms: u64,
@@ -166,6 +168,7 @@ pub struct Ports<P> {
 
 /// Why a configuration cannot be used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConfigError {
     /// The file cannot be used: unreadable, malformed, another format or version, or a value
     /// out of its range (a zero baud rate or timeout, a zero or non-finite axis scale, an
