@@ -9,7 +9,7 @@
 #
 # Needs Debian's second Rust toolchain (rustc-web, cargo-web, rust-web-src: /usr/bin/rustc and
 # /usr/bin/cargo, 1.96, with the standard library's source), lld and qemu-system-arm;
-# .ci/firmware-toolchain.sh installs them with apt-get when missing. The host workspace keeps using
+# .ci/firmware-toolchain.sh installs them with apt-get when missing, .ci/firmware-build.sh builds. The host workspace keeps using
 # rustup's toolchain.
 set -euo pipefail
 
@@ -26,18 +26,10 @@ started_s=$(date +%s)
 
 log() { printf 'firmware-check: %s\n' "$*" >&2; }
 
-# --- 1. toolchain -------------------------------------------------------------------------------
-bash "$repo/.ci/firmware-toolchain.sh"
-log "$(/usr/bin/rustc -V); $(qemu-system-arm --version | head -n1)"
-
-# --- 2. build -----------------------------------------------------------------------------------
+# --- 1.–2. toolchain and build ----------------------------------------------------------------
 log "building the image"
-(
-    cd "$firmware"
-    # Debian's rustc, not rustup's proxy; RUSTC_BOOTSTRAP unlocks -Zbuild-std on a stable compiler.
-    RUSTC=/usr/bin/rustc RUSTC_BOOTSTRAP=1 CARGO_TARGET_DIR="$target_dir" \
-        /usr/bin/cargo build --release --locked
-)
+bash "$repo/.ci/firmware-build.sh"
+log "$(/usr/bin/rustc -V); $(qemu-system-arm --version | head -n1)"
 
 # --- 3. sizes ----------------------------------------------------------------------------------
 # Flash holds the vector table, code, read-only data and the initial values of .data; static RAM is
@@ -79,7 +71,10 @@ ram_bytes=$((static_ram_bytes + stack_bytes))
 log "checking the frames against the host build of tscal-core"
 (
     cd "$repo"
-    TSCAL_FIRMWARE_OUTPUT="$out_dir/stdout.txt" cargo test -p tscal-e2e --test firmware -- \
+    # `--workspace` keeps the features of `cargo test --workspace`, so the test binary CI has just
+    # built is reused (with `-p tscal-e2e` alone, feature unification differs and every
+    # dependency builds again).
+    TSCAL_FIRMWARE_OUTPUT="$out_dir/stdout.txt" cargo test --workspace --test firmware -- \
         --ignored --exact firmware_answers_like_the_host_core --nocapture
 )
 
