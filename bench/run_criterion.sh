@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Runs the criterion benches of one area and writes their table into BENCHMARKS.md (section
 # `core` or `host`, by bench/criterion_table.py and bench/update_section.py).
-#   core: cargo bench -p tscal-core --features simd --bench camera --bench wahba --bench centroid
-#   host: cargo bench -p tscal-calibration --bench calibration; cargo bench -p tscal-ntheo --bench ntheo
+#   core: cargo bench -p tscal-bench --bench camera --bench wahba --bench centroid
+#   host: cargo bench -p tscal-bench --bench calibration --bench ntheo
 # Usage: bash bench/run_criterion.sh core|host   (from anywhere; honours CARGO_TARGET_DIR)
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -17,10 +17,10 @@ esac
 load_start="$(cut -d' ' -f1-3 /proc/loadavg)"
 start="$(date +%s)"
 if [[ "$area" == core ]]; then
-    cargo bench -q -p tscal-core --features simd --bench camera --bench wahba --bench centroid
+    cargo bench -q -p tscal-bench --bench camera --bench wahba --bench centroid
 else
-    cargo bench -q -p tscal-calibration --bench calibration
-    cargo bench -q -p tscal-ntheo --bench ntheo
+    cargo bench -q -p tscal-bench --bench calibration
+    cargo bench -q -p tscal-bench --bench ntheo
 fi
 python3 bench/criterion_table.py "$target/criterion" "${groups[@]}" --since "$start" \
     | python3 bench/update_section.py "$area" BENCHMARKS.md \

@@ -1,5 +1,6 @@
-//! Renders pixel-integrated Gaussian spots, for the centroid's tests and bench (both include this
-//! file with `#[path]`; it is not part of the library, which holds only what the sensor runs).
+//! Renders pixel-integrated Gaussian spots, for the centroid's tests and its bench in
+//! `crates/bench` (both include this file with `#[path]`; it is not part of the library, which
+//! holds only what the sensor runs).
 //!
 //! Pixel convention as in `tscal_core::centroid::ImageView`: the sample at (col, row) integrates
 //! the spot over `[col − ½, col + ½] × [row − ½, row + ½]`.

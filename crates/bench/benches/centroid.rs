@@ -1,12 +1,12 @@
 //! Spot centroid on a full 1280 × 1024 8-bit frame against plain scans of the same bytes, and on
-//! a 64 × 64 region of interest. Run with `cargo bench -p tscal-core --bench centroid`.
+//! a 64 × 64 region of interest. Run with `cargo bench -p tscal-bench --bench centroid`.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use tscal_core::centroid::{CentroidConfig, ImageView, find_spot};
 
-#[path = "../tests/support/gaussian_spot.rs"]
+#[path = "../../core/tests/support/gaussian_spot.rs"]
 mod gaussian_spot;
 use gaussian_spot::{GaussianSpot, add_noise, render, to_u8, to_u16};
 

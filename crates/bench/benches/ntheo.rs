@@ -8,7 +8,7 @@
 //! `bench/run_ntheo_vs_scipy.sh` writes them, so both sides read the same numbers), else the
 //! same simulation (seed 1) in process.
 //!
-//! `cargo bench -p tscal-ntheo --bench ntheo`
+//! `cargo bench -p tscal-bench --bench ntheo`
 
 use std::hint::black_box;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! covariance, Eq. 21) on the paper's 208 + 25 positions from already extracted centroids
 //! (`tscal-sim`, default bench, seed 1). Target: ≤ 1 ms.
 //!
-//! `cargo bench -p tscal-calibration --bench calibration`
+//! `cargo bench -p tscal-bench --bench calibration`
 
 use std::hint::black_box;
 use std::path::Path;
