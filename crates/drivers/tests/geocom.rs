@@ -2,7 +2,7 @@
 //! the CRC test vector) are written out here from the GeoCOM Reference Manual v1.50 and
 //! GeoComPy, not taken from the implementation.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -4,7 +4,7 @@
 //! are written out here from the GeoCOM Reference Manual v1.50 and GeoComPy, not taken from
 //! the implementation.
 
-mod common;
+use crate::common;
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;

@@ -2,7 +2,7 @@
 //! the Modbus over Serial Line spec (test vector `01 03 00 00 00 01 84 0A`) and the BWM826
 //! manual (`77 05 00 00 04 09`, BCD `00 02 01 30` = +2.0130°), not built by the driver.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

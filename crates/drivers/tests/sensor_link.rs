@@ -2,7 +2,7 @@
 //! there); these tests build the device's frames with it and check what the host driver sends,
 //! how it pairs answers with requests, and how it counts gaps and rejected frames.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

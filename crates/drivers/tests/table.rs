@@ -1,7 +1,7 @@
 //! Zaber ASCII scripted sessions and golden lines. The checksum examples (`/1:CF`,
 //! `/0 0 5:2B`) and reply layout are from the Zaber ASCII protocol manual and zproto.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -9,7 +9,7 @@
 //!   pose's 6 errors; pooled over the seeds they must lie in the χ² distribution's 99.9 % band.
 //! - `fifty_seeds_against_table_2` (`--ignored`, the figures of BENCHMARKS.md "N-theodolite"):
 //!   50 seeds, RMS and max errors beside Table II, reported vs empirical spread within 25 %.
-//!   `cargo test -p tscal-ntheo --test paper_sim -- --ignored --nocapture`
+//!   `cargo test -p tscal-ntheo --test suite paper_sim -- --ignored --nocapture`
 
 use faer::Mat;
 use faer::prelude::*;

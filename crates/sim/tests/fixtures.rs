@@ -5,7 +5,7 @@
 //! simulation (byte identity of two runs is `noise.rs`'s test).
 //!
 //! Regenerate after an intended change with `TSCAL_UPDATE_FIXTURES=1 cargo test -p tscal-sim
-//! --test fixtures`, and say why in the commit.
+//! --test suite fixtures::`, and say why in the commit.
 
 use std::path::{Path, PathBuf};
 

@@ -3,7 +3,7 @@
 //! fault switched on once: the driver either recovers or fails with the expected typed error,
 //! and works again once the fault is gone (except after the device vanished).
 
-mod pty;
+use crate::pty;
 
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Debug;

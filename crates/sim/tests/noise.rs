@@ -1,7 +1,7 @@
 //! The injected noise has the configured standard deviations (sample σ within 10 % over
 //! thousands of positions), and the same seed gives byte-identical files.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

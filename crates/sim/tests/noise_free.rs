@@ -2,7 +2,7 @@
 //! imaging model with the beam correction, [G] Eq. 16–18 for the inclinometer, and the
 //! lever-arm geometry for the station.
 
-mod common;
+use crate::common;
 
 use nalgebra::Vector3;
 use tscal_core::inclinometer::tilt_from_up;

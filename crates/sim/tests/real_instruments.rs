@@ -6,7 +6,7 @@
 //! expected lines written out from the GeoCOM and Zaber manuals), and the drivers against the
 //! devices over pseudo-terminals.
 
-mod pty;
+use crate::pty;
 
 use std::f64::consts::{PI, TAU};
 use std::time::Duration;
