@@ -408,6 +408,7 @@ impl Sequencer<'_> {
                 _ => Spot::NoSpot,
             },
             inclinometer: inclinometer.reading,
+            samples: 1,
         };
         recording.write_json(
             Topic::Position,

@@ -18,8 +18,10 @@ use crate::validate;
 pub trait VersionedFile: DeserializeOwned {
     /// The `format` the file must have.
     const FORMAT: &'static str;
-    /// The `version` this build reads.
+    /// The `version` this build writes (and the newest it reads).
     const VERSION: u32;
+    /// The oldest `version` this build still reads (by default only [`Self::VERSION`]).
+    const OLDEST_VERSION: u32 = Self::VERSION;
 
     /// Where a field is, from serde's path of keys and indices: a dataset names the run and the
     /// position; by default the path is a field of the top level (`runs.imaging[3].alpha_deg`).
@@ -51,7 +53,7 @@ pub trait VersionedFile: DeserializeOwned {
 /// rather than a confusing one about its fields.
 pub fn parse_file<T: VersionedFile>(text: &str, path: &Path) -> Result<T, FileError> {
     let value = parse_json(text, path)?;
-    check_header(&value, path, T::FORMAT, T::VERSION)?;
+    check_header(&value, path, T::FORMAT, T::OLDEST_VERSION..=T::VERSION)?;
     let file: T = deserialize(&value, path, T::locate)?;
     file.check(path)?;
     Ok(file)
@@ -183,7 +185,7 @@ fn check_header(
     value: &Value,
     path: &Path,
     expected: &'static str,
-    supported: u32,
+    supported: std::ops::RangeInclusive<u32>,
 ) -> Result<(), FileError> {
     let top = |field: &str, problem| FileError::Field {
         path: path.to_owned(),
@@ -213,11 +215,11 @@ fn check_header(
             FieldProblem::Malformed("not a non-negative integer".into()),
         )
     })?;
-    if version != u64::from(supported) {
+    if !(u64::from(*supported.start())..=u64::from(*supported.end())).contains(&version) {
         return Err(FileError::UnsupportedVersion {
             path: path.to_owned(),
             found: version,
-            supported,
+            supported: *supported.end(),
         });
     }
     Ok(())

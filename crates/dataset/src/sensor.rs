@@ -179,6 +179,28 @@ pub struct Position {
     pub spot: Spot,
     /// The inclinometer's reading.
     pub inclinometer: InclinometerReading,
+    /// How many readings of each instrument the position's values average (≥ 1; absent in the
+    /// file means 1). The stated accuracies are per reading, so the σ of this position's values
+    /// is the stated σ / √samples.
+    #[serde(default = "one_sample", skip_serializing_if = "is_one_sample")]
+    pub samples: u32,
+}
+
+fn one_sample() -> u32 {
+    1
+}
+
+// serde's `skip_serializing_if` passes a reference.
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_one_sample(samples: &u32) -> bool {
+    *samples == 1
+}
+
+impl Position {
+    /// `√samples`: the factor by which this position's σ is below the stated per-reading σ.
+    pub fn sigma_divisor(&self) -> f64 {
+        f64::from(self.samples.max(1)).sqrt()
+    }
 }
 
 /// Table angles (or yaw, pitch, roll) in degrees: α about the vertical axis, β about the

@@ -161,6 +161,7 @@ fn accuracies(a: &StatedAccuracies) -> Result<(), Problem> {
 }
 
 fn position(p: &Position, dataset: &SensorDataset) -> Result<(), Problem> {
+    within("samples", f64::from(p.samples), |v| v >= 1.0, "[1, ∞)")?;
     for (prefix, angles) in [("commanded", &p.commanded), ("read", &p.read)] {
         for (name, value) in angles.fields() {
             finite(&format!("{prefix}.{name}"), value)?;

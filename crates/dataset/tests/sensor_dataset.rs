@@ -149,6 +149,34 @@ fn a_spot_outside_the_image_is_refused() {
     parse(&value).expect("on the edge");
 }
 
+/// `samples` is optional: absent means one reading (and is not written back), a count of
+/// averaged readings divides the position's σ by its root, and 0 is refused.
+#[test]
+fn the_sample_count_is_optional_and_at_least_one() {
+    let mut value = valid();
+    let dataset = parse(&value).expect("valid");
+    assert_eq!(dataset.runs.imaging[0].samples, 1);
+    assert!(!to_pretty_json(&dataset).contains("samples"));
+    value["runs"]["imaging"][1]["samples"] = json!(4);
+    let dataset = parse(&value).expect("a sample count loads");
+    assert_eq!(dataset.runs.imaging[1].samples, 4);
+    assert_eq!(
+        dataset.runs.imaging[1].sigma_divisor().to_bits(),
+        2.0f64.to_bits()
+    );
+    let text = to_pretty_json(&dataset);
+    assert!(text.contains("\"samples\": 4"), "{text}");
+    assert_eq!(
+        parse_sensor_dataset(&text, Path::new(FILE)).expect("reads back"),
+        dataset
+    );
+    value["runs"]["imaging"][1]["samples"] = json!(0);
+    let (location, field, problem) = field_error(&value);
+    assert_eq!(location, Location::position(Section::Imaging, 1, Some(1)));
+    assert_eq!(field, "samples");
+    assert!(matches!(problem, FieldProblem::OutOfInterval { .. }));
+}
+
 #[test]
 fn an_unflagged_inclinometer_reading_beyond_range_is_refused() {
     let mut value = valid();

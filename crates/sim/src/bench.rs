@@ -205,6 +205,7 @@ impl Bench {
             station,
             spot,
             inclinometer,
+            samples: 1,
         };
         let truth = PositionTruth {
             id,
