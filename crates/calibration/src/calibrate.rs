@@ -2,18 +2,20 @@
 //! (Eqs. 11–14), the inclinometer by Procrustes (Eqs. 15–20), and their combination (Eq. 21).
 //!
 //! Steps:
-//! 1. refuse data that cannot determine the parameters (too few positions, a sweep that varies
-//!    only one axis);
+//! 1. refuse data that cannot determine the parameters (too few positions, a sweep whose
+//!    *commanded* angles vary only one axis);
 //! 2. a closed-form start ([`super::initial`]): ideal intrinsics, φ and `c_from_r` from the
-//!    back-projected beams; a mirrored readout is detected here;
-//! 3. LM on the pixel residuals; then, unless outliers are kept, a Huber-robust LM from there,
-//!    rejection of the positions the robust fit flags as gross errors, and a final plain LM on
-//!    the rest, whose `s² (JᵀJ)⁻¹` is the reported covariance (so the σ are those of an
-//!    ordinary least-squares fit on the accepted positions);
-//! 4. the fit is judged against the stated spot noise: residuals far above it, or many
-//!    rejected positions, mean a wrong model (a sign convention, the beam correction) and the
-//!    calibration says so;
-//! 5. `i_from_r` from the inclinometer sweep and `c_from_i = c_from_r · i_from_rᵀ`.
+//!    back-projected beams over every proper rotation (no nominal mounting needed); a mirrored
+//!    readout is detected here;
+//! 3. LM on the pixel residuals (each weighted by √samples); then, unless outliers are kept, a
+//!    Huber-robust LM from there, rejection of the positions the robust fit flags as gross
+//!    errors, and a final plain LM on the rest, whose `s² (JᵀJ)⁻¹` is the reported covariance
+//!    (so the σ are those of an ordinary least-squares fit on the accepted positions). A robust
+//!    step that rejects most positions stops and names the likely causes;
+//! 4. `i_from_r` from the inclinometer sweep and `c_from_i = c_from_r · i_from_rᵀ`;
+//! 5. one verdict over both fits ([`super::verdict`]): two-sided χ² tests against the stated σ,
+//!    the likely cause of a failure, and the predicted attitude accuracy over the sweeps'
+//!    working range ([`super::accuracy`]).
 
 use nalgebra::{Matrix3, Vector3};
 use tscal_core::camera::{Intrinsics, UnprojectError};
@@ -22,13 +24,18 @@ use tscal_core::so3;
 
 use tscal_lm::{self as lm, CovarianceError, Loss, Robust, SolveError};
 
+use super::accuracy::{self, AttitudeAccuracy, ParamCovariance, SensorState};
 use super::beam::BeamCorrection;
+use super::chi_square::ChiSquareTest;
 use super::imaging::{ImagingParams, ImagingPoint, TANGENT_DIM};
 use super::imaging_problem::ImagingProblem;
-use super::inclinometer::{InclinometerFit, InclinometerFitError, calibrate_inclinometer};
+use super::inclinometer::{
+    Convention, InclinometerFit, InclinometerFitError, calibrate_inclinometer,
+};
 use super::initial::{Start, StartError, closed_form_start};
-use super::run::{CalibrationRun, PositionId};
-use tscal_dataset::calibration::CalibrationFile;
+use super::run::{CalibrationRun, ImagingObservation, PositionId};
+use super::verdict::{Cause, Verdict, Warning};
+use tscal_dataset::calibration::{CalibrationFile, MIN_OBSERVATION_SIGMA_RAD};
 
 /// How gross spot errors are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -77,26 +84,36 @@ const HUBER_SCALE: f64 = 2.0;
 /// Block norm beyond which a position is rejected as a gross error, in units of σ√2
 /// (P(‖r‖ > 5σ√2) = e⁻²⁵ for a clean 2-D Gaussian spot: no clean position is ever rejected).
 const REJECT_NORM: f64 = 5.0;
-/// The fit is bad when the residual variance exceeds the one the stated spot σ explains by more
-/// than this many standard deviations of its χ² distribution, `s²/σ² > 1 + k √(2/dof)`: with
-/// 406 degrees of freedom (the paper's sweep) an RMS 19 % above the expected one ([G]'s 0.23 px
-/// is √2 · 0.164 px). A clean fit exceeds it with probability ~1e-9.
-const BAD_FIT_CHI2_SIGMAS: f64 = 6.0;
-/// The fit is bad when the fitted camera mounting is further than this from the design's
-/// nominal mounting, rad (10°: a third of the field of view). A flipped sign of β, for one, is
-/// fitted perfectly by a beam from behind (φ + 180°) and a camera turned half round.
+/// False-alarm probability of each fit's two-sided χ² test (half in each tail).
+pub const CHI_SQUARE_LEVEL: f64 = 0.001;
+/// A fitted mounting further than this from the dataset's nominal one is worth a warning, rad
+/// (10°: a third of the field of view); a flipped sign of β is fitted perfectly by a beam from
+/// behind (φ + 180°) and a camera turned half round, which is told from a sensor really
+/// mounted so by the nominal mounting.
 const MAX_MOUNTING_DEVIATION_RAD: f64 = 10.0 * core::f64::consts::PI / 180.0;
 /// Spot σ used where the stated one is 0 (noise-free simulated data), px: it sets the robust
 /// loss's scale and the expected RMS, which must be positive.
 const NOISE_FREE_SPOT_SIGMA_PX: f64 = 1e-6;
+/// The same for the inclinometer, rad.
+const NOISE_FREE_TILT_SIGMA_RAD: f64 = 1e-9;
 /// The fit is bad when more than this share of the positions is rejected: then it is the model,
 /// not the spots, that is wrong.
 const BAD_FIT_REJECTED_SHARE: f64 = 0.1;
-/// Fewest distinct values of α and of β in the imaging sweep (two fix a direction; β must vary
-/// to separate φ from the camera's yaw, α to separate u0 from the camera's yaw).
+/// The robust step stops the calibration when it rejects more than this share.
+const STOP_REJECTED_SHARE: f64 = 0.5;
+/// Fewest distinct commanded values of α and of β in the imaging sweep (two fix a direction; β
+/// must vary to separate φ from the camera's yaw, α to separate u0 from the camera's yaw).
 const MIN_DISTINCT_ANGLES: usize = 2;
-/// Table readings closer than this count as the same angle, rad (≈ 0.2″).
+/// Commanded angles closer than this count as the same angle, rad (≈ 0.2″).
 const SAME_ANGLE_RAD: f64 = 1e-6;
+/// The predicted attitude σ may exceed the noise floor by this factor before the sweep is
+/// called too narrow.
+const NARROW_SWEEP_EXCESS: f64 = 1.5;
+/// Largest table angle, degrees, of a sweep that looks written in radians.
+const RADIAN_LOOKING_MAX_DEG: f64 = 1.0;
+/// Central-difference step of the table and station readings for their share of the spot
+/// residual's variance, rad.
+const READING_STEP_RAD: f64 = 1e-7;
 
 /// Why a run could not be calibrated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -104,7 +121,7 @@ const SAME_ANGLE_RAD: f64 = 1e-6;
 pub enum CalibrationError {
     /// Fewer imaging positions than unknowns: the imaging model is not determined.
     #[error(
-        "the imaging sweep has {count} positions, fewer than the {params} parameters of the imaging model"
+        "the imaging sweep has {count} usable positions; the {params} parameters of the imaging model need at least {params}"
     )]
     TooFewPositions {
         /// Positions given.
@@ -112,10 +129,10 @@ pub enum CalibrationError {
         /// Parameters to determine.
         params: usize,
     },
-    /// The imaging sweep moves only one table axis: φ, the camera's yaw and u0 (α fixed) or the
-    /// camera's tilt and v0 (β fixed) cannot be told apart.
+    /// The imaging sweep's commanded angles move only one table axis: φ, the camera's yaw and
+    /// u0 (α fixed) or the camera's tilt and v0 (β fixed) cannot be told apart.
     #[error(
-        "the imaging sweep varies only {varied}: {fixed} takes {distinct} distinct value(s); both α and β must vary"
+        "the imaging sweep varies only {varied}: the commanded {fixed} takes {distinct} distinct value(s); both α and β must vary"
     )]
     SweepVariesOneAxis {
         /// The axis that varies (or "neither axis").
@@ -143,6 +160,31 @@ pub enum CalibrationError {
         id: PositionId,
         /// The camera model's reason.
         source: UnprojectError,
+    },
+    /// The robust step rejected most positions: the stated spot σ is far too small for the
+    /// data, or the model cannot describe them at all (table angles not in degrees, another
+    /// sensor's data).
+    #[error(
+        "the robust fit rejected {rejected} of {positions} imaging positions as gross errors: the plain fit's \
+         residual RMS is {plain_rms_px:.3} px against a stated spot σ of {stated_sigma_px} px per axis \
+         (RMS {expected_rms_px:.3} px expected){radians}; likely the stated σ is far too small{or_radians}"
+    )]
+    RobustRejectedMost {
+        /// Positions rejected.
+        rejected: usize,
+        /// Imaging positions.
+        positions: usize,
+        /// The plain (non-robust) fit's RMS residual distance, px.
+        plain_rms_px: f64,
+        /// The stated spot σ, px.
+        stated_sigma_px: f64,
+        /// The RMS the stated σ would give, px.
+        expected_rms_px: f64,
+        /// The largest table angle of the sweep, degrees (with its sentence), when it looks
+        /// like radians.
+        radians: String,
+        /// The second cause's words, when it applies.
+        or_radians: &'static str,
     },
     /// The inclinometer calibration failed.
     #[error("inclinometer calibration: {0}")]
@@ -193,51 +235,6 @@ impl SpotResidual {
     }
 }
 
-/// The χ² test of the spot residuals against the stated spot noise: the normalised residual
-/// variance `s²/σ²` (χ²/dof), which is 1 ± √(2/dof) when the model describes the data.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct ChiSquareTest {
-    /// Degrees of freedom of the final fit (2 × accepted positions − parameters).
-    pub dof: usize,
-    /// `s²/σ²` with `s²` the final fit's residual variance and σ the stated spot σ per axis.
-    pub variance_ratio: f64,
-    /// How many standard deviations `√(2/dof)` of its distribution the ratio lies above 1.
-    pub sigmas_above_noise: f64,
-    /// The ratio above which the fit is bad, `1 + k √(2/dof)`.
-    pub bad_above: f64,
-}
-
-impl ChiSquareTest {
-    /// The test of a fit with residual RMS `rms_px` over `dof` degrees of freedom, where the
-    /// stated noise explains `expected_rms_px`.
-    fn new(rms_px: f64, expected_rms_px: f64, dof: usize) -> Self {
-        let variance_ratio = (rms_px / expected_rms_px).powi(2);
-        let spread = libm::sqrt(2.0 / dof.max(1) as f64);
-        Self {
-            dof,
-            variance_ratio,
-            sigmas_above_noise: (variance_ratio - 1.0) / spread,
-            bad_above: 1.0 + BAD_FIT_CHI2_SIGMAS * spread,
-        }
-    }
-
-    /// Whether the residuals exceed what the stated noise explains.
-    pub fn failed(&self) -> bool {
-        self.variance_ratio > self.bad_above
-    }
-}
-
-/// The verdict on a fit.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct FitQuality {
-    /// Whether the fit is consistent with the stated noise.
-    pub good: bool,
-    /// The χ² test of the spot residuals (one of the verdict's criteria).
-    pub chi_square: ChiSquareTest,
-    /// The reasons it is not, one sentence each (empty when good).
-    pub problems: Vec<String>,
-}
-
 /// The imaging fit: estimate, covariance, residuals, how the LM ended.
 #[derive(Debug, Clone)]
 pub struct ImagingFit {
@@ -247,7 +244,8 @@ pub struct ImagingFit {
     pub start: ImagingParams,
     /// RMS beam angle of the start, rad.
     pub start_rms_angle_rad: f64,
-    /// Covariance of the tangent coordinates ([`PARAM_NAMES`] order), from the final fit.
+    /// Covariance of the tangent coordinates ([`PARAM_NAMES`](super::imaging::PARAM_NAMES)
+    /// order), from the final fit.
     pub covariance: lm::Covariance,
     /// Every position's residual at the estimate, rejected ones included, in sweep order.
     pub residuals: Vec<SpotResidual>,
@@ -257,6 +255,9 @@ pub struct ImagingFit {
     pub rms_angle_rad: f64,
     /// RMS expected from the stated spot σ, `σ √(2 − n/N)`, px.
     pub expected_rms_px: f64,
+    /// `Σ nₖ |rₖ|² / vₖ` over the accepted positions, with vₖ the per-reading variance of a
+    /// spot residual per axis (the stated spot σ² plus the table's and station's share).
+    pub chi_square_statistic: f64,
     /// Why the final LM stopped.
     pub termination: lm::Termination,
     /// LM iterations over all stages.
@@ -277,8 +278,41 @@ pub struct Calibration {
     /// Covariance of the left rotation vector of `c_from_i`, rad²:
     /// `cov(c_from_r) + c_from_i · cov(i_from_r) · c_from_iᵀ` (the two fits are independent).
     pub c_from_i_covariance: Matrix3<f64>,
-    /// Whether the imaging fit is consistent with the stated spot noise, and if not, why.
-    pub quality: FitQuality,
+    /// Covariance of the parameters the attitude depends on ([`accuracy::PARAM_NAMES`]): the
+    /// imaging block and the inclinometer block (independent fits).
+    pub parameter_covariance: ParamCovariance,
+    /// The verdict over both fits.
+    pub quality: Verdict,
+}
+
+impl Calibration {
+    /// The sensor's Wahba weights as the calibration file records them: the spot residual σ
+    /// over the mean scale factor and the inclinometer residual σ, rad.
+    pub fn observation_sigmas(&self) -> tscal_core::calibration::ObservationSigmas {
+        let i = &self.params.intrinsics;
+        tscal_core::calibration::ObservationSigmas {
+            beam: (self.imaging.covariance.s2.sqrt() / (0.5 * (i.ax + i.ay)))
+                .max(MIN_OBSERVATION_SIGMA_RAD),
+            up: self
+                .inclinometer
+                .rms_axis_rad
+                .max(MIN_OBSERVATION_SIGMA_RAD),
+        }
+    }
+
+    /// The state the attitude on the bench depends on ([`accuracy`]).
+    pub fn sensor_state(&self) -> SensorState {
+        let p = &self.params;
+        SensorState {
+            intrinsics: p.intrinsics,
+            c_from_r: p.c_from_r,
+            i_from_r: p.i_from_r,
+            phi_rad: p.phi_rad,
+            hz0_rad: p.hz0_rad,
+            sigmas: self.observation_sigmas(),
+            inclinometer_range_rad: self.inclinometer_range_rad,
+        }
+    }
 }
 
 /// Calibrates a run ([G] §3, see the module's doc).
@@ -288,11 +322,13 @@ pub fn calibrate(
 ) -> Result<Calibration, CalibrationError> {
     check_imaging_sweep(run)?;
     let (points, start) = imaging_start(run, options.beam_correction)?;
+    let noise_free = run.accuracy.spot_sigma_px <= 0.0;
     let spot_sigma_px = run.accuracy.spot_sigma_px.max(NOISE_FREE_SPOT_SIGMA_PX);
     let sigma_block = spot_sigma_px * core::f64::consts::SQRT_2;
 
     let plain = lm::Options::default();
     let mut fit = lm::solve(&ImagingProblem { points: &points }, start.params, &plain)?;
+    let plain_rms_px = fit.rms() * core::f64::consts::SQRT_2;
     let mut iterations = fit.iterations;
     let mut rejected = vec![false; points.len()];
     if options.outliers == Outliers::Reject {
@@ -319,6 +355,11 @@ pub fn calibrate(
             .filter(|(_, r)| !**r)
             .map(|(p, _)| *p)
             .collect();
+        let n_rejected = points.len() - kept.len();
+        if n_rejected as f64 > STOP_REJECTED_SHARE * points.len() as f64 || kept.len() < TANGENT_DIM
+        {
+            return Err(rejected_most(run, n_rejected, plain_rms_px, spot_sigma_px));
+        }
         fit = lm::solve(&ImagingProblem { points: &kept }, robust.params, &plain)?;
         iterations += fit.iterations;
     }
@@ -341,6 +382,7 @@ pub fn calibrate(
     );
     let expected_rms_px =
         spot_sigma_px * libm::sqrt((2.0 - TANGENT_DIM as f64 / n_accepted).max(0.0));
+    let chi_square_statistic = imaging_chi_square(run, options, &params, &points, &residuals);
     let imaging = ImagingFit {
         params,
         start: start.params,
@@ -350,22 +392,36 @@ pub fn calibrate(
         rms_px,
         rms_angle_rad,
         expected_rms_px,
+        chi_square_statistic,
         termination: fit.termination.clone(),
         iterations,
     };
-    let quality = judge(&imaging, &rejected, &run.design.nominal_c_from_r);
 
-    let inclinometer = calibrate_inclinometer(
-        &run.inclinometer,
-        Inclinometer {
-            range_rad: run.design.inclinometer_range_rad,
-        },
-    )?;
+    let instrument = Inclinometer {
+        range_rad: run.design.inclinometer_range_rad,
+    };
+    let inclinometer = calibrate_inclinometer(&run.inclinometer, instrument)?;
     let c_from_i = params.c_from_r * inclinometer.i_from_r.transpose();
     let cov_c_from_r = rotation_block(&imaging.covariance);
     let c_from_i_covariance =
         cov_c_from_r + c_from_i * inclinometer.covariance * c_from_i.transpose();
-    Ok(Calibration {
+    let mut parameter_covariance = ParamCovariance::zeros();
+    for j in 0..TANGENT_DIM {
+        for k in 0..TANGENT_DIM {
+            parameter_covariance[(j, k)] = imaging.covariance.matrix[(j, k)];
+        }
+    }
+    parameter_covariance
+        .fixed_view_mut::<3, 3>(TANGENT_DIM, TANGENT_DIM)
+        .copy_from(&inclinometer.covariance);
+    let placeholder = Verdict::new(
+        imaging_test(&imaging, noise_free),
+        inclinometer_test(run, &inclinometer),
+        Vec::new(),
+        Vec::new(),
+        None,
+    );
+    let mut calibration = Calibration {
         params: CalibrationParams {
             intrinsics: params.intrinsics,
             c_from_i,
@@ -378,8 +434,128 @@ pub fn calibrate(
         imaging,
         inclinometer,
         c_from_i_covariance,
-        quality,
-    })
+        parameter_covariance,
+        quality: placeholder,
+    };
+    calibration.quality = judge(run, &calibration, instrument, noise_free);
+    Ok(calibration)
+}
+
+/// The error of a robust step that rejected most positions, with the likely causes' figures.
+fn rejected_most(
+    run: &CalibrationRun,
+    rejected: usize,
+    plain_rms_px: f64,
+    spot_sigma_px: f64,
+) -> CalibrationError {
+    let largest_deg = run
+        .imaging
+        .iter()
+        .flat_map(|o| [o.commanded.alpha, o.commanded.beta])
+        .fold(0.0f64, |m, a| m.max(a.abs()))
+        .to_degrees();
+    let radian_looking = largest_deg <= RADIAN_LOOKING_MAX_DEG;
+    CalibrationError::RobustRejectedMost {
+        rejected,
+        positions: run.imaging.len(),
+        plain_rms_px,
+        stated_sigma_px: run.accuracy.spot_sigma_px,
+        expected_rms_px: spot_sigma_px * core::f64::consts::SQRT_2,
+        radians: if radian_looking {
+            format!(
+                "; the sweep's table angles reach only {largest_deg:.3}° (radians written in a `_deg` field?)"
+            )
+        } else {
+            String::new()
+        },
+        or_radians: if radian_looking {
+            ", or the table angles are not in degrees"
+        } else {
+            ""
+        },
+    }
+}
+
+/// `Σ nₖ |rₖ|² / vₖ` over the accepted positions: vₖ is one reading's variance of the spot
+/// residual per axis, the stated spot σ² plus the share of the table's and the station's reading
+/// noise (propagated through the model at the solution by central differences).
+fn imaging_chi_square(
+    run: &CalibrationRun,
+    options: &CalibrationOptions,
+    params: &ImagingParams,
+    points: &[ImagingPoint],
+    residuals: &[SpotResidual],
+) -> f64 {
+    let spot_var = run
+        .accuracy
+        .spot_sigma_px
+        .max(NOISE_FREE_SPOT_SIGMA_PX)
+        .powi(2);
+    let hz0 = run.station_at_default.hz;
+    let readings: [(f64, fn(&mut ImagingObservation, f64)); 4] = [
+        (run.accuracy.table_sigma_rad, |o, h| o.table.alpha += h),
+        (run.accuracy.table_sigma_rad, |o, h| o.table.beta += h),
+        (run.accuracy.station_sigma_rad, |o, h| o.station.hz += h),
+        (run.accuracy.station_sigma_rad, |o, h| o.station.v += h),
+    ];
+    let pixel = |o: &ImagingObservation| {
+        ImagingPoint::new(o, hz0, options.beam_correction)
+            .model_pixel(params)
+            .ok()
+    };
+    run.imaging
+        .iter()
+        .zip(points)
+        .zip(residuals)
+        .filter(|(_, r)| !r.rejected)
+        .map(|((obs, point), r)| {
+            let mut extra = 0.0;
+            for (sigma, perturb) in readings {
+                let (mut plus, mut minus) = (*obs, *obs);
+                perturb(&mut plus, READING_STEP_RAD);
+                perturb(&mut minus, -READING_STEP_RAD);
+                if let (Some(p), Some(m)) = (pixel(&plus), pixel(&minus)) {
+                    let (du, dv) = (
+                        (p.u - m.u) / (2.0 * READING_STEP_RAD),
+                        (p.v - m.v) / (2.0 * READING_STEP_RAD),
+                    );
+                    extra += 0.5 * (du * du + dv * dv) * sigma * sigma;
+                }
+            }
+            point.weight * point.weight * (r.du_px * r.du_px + r.dv_px * r.dv_px)
+                / (spot_var + extra)
+        })
+        .sum()
+}
+
+/// The imaging fit's χ² test (one-sided for noise-free data, whose stated σ is 0).
+fn imaging_test(imaging: &ImagingFit, noise_free: bool) -> ChiSquareTest {
+    ChiSquareTest::new(
+        imaging.chi_square_statistic,
+        imaging.covariance.dof,
+        CHI_SQUARE_LEVEL,
+        !noise_free,
+    )
+}
+
+/// One reading's variance of an inclinometer residual per axis: the stated tilt σ² plus the
+/// table's reading σ² (η follows β and μ follows γ with unit slope to first order).
+fn tilt_variance(run: &CalibrationRun) -> f64 {
+    run.accuracy
+        .tilt_sigma_rad
+        .max(NOISE_FREE_TILT_SIGMA_RAD)
+        .powi(2)
+        + run.accuracy.table_sigma_rad.powi(2)
+}
+
+/// The inclinometer fit's χ² test.
+fn inclinometer_test(run: &CalibrationRun, fit: &InclinometerFit) -> ChiSquareTest {
+    ChiSquareTest::new(
+        fit.weighted_sum_sq_rad2 / tilt_variance(run),
+        fit.dof,
+        CHI_SQUARE_LEVEL,
+        run.accuracy.tilt_sigma_rad > 0.0,
+    )
 }
 
 /// The imaging positions of `run` as the LM sees them (the beam corrected by `correction`, the
@@ -402,7 +578,8 @@ pub(crate) fn imaging_start(
     Ok((points, start))
 }
 
-/// Refuses imaging sweeps that cannot determine the model (before any fitting).
+/// Refuses imaging sweeps that cannot determine the model (before any fitting). The one-axis
+/// guard counts the *commanded* angles: the read ones differ by encoder noise.
 fn check_imaging_sweep(run: &CalibrationRun) -> Result<(), CalibrationError> {
     if run.imaging.len() < TANGENT_DIM {
         return Err(CalibrationError::TooFewPositions {
@@ -416,8 +593,8 @@ fn check_imaging_sweep(run: &CalibrationRun) -> Result<(), CalibrationError> {
         values.dedup_by(|a, b| (*a - *b).abs() < SAME_ANGLE_RAD);
         values.len()
     };
-    let alphas = distinct(run.imaging.iter().map(|o| o.table.alpha).collect());
-    let betas = distinct(run.imaging.iter().map(|o| o.table.beta).collect());
+    let alphas = distinct(run.imaging.iter().map(|o| o.commanded.alpha).collect());
+    let betas = distinct(run.imaging.iter().map(|o| o.commanded.beta).collect());
     match (alphas >= MIN_DISTINCT_ANGLES, betas >= MIN_DISTINCT_ANGLES) {
         (true, true) => Ok(()),
         (true, false) => Err(CalibrationError::SweepVariesOneAxis {
@@ -525,56 +702,178 @@ fn rotation_block(covariance: &lm::Covariance) -> Matrix3<f64> {
     Matrix3::from_fn(|j, k| covariance.matrix[(1 + j, 1 + k)])
 }
 
-/// Judges the fit against the stated noise (see [`BAD_FIT_CHI2_SIGMAS`],
-/// [`MAX_MOUNTING_DEVIATION_RAD`], [`BAD_FIT_REJECTED_SHARE`]).
-fn judge(imaging: &ImagingFit, rejected: &[bool], nominal_c_from_r: &Matrix3<f64>) -> FitQuality {
-    let mut problems = Vec::new();
-    let chi_square = ChiSquareTest::new(
-        imaging.rms_px,
-        imaging.expected_rms_px,
-        imaging.covariance.dof,
-    );
-    if chi_square.failed() {
-        problems.push(format!(
-            "the spot residual RMS {:.3} px is {:.2}× the {:.3} px the stated spot noise explains \
-             (χ²/dof {:.2}, {:.0} standard deviations above the noise's 1 over {} degrees of \
-             freedom): the model does not describe the data (beam correction, a sign convention \
-             of the table or station angles, or the stated noise)",
-            imaging.rms_px,
-            imaging.rms_px / imaging.expected_rms_px,
-            imaging.expected_rms_px,
-            chi_square.variance_ratio,
-            chi_square.sigmas_above_noise,
-            chi_square.dof
-        ));
+/// The verdict over both fits (see [`super::verdict`]).
+fn judge(
+    run: &CalibrationRun,
+    calibration: &Calibration,
+    instrument: Inclinometer,
+    noise_free: bool,
+) -> Verdict {
+    let imaging = &calibration.imaging;
+    let mut causes = Vec::new();
+    let mut warnings = Vec::new();
+    let imaging_chi = imaging_test(imaging, noise_free);
+    if imaging_chi.failed() {
+        causes.push(Cause::ImagingNoise {
+            test: imaging_chi,
+            rms_px: imaging.rms_px,
+            expected_rms_px: imaging.expected_rms_px,
+        });
     }
-    let mounting_deviation = so3::angle_between(&imaging.params.c_from_r, nominal_c_from_r);
-    if mounting_deviation > MAX_MOUNTING_DEVIATION_RAD {
-        problems.push(format!(
-            "the fitted camera mounting c_from_r is {:.1}° from the nominal one (φ = {:.1}°): \
-             a sign convention of the table angles (β), or the dataset's nominal mounting, is wrong",
-            mounting_deviation.to_degrees(),
-            imaging.params.phi.to_degrees()
-        ));
+    let nominal = &run.design.nominal_c_from_r;
+    let deviation = so3::angle_between(&imaging.params.c_from_r, nominal);
+    if deviation > MAX_MOUNTING_DEVIATION_RAD {
+        // β reversed is fitted exactly by φ + 180° and c_from_r · Rz(π) (Rz(π) = Rz(π)ᵀ).
+        let half_turn = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
+        let alias = so3::angle_between(&(imaging.params.c_from_r * half_turn), nominal);
+        if alias <= MAX_MOUNTING_DEVIATION_RAD {
+            causes.push(Cause::TableBetaSign {
+                mounting_deviation_deg: deviation.to_degrees(),
+                alternative_deviation_deg: alias.to_degrees(),
+            });
+        } else {
+            warnings.push(Warning::MountingFarFromNominal {
+                mounting: "c_from_r",
+                angle_deg: deviation.to_degrees(),
+            });
+        }
     }
-    let n_rejected = rejected.iter().filter(|r| **r).count();
-    if n_rejected as f64 > BAD_FIT_REJECTED_SHARE * rejected.len() as f64 {
-        problems.push(format!(
-            "{n_rejected} of {} positions were rejected as gross errors: the model, not the spots, is wrong",
-            rejected.len()
-        ));
+    let positions = imaging.residuals.len();
+    let n_rejected = imaging.residuals.iter().filter(|r| r.rejected).count();
+    if n_rejected as f64 > BAD_FIT_REJECTED_SHARE * positions as f64 {
+        causes.push(Cause::ManyRejected {
+            rejected: n_rejected,
+            positions,
+        });
     }
     if !imaging.termination.converged() {
-        problems.push(format!(
-            "the imaging fit did not converge: {:?}",
-            imaging.termination
-        ));
+        causes.push(Cause::NotConverged {
+            termination: format!("{:?}", imaging.termination),
+        });
     }
-    FitQuality {
-        good: problems.is_empty(),
-        chi_square,
-        problems,
+    let inclinometer_chi = inclinometer_test(run, &calibration.inclinometer);
+    judge_inclinometer(
+        run,
+        &calibration.inclinometer,
+        &inclinometer_chi,
+        instrument,
+        &mut causes,
+        &mut warnings,
+    );
+    let predicted_accuracy = predicted_accuracy(run, calibration);
+    if let Some(accuracy) = &predicted_accuracy {
+        for (axis, (angle, advice)) in [
+            ("yaw", "widen α (and β) of the imaging sweep"),
+            ("pitch", "widen β of the imaging sweep"),
+            (
+                "roll",
+                "widen the imaging sweep, and γ of the inclinometer sweep",
+            ),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if accuracy.excess()[axis] > NARROW_SWEEP_EXCESS {
+                warnings.push(Warning::NarrowSweep {
+                    angle,
+                    sigma_deg: accuracy.sigma_deg[axis],
+                    floor_sigma_deg: accuracy.floor_sigma_deg[axis],
+                    advice,
+                });
+            }
+        }
     }
+    Verdict::new(
+        imaging_chi,
+        inclinometer_chi,
+        causes,
+        warnings,
+        predicted_accuracy,
+    )
+}
+
+/// The inclinometer's part of the verdict: a failed χ² test, or a mounting far from nominal,
+/// explained by another reading or table convention when one fits.
+fn judge_inclinometer(
+    run: &CalibrationRun,
+    fit: &InclinometerFit,
+    test: &ChiSquareTest,
+    instrument: Inclinometer,
+    causes: &mut Vec<Cause>,
+    warnings: &mut Vec<Warning>,
+) {
+    let nominal = run.design.nominal_c_from_i.transpose() * run.design.nominal_c_from_r;
+    let deviation = so3::angle_between(&fit.i_from_r, &nominal);
+    let far = deviation > MAX_MOUNTING_DEVIATION_RAD;
+    if !test.failed() && !far {
+        return;
+    }
+    // Of the conventions that fit, the one whose mounting is nearest the nominal one (the
+    // fewest changes among equals): a swap of η and μ fits a flipped η too, turned by 90°.
+    let alternative = Convention::alternatives()
+        .into_iter()
+        .filter_map(|convention| {
+            let other =
+                calibrate_inclinometer(&convention.apply(&run.inclinometer), instrument).ok()?;
+            let other_deviation = so3::angle_between(&other.i_from_r, &nominal);
+            let fits = !inclinometer_test(run, &other).failed();
+            let better = test.failed() || other_deviation <= MAX_MOUNTING_DEVIATION_RAD;
+            (fits && better).then_some((convention, other, other_deviation))
+        })
+        .fold(
+            None,
+            |best: Option<(Convention, InclinometerFit, f64)>, c| match best {
+                Some(b) if b.2 <= c.2 + 1e-6 => Some(b),
+                _ => Some(c),
+            },
+        );
+    match alternative {
+        Some((convention, other, other_deviation)) => causes.push(Cause::InclinometerConvention {
+            convention,
+            description: convention.to_string(),
+            stated_rms_axis_deg: fit.rms_axis_rad.to_degrees(),
+            alternative_rms_axis_deg: other.rms_axis_rad.to_degrees(),
+            stated_mounting_deviation_deg: deviation.to_degrees(),
+            alternative_mounting_deviation_deg: other_deviation.to_degrees(),
+        }),
+        None if test.failed() => causes.push(Cause::InclinometerNoise {
+            test: *test,
+            rms_axis_deg: fit.rms_axis_rad.to_degrees(),
+            stated_sigma_deg: libm::sqrt(tilt_variance(run)).to_degrees(),
+        }),
+        None => warnings.push(Warning::MountingFarFromNominal {
+            mounting: "i_from_r",
+            angle_deg: deviation.to_degrees(),
+        }),
+    }
+}
+
+/// The predicted attitude accuracy over the sweeps' working range: α and β from the imaging
+/// sweep's commanded angles, γ from the inclinometer sweep's table readings.
+fn predicted_accuracy(run: &CalibrationRun, calibration: &Calibration) -> Option<AttitudeAccuracy> {
+    let range = |values: &mut dyn Iterator<Item = f64>| {
+        values.fold(None, |r: Option<(f64, f64)>, v| {
+            Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))
+        })
+    };
+    let alpha = range(&mut run.imaging.iter().map(|o| o.commanded.alpha))?;
+    let beta = range(&mut run.imaging.iter().map(|o| o.commanded.beta))?;
+    let gamma = range(&mut run.inclinometer.iter().map(|o| o.table.gamma)).unwrap_or((0.0, 0.0));
+    let state = calibration.sensor_state();
+    let poses = accuracy::working_range(
+        &state,
+        [alpha, beta, gamma],
+        run.design.width_px,
+        run.design.height_px,
+    );
+    accuracy::predict(
+        &state,
+        &calibration.parameter_covariance,
+        &run.accuracy,
+        &poses,
+    )
+    .ok()
+    .flatten()
 }
 
 #[cfg(test)]
@@ -582,6 +881,8 @@ mod tests {
     use super::*;
     use crate::testbench::{Noise, Truth, paper_run};
     use tscal_core::so3;
+
+    use crate::verdict::{Cause, Warning};
 
     fn relative_error(a: f64, b: f64) -> f64 {
         (a - b).abs() / b.abs().max(1.0)
@@ -678,9 +979,7 @@ mod tests {
             o.table.alpha = -o.table.alpha;
         }
         match calibrate(&run, &CalibrationOptions::default()) {
-            Err(CalibrationError::Start(
-                StartError::MirroredReadout { .. } | StartError::NoMountingNearNominal { .. },
-            )) => {}
+            Err(CalibrationError::Start(StartError::MirroredReadout { .. })) => {}
             Ok(cal) => assert!(
                 !cal.quality.good,
                 "a flipped α fitted: rms {}",
@@ -701,9 +1000,7 @@ mod tests {
         assert!(
             matches!(
                 err,
-                CalibrationError::Start(
-                    StartError::MirroredReadout { .. } | StartError::NoMountingNearNominal { .. }
-                )
+                CalibrationError::Start(StartError::MirroredReadout { .. })
             ),
             "{err}"
         );
@@ -723,10 +1020,15 @@ mod tests {
         );
     }
 
+    /// The one-axis guard counts the commanded angles: encoder noise on the read β does not
+    /// hide that β was never moved.
     #[test]
     fn a_sweep_varying_only_alpha_is_refused() {
         let mut run = paper_run(&Truth::paper(), &mut Noise::none());
         run.imaging.retain(|o| o.table.beta.abs() < 1e-9);
+        for (k, o) in run.imaging.iter_mut().enumerate() {
+            o.table.beta = 1e-5 * (k as f64 - 8.0);
+        }
         let err = calibrate(&run, &CalibrationOptions::default()).unwrap_err();
         assert!(
             matches!(
@@ -741,7 +1043,7 @@ mod tests {
     #[test]
     fn gross_errors_are_rejected_and_named() {
         let truth = Truth::paper();
-        let mut run = paper_run(&truth, &mut Noise::new(8, 0.164, 0.0));
+        let mut run = paper_run(&truth, &mut Noise::new(8, 0.164, 0.0025f64.to_radians()));
         let bad = [3usize, 40, 77, 101, 150, 199];
         for (k, &i) in bad.iter().enumerate() {
             run.imaging[i].spot.u += 20.0 + 5.0 * k as f64;
@@ -761,6 +1063,193 @@ mod tests {
             (0.2..0.26).contains(&cal.imaging.rms_px),
             "rms {}",
             cal.imaging.rms_px
+        );
+    }
+
+    fn paper_noise_run(seed: u64) -> CalibrationRun {
+        paper_run(
+            &Truth::paper(),
+            &mut Noise::new(seed, 0.164, 0.0025f64.to_radians()),
+        )
+    }
+
+    /// The inclinometer cause named for a run whose inclinometer sweep `mutate` changes.
+    fn inclinometer_cause(mutate: impl Fn(&mut crate::run::InclinometerObservation)) -> String {
+        let mut run = paper_noise_run(21);
+        run.inclinometer.iter_mut().for_each(mutate);
+        let cal = calibrate(&run, &CalibrationOptions::default()).unwrap();
+        assert!(!cal.quality.good, "judged good");
+        let described: Vec<String> = cal
+            .quality
+            .causes
+            .iter()
+            .filter_map(|c| match c {
+                Cause::InclinometerConvention { description, .. } => Some(description.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(described.len(), 1, "{:?}", cal.quality.problems);
+        assert!(
+            cal.quality.problems[0].starts_with("inclinometer axes swapped or a sign flipped"),
+            "{:?}",
+            cal.quality.problems
+        );
+        described[0].clone()
+    }
+
+    /// η's sign flipped, η and μ swapped, and the table's β and γ swapped in the inclinometer
+    /// sweep: each a bad fit with the convention that fits named.
+    #[test]
+    fn a_mirrored_or_swapped_inclinometer_is_named() {
+        assert_eq!(
+            inclinometer_cause(|o| o.tilt.eta = -o.tilt.eta),
+            "η's sign flipped"
+        );
+        assert_eq!(
+            inclinometer_cause(|o| (o.tilt.eta, o.tilt.mu) = (o.tilt.mu, o.tilt.eta)),
+            "the inclinometer's η and μ swapped"
+        );
+        assert_eq!(
+            inclinometer_cause(|o| (o.table.beta, o.table.gamma) = (o.table.gamma, o.table.beta)),
+            "the table's β and γ swapped"
+        );
+    }
+
+    /// Any proper mounting calibrates: the dataset's nominal camera mounting rolled by every
+    /// multiple of 90° about the optical axis, or transposed, changes nothing but a warning.
+    #[test]
+    fn any_proper_mounting_calibrates() {
+        let run = paper_noise_run(22);
+        let reference = calibrate(&run, &CalibrationOptions::default()).unwrap();
+        let nominal = run.design.nominal_c_from_r;
+        let rolls = (1..4).map(|k| {
+            so3::exp(&(Vector3::z() * (f64::from(k) * core::f64::consts::FRAC_PI_2))) * nominal
+        });
+        for wrong_nominal in rolls.chain([nominal.transpose()]) {
+            let mut moved = run.clone();
+            moved.design.nominal_c_from_r = wrong_nominal;
+            let cal = calibrate(&moved, &CalibrationOptions::default()).unwrap();
+            assert!(cal.quality.good, "{:?}", cal.quality.problems);
+            assert!(
+                (cal.imaging.rms_px - reference.imaging.rms_px).abs() < 1e-9,
+                "rms {} vs {}",
+                cal.imaging.rms_px,
+                reference.imaging.rms_px
+            );
+            assert!(
+                cal.quality.warnings.iter().any(|w| matches!(
+                    w,
+                    Warning::MountingFarFromNominal {
+                        mounting: "c_from_r",
+                        ..
+                    }
+                )),
+                "{:?}",
+                cal.quality.warnings
+            );
+        }
+    }
+
+    /// The χ² test has two sides: a stated spot σ six times too large is a bad fit that says
+    /// by how much.
+    #[test]
+    fn a_stated_sigma_far_too_large_is_named() {
+        let mut run = paper_noise_run(23);
+        run.accuracy.spot_sigma_px *= 6.0;
+        let cal = calibrate(&run, &CalibrationOptions::default()).unwrap();
+        assert!(!cal.quality.good);
+        let problem = &cal.quality.problems[0];
+        assert!(problem.contains("too large by ×"), "{problem}");
+        let factor = cal.quality.imaging_chi_square.stated_sigma_factor();
+        assert!((5.0..7.0).contains(&factor), "×{factor}");
+    }
+
+    /// Positions that average three readings, with the per-reading σ stated: the χ² test divides
+    /// it by √3 and stays within ±3 standard deviations.
+    #[test]
+    fn averaged_positions_state_the_sigma_of_their_mean() {
+        let third = 1.0 / 3.0f64.sqrt();
+        let mut run = paper_run(
+            &Truth::paper(),
+            &mut Noise::new(24, 0.164 * third, 0.0025f64.to_radians() * third),
+        );
+        run.imaging.iter_mut().for_each(|o| o.samples = 3);
+        run.inclinometer.iter_mut().for_each(|o| o.samples = 3);
+        let cal = calibrate(&run, &CalibrationOptions::default()).unwrap();
+        for chi in [
+            cal.quality.imaging_chi_square,
+            cal.quality.inclinometer_chi_square,
+        ] {
+            assert!(chi.sigmas_from_noise.abs() < 3.0, "{chi:?}");
+        }
+        assert!(cal.quality.good, "{:?}", cal.quality.problems);
+    }
+
+    /// A stated spot σ of 0 on noisy data: the robust step rejects nearly everything and stops,
+    /// naming the stated σ with the figures.
+    #[test]
+    fn a_robust_step_that_rejects_most_names_the_stated_sigma() {
+        let mut run = paper_noise_run(25);
+        run.accuracy.spot_sigma_px = 0.0;
+        let err = calibrate(&run, &CalibrationOptions::default()).unwrap_err();
+        assert!(
+            matches!(err, CalibrationError::RobustRejectedMost { .. }),
+            "{err}"
+        );
+        let text = err.to_string();
+        assert!(text.contains("the stated σ is far too small"), "{text}");
+        assert!(!text.contains("radians"), "{text}");
+    }
+
+    /// Table angles written in radians in a `_deg` field: the robust step stops and says the
+    /// angles may not be in degrees.
+    #[test]
+    fn angles_in_radians_are_suspected() {
+        let mut run = paper_noise_run(26);
+        for o in &mut run.imaging {
+            for a in [
+                &mut o.table.alpha,
+                &mut o.table.beta,
+                &mut o.commanded.alpha,
+                &mut o.commanded.beta,
+            ] {
+                *a = a.to_radians();
+            }
+        }
+        match calibrate(&run, &CalibrationOptions::default()) {
+            Err(err @ CalibrationError::RobustRejectedMost { .. }) => {
+                assert!(err.to_string().contains("not in degrees"), "{err}");
+            }
+            Err(CalibrationError::Start(StartError::MirroredReadout { .. })) => {}
+            Ok(cal) => assert!(!cal.quality.good, "judged good"),
+            Err(e) => panic!("unexpected error {e}"),
+        }
+    }
+
+    /// A ±5°/±4° imaging sweep: the fit is at its own bound, but the predicted yaw σ is well
+    /// above the noise floor, and the calibration says so.
+    #[test]
+    fn a_narrow_sweep_warns() {
+        let mut run = paper_noise_run(27);
+        run.imaging.retain(|o| {
+            o.table.alpha.abs() <= 5.5f64.to_radians() && o.table.beta.abs() <= 4.5f64.to_radians()
+        });
+        let cal = calibrate(&run, &CalibrationOptions::default()).unwrap();
+        assert!(
+            cal.quality
+                .warnings
+                .iter()
+                .any(|w| matches!(w, Warning::NarrowSweep { angle: "yaw", .. })),
+            "{:?} {:?}",
+            cal.quality.warnings,
+            cal.quality.predicted_accuracy
+        );
+        let full = calibrate(&paper_noise_run(27), &CalibrationOptions::default()).unwrap();
+        assert!(
+            full.quality.warnings.is_empty(),
+            "{:?} {:?}",
+            full.quality.warnings,
+            full.quality.predicted_accuracy
         );
     }
 }

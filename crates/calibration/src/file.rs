@@ -4,11 +4,12 @@
 use nalgebra::Matrix3;
 use tscal_core::camera::Intrinsics;
 use tscal_dataset::calibration::{
-    BenchRecord, CALIBRATION_FORMAT, CALIBRATION_VERSION, CalibrationFile, FitSummary,
-    MIN_OBSERVATION_SIGMA_RAD,
+    BenchRecord, CALIBRATION_FORMAT, CALIBRATION_VERSION, CalibrationFile, CovarianceRecord,
+    FitSummary,
 };
 use tscal_dataset::{IntrinsicsRecord, RotationRows};
 
+use super::accuracy::{PARAM_COUNT, PARAM_NAMES, ParamCovariance, SensorState};
 use super::calibrate::{Calibration, CalibrationParams};
 use super::verify::BenchLink;
 
@@ -16,7 +17,61 @@ fn rotation_sigma_deg(covariance: &Matrix3<f64>) -> [f64; 3] {
     core::array::from_fn(|i| covariance[(i, i)].sqrt().to_degrees())
 }
 
-/// The file for a calibration of the dataset at `source`.
+/// The covariance record of [`Calibration::parameter_covariance`] ([`PARAM_NAMES`] order).
+fn covariance_record(covariance: &ParamCovariance) -> CovarianceRecord {
+    let sigma: Vec<f64> = (0..PARAM_COUNT)
+        .map(|i| covariance[(i, i)].max(0.0).sqrt())
+        .collect();
+    let correlation = (0..PARAM_COUNT)
+        .map(|i| {
+            (0..PARAM_COUNT)
+                .map(|j| {
+                    let scale = sigma[i] * sigma[j];
+                    if scale > 0.0 {
+                        (covariance[(i, j)] / scale).clamp(-1.0, 1.0)
+                    } else {
+                        f64::from(u8::from(i == j))
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    CovarianceRecord {
+        names: PARAM_NAMES.iter().map(|n| (*n).to_owned()).collect(),
+        sigma,
+        correlation,
+    }
+}
+
+/// The covariance a file records, if it has one of the [`PARAM_NAMES`] parameters.
+pub fn file_covariance(file: &CalibrationFile) -> Option<ParamCovariance> {
+    let record = file.covariance.as_ref()?;
+    if record.names.iter().map(String::as_str).ne(PARAM_NAMES) {
+        return None;
+    }
+    Some(ParamCovariance::from_fn(|i, j| {
+        record.correlation[i][j] * record.sigma[i] * record.sigma[j]
+    }))
+}
+
+/// The state the attitude depends on, as a file records it ([`SensorState`]).
+pub fn file_sensor_state(file: &CalibrationFile) -> SensorState {
+    SensorState {
+        intrinsics: file.intrinsics.to_intrinsics(),
+        c_from_r: file.bench.c_from_r.to_matrix(),
+        i_from_r: file.bench.i_from_r.to_matrix(),
+        phi_rad: file.bench.phi_deg.to_radians(),
+        hz0_rad: file.bench.hz0_deg.to_radians(),
+        sigmas: tscal_core::calibration::ObservationSigmas {
+            beam: file.beam_sigma_rad,
+            up: file.up_sigma_rad,
+        },
+        inclinometer_range_rad: file.inclinometer_range_deg.to_radians(),
+    }
+}
+
+/// The file for a calibration of the dataset at `source` (its `provenance` is left for the
+/// writer to fill in: [`super::provenance::provenance`]).
 pub fn calibration_file(
     calibration: &Calibration,
     source: &str,
@@ -28,7 +83,7 @@ pub fn calibration_file(
     let rotation_cov = |offset: usize| {
         Matrix3::from_fn(|j, k| imaging.covariance.matrix[(offset + j, offset + k)])
     };
-    let mean_scale = 0.5 * (p.intrinsics.ax + p.intrinsics.ay);
+    let sigmas = calibration.observation_sigmas();
     let used = imaging.residuals.iter().filter(|r| !r.rejected).count();
     CalibrationFile {
         format: CALIBRATION_FORMAT.to_owned(),
@@ -41,11 +96,8 @@ pub fn calibration_file(
         )),
         c_from_i: RotationRows::from_matrix(&p.c_from_i),
         c_from_i_sigma_deg: rotation_sigma_deg(&calibration.c_from_i_covariance),
-        beam_sigma_rad: (imaging.covariance.s2.sqrt() / mean_scale).max(MIN_OBSERVATION_SIGMA_RAD),
-        up_sigma_rad: calibration
-            .inclinometer
-            .rms_axis_rad
-            .max(MIN_OBSERVATION_SIGMA_RAD),
+        beam_sigma_rad: sigmas.beam,
+        up_sigma_rad: sigmas.up,
         inclinometer_range_deg: calibration.inclinometer_range_rad.to_degrees(),
         bench: BenchRecord {
             c_from_r: RotationRows::from_matrix(&p.c_from_r),
@@ -69,6 +121,9 @@ pub fn calibration_file(
                 .collect(),
             inclinometer_positions: calibration.inclinometer.residuals.len(),
         },
+        provenance: None,
+        verdict: Some(calibration.quality.record()),
+        covariance: Some(covariance_record(&calibration.parameter_covariance)),
     }
 }
 

@@ -91,6 +91,8 @@ pub struct ImagingPoint {
     pub deviation: BeamDeviation,
     /// The measured spot, px.
     pub spot: Pixel,
+    /// The residual's weight in the fit, `√samples`: a spot averaging n readings has σ/√n.
+    pub weight: f64,
 }
 
 impl ImagingPoint {
@@ -101,6 +103,7 @@ impl ImagingPoint {
             r_from_base: r_from_base(&obs.table),
             deviation: BeamDeviation::from_station(obs.station, hz0_rad, correction),
             spot: obs.spot,
+            weight: super::run::sigma_divisor(obs.samples),
         }
     }
 
@@ -186,6 +189,7 @@ mod tests {
                 elevation,
             },
             spot: Pixel { u: 600.0, v: 500.0 },
+            weight: 1.0,
         }
     }
 

@@ -4,8 +4,8 @@ use tscal_lm::{BlockLayout, EvalError, Problem};
 
 use super::imaging::{ImagingParams, ImagingPoint, PARAM_NAMES, TANGENT_DIM};
 
-/// `min Σ |measured − modelled pixel|²` over the positions of the imaging sweep; one residual
-/// block (u, v) per position.
+/// `min Σ nₖ |measured − modelled pixel|²` over the positions of the imaging sweep (nₖ the
+/// position's sample count); one residual block (u, v) per position.
 #[derive(Debug, Clone, Copy)]
 pub struct ImagingProblem<'a> {
     /// The positions, in block order.
@@ -44,11 +44,14 @@ impl Problem for ImagingProblem<'_> {
             let (residual, block) = point
                 .residual_with_jacobian(p)
                 .map_err(|e| EvalError::at_block(k, format!("{}: {e}", point.id)))?;
-            residuals[2 * k..2 * k + 2].copy_from_slice(&residual);
+            // Weighted by √samples: every block then has the per-reading σ.
+            let w = point.weight;
+            residuals[2 * k] = w * residual[0];
+            residuals[2 * k + 1] = w * residual[1];
             if let Some(jacobian) = jacobian.as_mut() {
                 for row in 0..2 {
                     for col in 0..TANGENT_DIM {
-                        jacobian[(2 * k + row, col)] = block[(row, col)];
+                        jacobian[(2 * k + row, col)] = w * block[(row, col)];
                     }
                 }
             }

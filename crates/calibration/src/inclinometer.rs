@@ -30,6 +30,11 @@ pub struct InclinometerFit {
     pub rms_axis_rad: f64,
     /// RMS angle between measured and modelled up vectors, rad.
     pub rms_angle_rad: f64,
+    /// `Σ nₖ (Δηₖ² + Δμₖ²)` with nₖ the position's sample count, rad²: the residual sum of
+    /// squares in units of one reading's variance (the χ² statistic times σ²).
+    pub weighted_sum_sq_rad2: f64,
+    /// Degrees of freedom, 2 × positions − 3.
+    pub dof: usize,
 }
 
 /// Why the inclinometer could not be calibrated.
@@ -46,7 +51,7 @@ pub enum InclinometerFitError {
     },
     /// Fewer positions than the two independent directions plus one redundant reading the
     /// fit and its residual σ need.
-    #[error("the inclinometer sweep has {count} positions; at least {needed} are needed")]
+    #[error("the inclinometer sweep has {count} usable positions; at least {needed} are needed")]
     TooFewPositions {
         /// Positions given.
         count: usize,
@@ -59,9 +64,10 @@ pub enum InclinometerFitError {
 }
 
 /// Fewest positions: 2 independent directions fix the rotation; one more gives a residual σ.
-const MIN_POSITIONS: usize = 3;
+pub const MIN_POSITIONS: usize = 3;
 
-/// Calibrates `i_from_r` from the inclinometer sweep ([G] Eqs. 15–20).
+/// Calibrates `i_from_r` from the inclinometer sweep ([G] Eqs. 15–20). A position averaging n
+/// readings weighs n times one reading (its variance is σ²/n).
 pub fn calibrate_inclinometer(
     observations: &[InclinometerObservation],
     instrument: Inclinometer,
@@ -84,14 +90,19 @@ pub fn calibrate_inclinometer(
         .iter()
         .map(|o| up_in_r(o.table.beta, o.table.gamma))
         .collect();
+    let weight = |o: &InclinometerObservation| f64::from(o.samples.max(1));
     let fit = fit_rotation(&correlation(
-        up_in_incl.iter().zip(&up_in_r).map(|(i, r)| (i, r, 1.0)),
+        up_in_incl
+            .iter()
+            .zip(&up_in_r)
+            .zip(observations)
+            .map(|((i, r), o)| (i, r, weight(o))),
     ))?;
     let i_from_r = fit.a_from_b;
 
     let mut residuals = Vec::with_capacity(observations.len());
     let mut jtj = Matrix3::zeros();
-    let (mut sum_axis2, mut sum_angle2) = (0.0, 0.0);
+    let (mut sum_axis2, mut sum_angle2, mut weighted) = (0.0, 0.0, 0.0);
     for ((obs, measured), r_g) in observations.iter().zip(&up_in_incl).zip(&up_in_r) {
         let modelled = i_from_r * r_g;
         let predicted = tilt_from_up(&modelled)
@@ -100,21 +111,24 @@ pub fn calibrate_inclinometer(
             eta: obs.tilt.eta - predicted.eta,
             mu: obs.tilt.mu - predicted.mu,
         };
-        sum_axis2 += residual.eta * residual.eta + residual.mu * residual.mu;
+        let square = residual.eta * residual.eta + residual.mu * residual.mu;
+        sum_axis2 += square;
+        weighted += weight(obs) * square;
         let cross = measured.cross(&modelled).norm();
         sum_angle2 += libm::atan2(cross, measured.dot(&modelled)).powi(2);
         residuals.push((obs.id, residual));
-        jtj += tilt_jacobian(&modelled).transpose() * tilt_jacobian(&modelled);
+        let j = tilt_jacobian(&modelled);
+        jtj += j.transpose() * j * weight(obs);
     }
     let n = observations.len() as f64;
-    let dof = (2 * observations.len() - DOF) as f64;
+    let dof = 2 * observations.len() - DOF;
     // JᵀJ is invertible: fit_rotation proved two independent directions, and each direction
     // contributes rank 2 to JᵀJ with the two spanning rank 3. A singular matrix would still be
     // reported as infinite σ rather than a panic.
     let covariance = jtj
         .try_inverse()
         .map_or(Matrix3::from_element(f64::INFINITY), |inv| {
-            inv * (sum_axis2 / dof)
+            inv * (weighted / dof as f64)
         });
     Ok(InclinometerFit {
         i_from_r,
@@ -122,7 +136,107 @@ pub fn calibrate_inclinometer(
         residuals,
         rms_axis_rad: libm::sqrt(sum_axis2 / (2.0 * n)),
         rms_angle_rad: libm::sqrt(sum_angle2 / n),
+        weighted_sum_sq_rad2: weighted,
+        dof,
     })
+}
+
+/// A way the inclinometer sweep may have been written other than [G] Eq. 4 and Eq. 16 say:
+/// the readings' axes swapped or a sign flipped, or the table's β and γ swapped or a sign
+/// flipped. [`Convention::apply`] undoes it, so a convention that makes the fit consistent is
+/// the likely cause of one that is not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Convention {
+    /// η and μ swapped.
+    pub tilt_swapped: bool,
+    /// η's sign flipped.
+    pub eta_flipped: bool,
+    /// μ's sign flipped.
+    pub mu_flipped: bool,
+    /// The table's β and γ swapped.
+    pub table_swapped: bool,
+    /// β's sign flipped.
+    pub beta_flipped: bool,
+    /// γ's sign flipped.
+    pub gamma_flipped: bool,
+}
+
+impl Convention {
+    /// Every convention but the stated one, fewest changes first.
+    pub fn alternatives() -> Vec<Self> {
+        let mut all: Vec<Self> = (1u8..64)
+            .map(|bits| Self {
+                tilt_swapped: bits & 1 != 0,
+                eta_flipped: bits & 2 != 0,
+                mu_flipped: bits & 4 != 0,
+                table_swapped: bits & 8 != 0,
+                beta_flipped: bits & 16 != 0,
+                gamma_flipped: bits & 32 != 0,
+            })
+            .collect();
+        all.sort_by_key(|c| c.changes());
+        all
+    }
+
+    fn changes(&self) -> usize {
+        [
+            self.tilt_swapped,
+            self.eta_flipped,
+            self.mu_flipped,
+            self.table_swapped,
+            self.beta_flipped,
+            self.gamma_flipped,
+        ]
+        .iter()
+        .filter(|c| **c)
+        .count()
+    }
+
+    /// The observations read in this convention.
+    pub fn apply(&self, observations: &[InclinometerObservation]) -> Vec<InclinometerObservation> {
+        let sign = |flipped: bool| if flipped { -1.0 } else { 1.0 };
+        observations
+            .iter()
+            .map(|o| {
+                let (eta, mu) = if self.tilt_swapped {
+                    (o.tilt.mu, o.tilt.eta)
+                } else {
+                    (o.tilt.eta, o.tilt.mu)
+                };
+                let (beta, gamma) = if self.table_swapped {
+                    (o.table.gamma, o.table.beta)
+                } else {
+                    (o.table.beta, o.table.gamma)
+                };
+                let mut out = *o;
+                out.tilt = Tilt {
+                    eta: sign(self.eta_flipped) * eta,
+                    mu: sign(self.mu_flipped) * mu,
+                };
+                out.table.beta = sign(self.beta_flipped) * beta;
+                out.table.gamma = sign(self.gamma_flipped) * gamma;
+                out
+            })
+            .collect()
+    }
+}
+
+impl std::fmt::Display for Convention {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let parts: Vec<&str> = [
+            (self.tilt_swapped, "the inclinometer's η and μ swapped"),
+            (self.eta_flipped, "η's sign flipped"),
+            (self.mu_flipped, "μ's sign flipped"),
+            (self.table_swapped, "the table's β and γ swapped"),
+            (self.beta_flipped, "β's sign flipped"),
+            (self.gamma_flipped, "γ's sign flipped"),
+        ]
+        .iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, text)| *text)
+        .collect();
+        write!(f, "{}", parts.join(", "))
+    }
 }
 
 /// ∂(η, μ)/∂ω of the modelled tilt at `up = exp(ω) · i_from_r · r_g` (ω = 0):
@@ -166,6 +280,7 @@ mod tests {
                         sweep: Sweep::Inclinometer,
                         index,
                     },
+                    samples: 1,
                     table: TableAngles {
                         alpha: 0.0,
                         beta,

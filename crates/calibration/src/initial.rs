@@ -8,9 +8,16 @@
 //! after which each trial φ costs one 3 × 3 SVD. φ is searched on a coarse grid over the whole
 //! circle and refined by golden-section search.
 //!
-//! A mirrored sensor readout (DESIGN §2) makes the camera frame right-handed: the best
-//! orthogonal matrix between the two sets of beams is then a reflection, which the same SVD
-//! shows; it is reported as [`StartError::MirroredReadout`].
+//! The search is over every proper rotation: the start needs no nominal mounting, so a camera
+//! mounted in any orientation (rolled by any angle about its axis, or facing another way)
+//! calibrates. A mirrored sensor readout (DESIGN §2) makes the camera frame right-handed: the
+//! best orthogonal matrix between the two sets of beams is then a reflection, which the same SVD
+//! shows; it is reported as [`StartError::MirroredReadout`]. Only that is called mirrored. A
+//! mirrored readout (or a reversed α) is also fitted nearly as well by a proper camera turned
+//! half round with the beam from behind (φ + 180°), only the small horizontal beam correction
+//! then having the wrong sign; the design's nominal mounting tells the two apart: when the best
+//! proper mounting is far from it and the mirror image of a mounting near it fits at least as
+//! well, the readout is mirrored.
 
 use nalgebra::{Matrix3, Vector3};
 use tscal_core::camera::{Intrinsics, UnprojectError};
@@ -27,9 +34,8 @@ const PHI_GRID_STEP: f64 = 5.0 * core::f64::consts::PI / 180.0;
 const GOLDEN_ITERATIONS: usize = 25;
 /// An improper fit this much better (in loss) than the best proper one means a mirror.
 const MIRROR_LOSS_RATIO: f64 = 0.01;
-/// Largest angle between a start's `c_from_r` and the design's nominal mounting, rad (30°:
-/// the field of view; a sensor mounted further off would not see the beam at the default pose).
-pub const START_MOUNTING_TOLERANCE_RAD: f64 = 30.0 * core::f64::consts::PI / 180.0;
+/// A mounting within this of the nominal one counts as near it, rad (30°: the field of view).
+const NEAR_NOMINAL_RAD: f64 = 30.0 * core::f64::consts::PI / 180.0;
 
 /// The start and how well it fits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,30 +59,14 @@ pub enum StartError {
         /// The camera model's reason.
         source: UnprojectError,
     },
-    /// No proper rotation within the start's tolerance of the design's nominal mounting fits
-    /// the spots. If a reflection fits them well, the readout is mirrored or a table angle's
-    /// sign convention reversed; otherwise the dataset's nominal mounting is wrong (or the data
-    /// are not of this sensor).
-    #[error(
-        "no proper camera mounting within {tolerance_deg:.0}° of the nominal c_from_r fits the spots, while a \
-         reflection leaves an RMS beam error of {improper_rms_deg:.4}°: if that is small the sensor's readout is \
-         mirrored or a table angle's sign convention (α or β) is reversed, else the nominal mounting is wrong"
-    )]
-    NoMountingNearNominal {
-        /// The tolerance, degrees.
-        tolerance_deg: f64,
-        /// RMS angle of the best improper fit, degrees.
-        improper_rms_deg: f64,
-    },
     /// The beams are degenerate (all parallel) or not finite.
     #[error("the imaging sweep does not determine a rotation: {0}")]
     Procrustes(#[from] ProcrustesError),
-    /// The spots are the mirror image of what any proper rotation of the camera near its
-    /// nominal mounting can give: the sensor's readout is mirrored (one image axis reversed),
+    /// The spots are the mirror image of what any proper rotation of the camera can give: the sensor's readout is mirrored (one image axis reversed),
     /// which flips the camera frame's handedness (DESIGN §2), or the sign convention of a table
     /// angle (α or β) is reversed. Calibrating it as is would give a meaningless fit.
     #[error(
-        "the spots are mirrored: the best proper rotation near the nominal mounting leaves an RMS beam error of \
+        "the spots are mirrored: the best proper camera mounting leaves an RMS beam error of \
          {proper_rms_deg:.3}°, a reflection would leave {improper_rms_deg:.4}°; the sensor's readout is mirrored \
          (one image axis reversed) or a table angle's sign convention (α or β) is reversed"
     )]
@@ -180,10 +170,11 @@ fn maximise_over_phi(
     Some(0.5 * (lo + hi))
 }
 
-/// The closed-form start from the ideal intrinsics `ideal` (see the module's doc). Only
-/// rotations within [`START_MOUNTING_TOLERANCE_RAD`] of the design's `nominal_c_from_r` are
-/// admitted: φ + 180° with the camera turned half round fits a flipped table angle or a mirrored
-/// readout as well as the right answer fits good data, and the nominal mounting tells them apart.
+/// The closed-form start from the ideal intrinsics `ideal` (see the module's doc): the φ and
+/// proper `c_from_r` that best align the back-projected beams with the modelled ones, over the
+/// whole circle of φ and every rotation.
+/// The design's `nominal_c_from_r` only tells a mirrored readout from its proper alias (see the
+/// module's doc).
 pub fn closed_form_start(
     points: &[ImagingPoint],
     ideal: Intrinsics,
@@ -200,23 +191,31 @@ pub fn closed_form_start(
     let sums = PhiCorrelation::new(points, &beams_in_cam);
     // A failed SVD is not admissible in the search; the final fit below reports the error.
     let grid = phi_grid(&sums);
-    let near_nominal = |fit: &ProcrustesFit| {
-        (so3::angle_between(&fit.a_from_b, nominal_c_from_r) < START_MOUNTING_TOLERANCE_RAD)
-            .then(|| fit.proper_score())
-    };
+    let proper = |fit: &ProcrustesFit| Some(fit.proper_score());
     let any_orthogonal = |fit: &ProcrustesFit| Some(fit.orthogonal_score());
-    let improper_rms = maximise_over_phi(&grid, &sums, any_orthogonal)
-        .and_then(|phi| fit_rotation(&sums.at(phi)).ok())
-        .map_or(f64::INFINITY, |fit| sums.rms_angle(fit.orthogonal_score()));
-    let Some(phi) = maximise_over_phi(&grid, &sums, near_nominal) else {
-        return Err(StartError::NoMountingNearNominal {
-            tolerance_deg: START_MOUNTING_TOLERANCE_RAD.to_degrees(),
-            improper_rms_deg: improper_rms.to_degrees(),
-        });
-    };
+    let improper_fit = maximise_over_phi(&grid, &sums, any_orthogonal)
+        .and_then(|phi| fit_rotation(&sums.at(phi)).ok());
+    let improper_rms =
+        improper_fit.map_or(f64::INFINITY, |fit| sums.rms_angle(fit.orthogonal_score()));
+    // The mirror image of the improper fit across the camera's x or y axis (a readout mirrored
+    // in u or v), near the nominal mounting?
+    let mirror_near_nominal = improper_fit.is_some_and(|fit| {
+        fit.det_sign < 0.0
+            && [Vector3::new(-1.0, 1.0, 1.0), Vector3::new(1.0, -1.0, 1.0)]
+                .iter()
+                .any(|flip| {
+                    let unmirrored = Matrix3::from_diagonal(flip) * fit.orthogonal;
+                    so3::angle_between(&unmirrored, nominal_c_from_r) < NEAR_NOMINAL_RAD
+                })
+    });
+    // No admissible grid point means every SVD failed: the final fit names the reason.
+    let phi = maximise_over_phi(&grid, &sums, proper).unwrap_or(0.0);
     let fit = fit_rotation(&sums.at(phi))?;
     let proper_rms = sums.rms_angle(fit.proper_score());
-    if improper_rms * improper_rms < MIRROR_LOSS_RATIO * proper_rms * proper_rms {
+    let proper_far = so3::angle_between(&fit.a_from_b, nominal_c_from_r) > NEAR_NOMINAL_RAD;
+    if improper_rms * improper_rms < MIRROR_LOSS_RATIO * proper_rms * proper_rms
+        || (proper_far && mirror_near_nominal && improper_rms <= proper_rms)
+    {
         return Err(StartError::MirroredReadout {
             proper_rms_deg: proper_rms.to_degrees(),
             improper_rms_deg: improper_rms.to_degrees(),

@@ -7,7 +7,11 @@
 //! - [`initial`]: the closed-form start (ideal intrinsics, φ and `c_from_r` by Procrustes);
 //! - [`procrustes`]: the orthogonal Procrustes problem by SVD ([G] Eq. 20);
 //! - [`inclinometer`]: `i_from_r` from the inclinometer sweep ([G] Eqs. 15–20);
-//! - [`calibrate`]: the whole calibration and its verdict ([G] §3, Eq. 21);
+//! - [`calibrate`]: the whole calibration ([G] §3, Eq. 21);
+//! - [`verdict`], [`chi_square`]: the verdict over both fits and its χ² tests;
+//! - [`accuracy`]: the attitude accuracy a calibration gives, predicted from its covariance and
+//!   the stated noise, and the verification's judgement;
+//! - [`provenance`]: who wrote a calibration file, when, from which data (SHA-256);
 //! - [`dataset`]: a `tscal-dataset` file to a run;
 //! - [`file`]: the calibration file and its conversion to the core's flash record;
 //! - [`problem_file`]: the imaging problem written out for external solvers (bench/);
@@ -18,8 +22,10 @@
 
 #![warn(missing_docs)]
 
+pub mod accuracy;
 pub mod beam;
 pub mod calibrate;
+pub mod chi_square;
 pub mod dataset;
 pub mod file;
 pub mod imaging;
@@ -28,10 +34,12 @@ pub mod inclinometer;
 pub mod initial;
 pub mod problem_file;
 pub mod procrustes;
+pub mod provenance;
 pub mod report;
 pub mod rotation;
 pub mod run;
 pub mod truth;
+pub mod verdict;
 pub mod verify;
 
 #[cfg(test)]

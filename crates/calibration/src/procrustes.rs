@@ -18,6 +18,8 @@ pub struct ProcrustesFit {
     pub singular_values: [f64; 3],
     /// `det U · det V`: −1 when the best orthogonal matrix is a reflection.
     pub det_sign: f64,
+    /// The best orthogonal matrix of either determinant, `U Vᵀ`.
+    pub orthogonal: Matrix3<f64>,
 }
 
 impl ProcrustesFit {
@@ -97,6 +99,7 @@ pub fn fit_rotation(b: &Matrix3<f64>) -> Result<ProcrustesFit, ProcrustesError> 
         a_from_b: u * Matrix3::from_diagonal(&diag) * v_t,
         singular_values,
         det_sign,
+        orthogonal: u * v_t,
     })
 }
 

@@ -6,10 +6,20 @@ use std::fmt::{self, Write as _};
 use nalgebra::Matrix3;
 use serde::Serialize;
 
-use super::calibrate::{Calibration, FitQuality, SpotResidual};
+use super::accuracy::{AngleJudgement, Limits};
+use super::calibrate::{Calibration, SpotResidual};
+use super::dataset::{SkipReason, Skipped};
 use super::rotation::rotation_vector;
 use super::run::{PositionId, SensorDesign};
+use super::verdict::Verdict;
 use super::verify::{AngleStats, Verification};
+
+/// The `format` of a calibration report (`tscal calibrate sensor --json`).
+pub const CALIBRATION_REPORT_FORMAT: &str = "tscal-calibration-report";
+/// The `format` of a verification report (`tscal verify sensor --json`).
+pub const VERIFICATION_REPORT_FORMAT: &str = "tscal-verification-report";
+/// The version of both report records.
+pub const REPORT_VERSION: u32 = 1;
 
 /// How many of the largest residuals the report lists.
 const WORST_COUNT: usize = 5;
@@ -30,8 +40,12 @@ pub struct ParameterLine {
 /// Everything the calibration states about itself.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CalibrationReport {
-    /// Whether the fit is consistent with the stated noise, and why not.
-    pub quality: FitQuality,
+    /// Always [`CALIBRATION_REPORT_FORMAT`].
+    pub format: &'static str,
+    /// Always [`REPORT_VERSION`].
+    pub version: u32,
+    /// The verdict over both fits: good or bad, the causes and warnings with their figures.
+    pub quality: Verdict,
     /// Every parameter with its σ. Rotations are given as the rotation vector (degrees) from
     /// their nominal value: `log(estimate · nominalᵀ)`.
     pub parameters: Vec<ParameterLine>,
@@ -63,8 +77,9 @@ pub struct CalibrationReport {
     pub rejected: Vec<SpotResidual>,
     /// The largest residuals among the accepted positions.
     pub worst: Vec<SpotResidual>,
-    /// Positions skipped because the camera saw no spot.
-    pub no_spot: Vec<PositionId>,
+    /// Every position whose reading was not used, with the reason (no spot, a flagged tilt, a
+    /// rejected outlier), in sweep order.
+    pub skipped: Vec<Skipped>,
     /// Every imaging position's residual (for plots and machines).
     pub residuals: Vec<SpotResidual>,
 }
@@ -85,8 +100,9 @@ fn rotation_lines(
 }
 
 impl CalibrationReport {
-    /// The report of `calibration` for a sensor of `design`.
-    pub fn new(calibration: &Calibration, design: &SensorDesign, no_spot: &[PositionId]) -> Self {
+    /// The report of `calibration` for a sensor of `design`; `skipped` are the positions the
+    /// dataset's conversion skipped (the rejected outliers are added here).
+    pub fn new(calibration: &Calibration, design: &SensorDesign, skipped: &[Skipped]) -> Self {
         let imaging = &calibration.imaging;
         let cov = &imaging.covariance;
         let p = &calibration.params;
@@ -143,7 +159,23 @@ impl CalibrationReport {
             .collect();
         accepted.sort_by(|a, b| b.norm_px().total_cmp(&a.norm_px()));
         accepted.truncate(WORST_COUNT);
+        let mut skipped: Vec<Skipped> = skipped.to_vec();
+        skipped.extend(
+            imaging
+                .residuals
+                .iter()
+                .filter(|r| r.rejected)
+                .map(|r| Skipped {
+                    id: r.id,
+                    reason: SkipReason::Outlier {
+                        residual_px: r.norm_px(),
+                    },
+                }),
+        );
+        skipped.sort_by_key(|s| s.id);
         Self {
+            format: CALIBRATION_REPORT_FORMAT,
+            version: REPORT_VERSION,
             quality: calibration.quality.clone(),
             parameters,
             c_from_i: core::array::from_fn(|i| core::array::from_fn(|j| p.c_from_i[(i, j)])),
@@ -165,7 +197,7 @@ impl CalibrationReport {
                 .copied()
                 .collect(),
             worst: accepted,
-            no_spot: no_spot.to_vec(),
+            skipped,
             residuals: imaging.residuals.clone(),
         }
     }
@@ -216,10 +248,10 @@ impl fmt::Display for CalibrationReport {
         )?;
         writeln!(
             f,
-            "  positions used {}, rejected {}, no spot {}; LM {} iterations, {}; condition {} (scaled {})",
+            "  positions used {}, rejected {}, skipped in all {}; LM {} iterations, {}; condition {} (scaled {})",
             self.positions_used,
             self.rejected.len(),
-            self.no_spot.len(),
+            self.skipped.len(),
             self.iterations,
             self.termination,
             condition_text(self.raw_condition),
@@ -231,20 +263,49 @@ impl fmt::Display for CalibrationReport {
                 s
             })
         };
-        if !self.rejected.is_empty() {
-            writeln!(f, "  rejected:{}", list(&self.rejected))?;
+        for skipped in &self.skipped {
+            writeln!(f, "  skipped {}: {}", skipped.id, skipped.reason)?;
         }
         writeln!(f, "  worst:{}", list(&self.worst))?;
-        let chi = &self.quality.chi_square;
-        writeln!(
-            f,
-            "  χ² test: s²/σ² = {:.3} over {} dof, {:+.1} standard deviations from the stated noise's 1 (bad above {:.3})",
-            chi.variance_ratio, chi.dof, chi.sigmas_above_noise, chi.bad_above
-        )?;
-        if self.quality.good {
-            writeln!(f, "  verdict: the fit is consistent with the stated noise")
+        let q = &self.quality;
+        for (what, chi) in [
+            ("spots", &q.imaging_chi_square),
+            ("inclinometer", &q.inclinometer_chi_square),
+        ] {
+            writeln!(
+                f,
+                "  χ² test ({what}): χ²/dof = {:.3} over {} dof, {:+.1} standard deviations from 1 (consistent within {:.3}–{:.3}, level {})",
+                chi.variance_ratio,
+                chi.dof,
+                chi.sigmas_from_noise,
+                chi.lower_bound,
+                chi.upper_bound,
+                chi.level
+            )?;
+        }
+        if let Some(a) = &q.predicted_accuracy {
+            writeln!(
+                f,
+                "  predicted attitude σ over the working range ({} poses): yaw {:.4}°, pitch {:.4}°, roll {:.4}° (noise floor {:.4}°, {:.4}°, {:.4}°)",
+                a.poses,
+                a.sigma_deg[0],
+                a.sigma_deg[1],
+                a.sigma_deg[2],
+                a.floor_sigma_deg[0],
+                a.floor_sigma_deg[1],
+                a.floor_sigma_deg[2]
+            )?;
+        }
+        for warning in &q.warnings {
+            writeln!(f, "  warning: {warning}")?;
+        }
+        if q.good {
+            writeln!(
+                f,
+                "  verdict: GOOD — both fits are consistent with the stated noise"
+            )
         } else {
-            for problem in &self.quality.problems {
+            for problem in &q.problems {
                 writeln!(f, "  BAD FIT: {problem}")?;
             }
             Ok(())
@@ -334,13 +395,61 @@ impl VerificationVariant {
     }
 }
 
-/// The verification report: every variant side by side.
+/// The judgement of a verification: PASS or FAIL per angle with both figures and their limits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct VerificationJudgement {
+    /// Whether every angle passed.
+    pub pass: bool,
+    /// Where the limits came from.
+    pub limits: Limits,
+    /// Yaw.
+    pub yaw: AngleJudgement,
+    /// Pitch.
+    pub pitch: AngleJudgement,
+    /// Roll.
+    pub roll: AngleJudgement,
+}
+
+/// The verification report: every variant side by side, and the calibration's judgement.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VerificationReport {
-    /// Number of verification positions.
+    /// Always [`VERIFICATION_REPORT_FORMAT`].
+    pub format: &'static str,
+    /// Always [`REPORT_VERSION`].
+    pub version: u32,
+    /// Number of verification positions used.
     pub positions: usize,
+    /// Positions skipped, with the reason.
+    pub skipped: Vec<Skipped>,
     /// The variants (calibrated first).
     pub variants: Vec<VerificationVariant>,
+    /// The calibrated variant judged (absent when there are no limits: a version 1 calibration
+    /// file has no covariance to predict them from).
+    pub judgement: Option<VerificationJudgement>,
+}
+
+impl VerificationReport {
+    /// A report of `positions` used positions.
+    pub fn new(
+        positions: usize,
+        skipped: Vec<Skipped>,
+        variants: Vec<VerificationVariant>,
+        judgement: Option<VerificationJudgement>,
+    ) -> Self {
+        Self {
+            format: VERIFICATION_REPORT_FORMAT,
+            version: REPORT_VERSION,
+            positions,
+            skipped,
+            variants,
+            judgement,
+        }
+    }
+
+    /// Whether the calibration passed (true when not judged).
+    pub fn passed(&self) -> bool {
+        self.judgement.is_none_or(|j| j.pass)
+    }
 }
 
 impl fmt::Display for VerificationReport {
@@ -368,6 +477,33 @@ impl fmt::Display for VerificationReport {
         }
         for v in &self.variants {
             writeln!(f, "  {}: {}", v.label, v.description)?;
+        }
+        for skipped in &self.skipped {
+            writeln!(f, "  skipped {}: {}", skipped.id, skipped.reason)?;
+        }
+        let Some(j) = &self.judgement else {
+            return writeln!(
+                f,
+                "  not judged: the calibration file records no covariance (version 1); give --max-dev-deg"
+            );
+        };
+        let source = match j.limits {
+            Limits::Predicted { level } => format!(
+                "limits predicted from the calibration's covariance and the stated noise, false-alarm level {level} per angle"
+            ),
+            Limits::User { .. } => "the user's limits on max |dev|".to_owned(),
+        };
+        writeln!(f, "  calibrated, judged ({source}):")?;
+        for (name, a) in [("yaw", j.yaw), ("pitch", j.pitch), ("roll", j.roll)] {
+            writeln!(
+                f,
+                "    {name:<5} {}  mean|dev| {:.5}° (limit {:.5}°), max|dev| {:.5}° (limit {:.5}°)",
+                if a.pass { "PASS" } else { "FAIL" },
+                a.mean_abs_deg,
+                a.mean_abs_limit_deg,
+                a.max_abs_deg,
+                a.max_abs_limit_deg
+            )?;
         }
         Ok(())
     }

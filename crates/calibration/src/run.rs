@@ -74,13 +74,23 @@ impl SensorDesign {
     }
 }
 
-/// The instruments' stated accuracies (one standard deviation).
+/// The instruments' stated accuracies (one standard deviation of one reading; a position that
+/// averages n readings has σ/√n, see [`sigma_divisor`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StatedAccuracy {
     /// Spot centroid, px per axis.
     pub spot_sigma_px: f64,
     /// Inclinometer, rad per axis.
     pub tilt_sigma_rad: f64,
+    /// The table's angle readings, rad per axis.
+    pub table_sigma_rad: f64,
+    /// The station's Hz and V, rad.
+    pub station_sigma_rad: f64,
+}
+
+/// `√samples`: a position averaging `samples` readings has the stated σ divided by this.
+pub fn sigma_divisor(samples: u32) -> f64 {
+    f64::from(samples.max(1)).sqrt()
 }
 
 /// One position of the imaging sweep: the table's reading, the station's reading, the spot.
@@ -90,6 +100,10 @@ pub struct ImagingObservation {
     pub id: PositionId,
     /// The table's angle reading (γ = 0 in this sweep), rad.
     pub table: TableAngles,
+    /// The angles the table was commanded to, rad (what the sweep meant to vary).
+    pub commanded: TableAngles,
+    /// How many readings the position's values average (≥ 1).
+    pub samples: u32,
     /// The station's reading while locked on the prism, rad.
     pub station: StationAngles,
     /// The measured (distorted) spot centroid, px.
@@ -103,6 +117,8 @@ pub struct InclinometerObservation {
     pub id: PositionId,
     /// The table's angle reading (α = 0 in this sweep), rad.
     pub table: TableAngles,
+    /// How many readings the position's values average (≥ 1).
+    pub samples: u32,
     /// The inclinometer's reading, rad.
     pub tilt: Tilt,
 }
@@ -115,6 +131,8 @@ pub struct VerificationObservation {
     pub id: PositionId,
     /// The table's angle reading: the reference attitude, rad.
     pub table: TableAngles,
+    /// How many readings the position's values average (≥ 1).
+    pub samples: u32,
     /// The station's reading, rad.
     pub station: StationAngles,
     /// The measured spot centroid, px.

@@ -163,6 +163,8 @@ pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
             imaging.push(ImagingObservation {
                 id,
                 table,
+                commanded: table,
+                samples: 1,
                 station,
                 spot,
             });
@@ -185,7 +187,12 @@ pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
                 sweep: Sweep::Inclinometer,
                 index: inclinometer.len(),
             };
-            inclinometer.push(InclinometerObservation { id, table, tilt });
+            inclinometer.push(InclinometerObservation {
+                id,
+                table,
+                samples: 1,
+                tilt,
+            });
         }
     }
     let mut verification = Vec::new();
@@ -206,6 +213,7 @@ pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
                 verification.push(VerificationObservation {
                     id,
                     table,
+                    samples: 1,
                     station,
                     spot,
                     tilt: truth.tilt(&table),
@@ -226,6 +234,8 @@ pub fn paper_run(truth: &Truth, noise: &mut Noise) -> CalibrationRun {
         accuracy: StatedAccuracy {
             spot_sigma_px: 0.164,
             tilt_sigma_rad: 0.0025f64.to_radians(),
+            table_sigma_rad: 0.0,
+            station_sigma_rad: 0.0,
         },
         station_at_default,
         imaging,

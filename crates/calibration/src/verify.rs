@@ -19,8 +19,12 @@ use tscal_core::inclinometer::InclinometerError;
 use tscal_core::table::{TableAngles, r_from_base, rz};
 use tscal_core::wahba::{VectorObservation, WahbaError, solve_svd};
 
+use super::accuracy::{Limits, ParamCovariance, judge, linearise};
 use super::beam::wrap_angle;
+use super::dataset::{SkipReason, Skipped};
+use super::file::{file_covariance, file_sensor_state};
 use super::procrustes::{ProcrustesError, fit_rotation};
+use super::report::VerificationJudgement;
 use super::run::{PositionId, VerificationObservation};
 
 /// How the sensor frame is tied to the table for the comparison.
@@ -156,6 +160,32 @@ pub fn attitudes(
     observations.iter().map(|o| attitude(sensor, o)).collect()
 }
 
+/// The positions whose readings give an attitude under `sensor`, and those skipped (a spot
+/// beyond the distortion's invertible radius, a tilt the model cannot use) with the reason.
+pub fn usable_positions(
+    sensor: &CoreCalibration,
+    observations: &[VerificationObservation],
+) -> (Vec<VerificationObservation>, Vec<Skipped>) {
+    let mut usable = Vec::new();
+    let mut skipped = Vec::new();
+    for o in observations {
+        match attitude(sensor, o) {
+            Ok(_) => usable.push(*o),
+            Err(VerifyError::Unproject { id, .. }) => skipped.push(Skipped {
+                id,
+                reason: SkipReason::SpotNotInvertible,
+            }),
+            Err(VerifyError::Tilt { id, .. }) => skipped.push(Skipped {
+                id,
+                reason: SkipReason::TiltNotUsable,
+            }),
+            // Beam and gravity parallel, or the solver failed: the verification says so.
+            Err(_) => usable.push(*o),
+        }
+    }
+    (usable, skipped)
+}
+
 /// Compares the attitudes (from [`attitudes`]) with the table through `link`.
 pub fn compare(
     link: &BenchLink,
@@ -239,22 +269,81 @@ const MIN_SIGMA_RAD: f64 = 1e-12;
 
 /// The verification of DESIGN §5 with every variant, labelled: the calibration with its own
 /// link, and the ideal (uncalibrated) parameters with the nominal link and with a link fitted to
-/// the verification poses.
+/// the verification poses. The calibrated variant is judged against the limits its own
+/// covariance and the stated noise predict, when the file records a covariance.
 pub fn verify_variants(
     calibration: &tscal_dataset::calibration::CalibrationFile,
     run: &super::run::CalibrationRun,
 ) -> Result<super::report::VerificationReport, VerifyError> {
+    let limits = file_covariance(calibration).map(|_| Limits::Predicted {
+        level: VERIFY_LEVEL,
+    });
+    verify_with_limits(calibration, run, limits)
+}
+
+/// False-alarm probability per angle of the predicted limits (a right calibration fails one of
+/// the three angles with probability at most three times this).
+pub const VERIFY_LEVEL: f64 = 0.001;
+
+/// The judgement of the calibrated variant's statistics `stats` at `observations`.
+fn judgement_of(
+    calibration: &tscal_dataset::calibration::CalibrationFile,
+    run: &super::run::CalibrationRun,
+    observations: &[VerificationObservation],
+    stats: &[AngleStats; 3],
+    limits: Limits,
+) -> Result<VerificationJudgement, VerifyError> {
+    let covariance = file_covariance(calibration).unwrap_or_else(ParamCovariance::zeros);
+    let linearised = match limits {
+        Limits::Predicted { .. } => {
+            let state = file_sensor_state(calibration);
+            observations
+                .iter()
+                .map(|o| linearise(&state, o, &run.accuracy))
+                .collect::<Result<Vec<_>, _>>()?
+        }
+        Limits::User { .. } => Vec::new(),
+    };
+    let [yaw, pitch, roll] = judge(stats, limits, &linearised, &covariance);
+    Ok(VerificationJudgement {
+        pass: yaw.pass && pitch.pass && roll.pass,
+        limits,
+        yaw,
+        pitch,
+        roll,
+    })
+}
+
+/// [`verify_variants`] with the calibrated variant judged against `limits` (not judged for
+/// `None`).
+pub fn verify_with_limits(
+    calibration: &tscal_dataset::calibration::CalibrationFile,
+    run: &super::run::CalibrationRun,
+    limits: Option<Limits>,
+) -> Result<super::report::VerificationReport, VerifyError> {
     use super::report::{VerificationReport, VerificationVariant};
-    let observations = &run.verification;
     let calibrated = calibration.to_core()?;
+    let (usable, skipped) = usable_positions(&calibrated, &run.verification);
+    let observations = &usable;
     let t_from_c = attitudes(&calibrated, observations)?;
     let calibrated_link = BenchLink::of_file(calibration);
+    let calibrated_verification = compare(&calibrated_link, observations, &t_from_c);
+    let judgement = limits
+        .map(|l| {
+            judgement_of(
+                calibration,
+                run,
+                observations,
+                &calibrated_verification.stats,
+                l,
+            )
+        })
+        .transpose()?;
     let mut variants = vec![VerificationVariant::new(
         "calibrated",
         "calibrated intrinsics and c_from_i; link c_from_r and θ₀ = φ̂ − Hz₀ from the calibration (no verification data)",
-        &compare(&calibrated_link, observations, &t_from_c),
+        &calibrated_verification,
     )];
-
     let design = &run.design;
     let ideal_intrinsics = design.ideal_intrinsics();
     let ideal = CoreCalibration::new(
@@ -283,8 +372,10 @@ pub fn verify_variants(
         "ideal intrinsics and c_from_i; θ₀ and c_from_r (4 DOF) fitted to the verification poses themselves",
         &compare(&fitted_link, observations, &t_from_c_ideal),
     ));
-    Ok(VerificationReport {
-        positions: observations.len(),
+    Ok(VerificationReport::new(
+        observations.len(),
+        skipped,
         variants,
-    })
+        judgement,
+    ))
 }

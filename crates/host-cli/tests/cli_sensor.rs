@@ -90,7 +90,21 @@ fn calibrate_verify_export_round_trip() {
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&cal).expect("cal written")).expect("JSON");
     assert_eq!(file["format"], "tscal-sensor-calibration");
-    assert_eq!(file["version"], 1);
+    assert_eq!(file["version"], 2);
+    assert_eq!(file["verdict"]["verdict"], "good");
+    let provenance = &file["provenance"];
+    assert!(provenance["tool"].as_str().expect("tool").starts_with("tscal "));
+    assert_eq!(provenance["dataset"], dataset.as_str());
+    assert_eq!(provenance["dataset_sha256"].as_str().map(str::len), Some(64));
+    assert_eq!(file["covariance"]["names"].as_array().map(Vec::len), Some(13));
+    for (json, format) in [
+        (&report, "tscal-calibration-report"),
+        (&verification, "tscal-verification-report"),
+    ] {
+        assert_eq!(json["format"], format);
+        assert_eq!(json["version"], 1);
+    }
+    assert_eq!(verification["judgement"]["pass"], true, "{verification}");
     let ax = file["intrinsics"]["ax_px"].as_f64().expect("ax_px");
     assert_eq!(record.intrinsics().ax.to_bits(), ax.to_bits());
 }
@@ -170,10 +184,7 @@ fn a_dataset_without_the_beam_correction_is_a_bad_fit() {
     ]);
     assert_eq!(out.status.code(), Some(1));
     let line = stderr_line(&out);
-    assert!(
-        line.contains("the fit is bad") && line.contains("χ²"),
-        "{line}"
-    );
+    assert!(line.contains("BAD FIT") && line.contains("χ²"), "{line}");
     let report = String::from_utf8_lossy(&out.stdout);
     assert!(
         report.contains("χ² test") && report.contains("BAD FIT"),
@@ -290,4 +301,138 @@ fn report_takes_a_stored_calibration() {
         Some(3)
     );
     assert_eq!(report["plots"].as_array().map(Vec::len), Some(10));
+}
+
+/// The paper fixture's dataset as JSON, changed by `mutate` and written to `dir`.
+fn mutated_fixture(dir: &Path, mutate: impl FnOnce(&mut serde_json::Value)) -> String {
+    let mut dataset: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(fixture("paper-seed42")).expect("fixture readable"),
+    )
+    .expect("fixture is JSON");
+    mutate(&mut dataset);
+    let path = dir.join("dataset.json");
+    std::fs::write(&path, dataset.to_string()).expect("temp dir is writable");
+    path.display().to_string()
+}
+
+/// η's sign flipped in the inclinometer sweep: exit 1, the cause named, no file; with
+/// `--force` the file is written and records the verdict.
+#[test]
+fn a_sign_flipped_inclinometer_is_a_bad_fit_with_its_cause() {
+    let dir = scratch("eta-flipped");
+    let dataset = mutated_fixture(&dir, |d| {
+        for p in d["runs"]["inclinometer"].as_array_mut().expect("run") {
+            let eta = p["inclinometer"]["eta_deg"].as_f64().expect("eta");
+            p["inclinometer"]["eta_deg"] = serde_json::json!(-eta);
+        }
+    });
+    let cal = dir.join("cal.json");
+    let cal_text = cal.display().to_string();
+    let out = tscal(&["calibrate", "sensor", &dataset, "--out", &cal_text]);
+    assert_eq!(out.status.code(), Some(1));
+    let line = stderr_line(&out);
+    assert!(
+        line.contains("BAD FIT") && line.contains("inclinometer axes swapped or a sign flipped"),
+        "{line}"
+    );
+    assert!(line.contains("η's sign flipped"), "{line}");
+    assert!(!cal.exists(), "no calibration is written for a bad fit");
+    let out = tscal(&["calibrate", "sensor", &dataset, "--out", &cal_text, "--force"]);
+    assert_eq!(out.status.code(), Some(1));
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cal).expect("--force writes")).expect("JSON");
+    assert_eq!(file["verdict"]["verdict"], "bad_fit");
+}
+
+/// The dataset's nominal camera mounting rolled 180° about the optical axis (the camera's x and
+/// y rows negated): the calibration does not need it, and calibrates to the noise floor.
+#[test]
+fn a_camera_rolled_half_round_calibrates() {
+    let dir = scratch("rolled");
+    let dataset = mutated_fixture(&dir, |d| {
+        let rows = &mut d["sensor"]["c_from_r_nominal"];
+        for row in 0..2 {
+            for col in 0..3 {
+                let x = rows[row][col].as_f64().expect("entry");
+                rows[row][col] = serde_json::json!(if x == 0.0 { 0.0 } else { -x });
+            }
+        }
+    });
+    let cal = dir.join("cal.json").display().to_string();
+    let report = tscal_json(&["calibrate", "sensor", &dataset, "--out", &cal, "--json"]);
+    assert_eq!(report["quality"]["good"], true, "{}", report["quality"]);
+    let rms = report["spot_rms_px"].as_f64().expect("rms");
+    assert!((0.2..0.26).contains(&rms), "rms {rms}");
+    let verification = tscal_json(&["verify", "sensor", &dataset, "--calibration", &cal, "--json"]);
+    assert_eq!(verification["judgement"]["pass"], true, "{}", verification["judgement"]);
+}
+
+/// `verify` judges: a calibration whose ax_px is 700 px off fails yaw, exit 1.
+#[test]
+fn verify_fails_a_wrong_calibration() {
+    let dir = scratch("verify-fail");
+    let dataset = fixture("paper-seed42");
+    let cal = dir.join("cal.json");
+    let cal_text = cal.display().to_string();
+    tscal_ok(&["calibrate", "sensor", &dataset, "--out", &cal_text]);
+    let mut file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cal).expect("written")).expect("JSON");
+    let ax = file["intrinsics"]["ax_px"].as_f64().expect("ax");
+    file["intrinsics"]["ax_px"] = serde_json::json!(ax + 700.0);
+    let wrong = dir.join("wrong.json");
+    std::fs::write(&wrong, file.to_string()).expect("writable");
+    let wrong = wrong.display().to_string();
+    let out = tscal(&["verify", "sensor", &dataset, "--calibration", &wrong]);
+    assert_eq!(out.status.code(), Some(1));
+    let line = stderr_line(&out);
+    assert!(line.contains("FAIL") && line.contains("yaw"), "{line}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("yaw   FAIL"), "{text}");
+    // User limits instead of the predicted ones: generous ones pass the right calibration.
+    tscal_ok(&["verify", "sensor", &dataset, "--calibration", &cal_text, "--max-dev-deg", "1,1,1"]);
+}
+
+/// Another sensor's calibration (another simulated bench's mounting) fails the verification.
+#[test]
+fn verify_fails_another_sensors_calibration() {
+    let dir = scratch("other-sensor");
+    let run = dir.join("run").display().to_string();
+    tscal_ok(&["simulate", "sensor", "--seed", "5", "--out", &run]);
+    let cal = dir.join("cal.json").display().to_string();
+    let other = dir.join("run/dataset.json").display().to_string();
+    tscal_ok(&["calibrate", "sensor", &other, "--out", &cal]);
+    let out = tscal(&["verify", "sensor", &fixture("paper-seed42"), "--calibration", &cal]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr_line(&out).contains("verification FAIL"));
+}
+
+/// An inclinometer range of 8° saturates the sweep's ±10° positions: they are skipped and
+/// listed, the calibration runs, and the verification skips its saturated positions too.
+#[test]
+fn saturated_readings_are_skipped_and_listed() {
+    let dir = scratch("saturated");
+    let run = dir.join("run").display().to_string();
+    tscal_ok(&[
+        "simulate",
+        "sensor",
+        "--seed",
+        "2",
+        "--inclinometer-range-deg",
+        "8",
+        "--out",
+        &run,
+    ]);
+    let dataset = dir.join("run/dataset.json").display().to_string();
+    let cal = dir.join("cal.json").display().to_string();
+    let report = tscal_json(&["calibrate", "sensor", &dataset, "--out", &cal, "--json"]);
+    let skipped = report["skipped"].as_array().expect("skipped");
+    let flagged = skipped
+        .iter()
+        .filter(|s| s["reason"] == "tilt_out_of_range" && s["id"]["sweep"] == "inclinometer")
+        .count();
+    assert!(flagged >= 9, "{skipped:?}");
+    let verification = tscal_json(&["verify", "sensor", &dataset, "--calibration", &cal, "--json"]);
+    let positions = verification["positions"].as_u64().expect("positions");
+    let skipped = verification["skipped"].as_array().map_or(0, Vec::len) as u64;
+    assert_eq!(positions + skipped, 27, "{verification}");
 }

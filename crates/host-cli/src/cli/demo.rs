@@ -82,7 +82,7 @@ pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
     let loaded = run_from_dataset(&simulation.dataset, Path::new(&source))?;
     let calibration =
         calibrate(&loaded.run, &CalibrationOptions::default()).context("calibrating")?;
-    let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
+    let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.skipped);
     let file = calibration_file(&calibration, &source, 0);
     let verification = verify_variants(&file, &loaded.run).context("verifying")?;
 

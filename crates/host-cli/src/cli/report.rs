@@ -72,7 +72,7 @@ pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
         None => {
             let calibration = calibrate(&loaded.run, &CalibrationOptions::default())
                 .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
-            let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
+            let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.skipped);
             let file = calibration_file(&calibration, &args.dataset.display().to_string(), 0);
             let residuals = report.residuals.clone();
             (file, Some(report), residuals)
