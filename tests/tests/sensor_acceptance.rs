@@ -28,7 +28,7 @@ fn simulate(config: &SimConfig, seed: u64) -> (CalibrationRun, SensorTruth) {
     let simulation = tscal_sim::simulate(config, seed).expect("the default bench simulates");
     let loaded =
         run_from_dataset(&simulation.dataset, Path::new("sim")).expect("simulated centroids");
-    assert!(loaded.no_spot.is_empty());
+    assert!(loaded.skipped.is_empty());
     (loaded.run, simulation.truth)
 }
 
@@ -321,9 +321,7 @@ fn assert_bad(
             assert!(!calibration.quality.good, "{case}: judged good");
             Some(calibration)
         }
-        Err(CalibrationError::Start(
-            e @ (StartError::MirroredReadout { .. } | StartError::NoMountingNearNominal { .. }),
-        )) => {
+        Err(CalibrationError::Start(e @ StartError::MirroredReadout { .. })) => {
             println!("{case}: refused: {e}");
             None
         }
@@ -340,7 +338,7 @@ fn beam_correction_off_is_a_bad_fit() {
     // The RMS rises only 1.34× (the lever arm's effect is mostly absorbed by ax, ay), but the
     // residual variance is then ~11 standard deviations of its χ² distribution above the noise.
     assert!(
-        calibration.quality.chi_square.failed(),
+        calibration.quality.imaging_chi_square.failed(),
         "{:?}",
         calibration.quality
     );

@@ -17,7 +17,7 @@
 //! drawing from it: the positions share the calibration's error, so neither statistic has a
 //! closed form) and compares the measured ones with their upper quantiles.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::Serialize;
 use tscal_core::calibration::{ObservationSigmas, SensorCalibration as CoreCalibration};
 use tscal_core::camera::Intrinsics;
@@ -375,21 +375,23 @@ fn predicted_quantiles(
     let mut rng = Gaussian(DRAW_SEED);
     let k = linearised.len().max(1);
     core::array::from_fn(|axis| {
-        let shared: Vec<SVector<f64, PARAM_COUNT>> = linearised
+        // Plain arrays in the hot loop: it runs DRAWS × positions times.
+        let shared: Vec<[f64; PARAM_COUNT]> = linearised
             .iter()
-            .map(|l| (l.d_dev_d_param.row(axis) * root).transpose())
+            .map(|l| (l.d_dev_d_param.row(axis) * root).transpose().into())
             .collect();
         let own: Vec<f64> = linearised
             .iter()
             .map(|l| libm::sqrt(l.noise[(axis, axis)].max(0.0)))
             .collect();
         let (mut means, mut maxes) = (Vec::with_capacity(DRAWS), Vec::with_capacity(DRAWS));
-        let mut z = SVector::<f64, PARAM_COUNT>::zeros();
+        let mut z = [0.0; PARAM_COUNT];
         for _ in 0..DRAWS {
             z.iter_mut().for_each(|x| *x = rng.next());
             let (mut sum, mut max) = (0.0f64, 0.0f64);
             for (b, s) in shared.iter().zip(&own) {
-                let d = (b.dot(&z) + s * rng.next()).abs();
+                let common: f64 = b.iter().zip(&z).map(|(x, y)| x * y).sum();
+                let d = (common + s * rng.next()).abs();
                 sum += d;
                 max = max.max(d);
             }

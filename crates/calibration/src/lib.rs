@@ -43,4 +43,6 @@ pub mod verdict;
 pub mod verify;
 
 #[cfg(test)]
+mod false_alarms;
+#[cfg(test)]
 mod testbench;

@@ -93,10 +93,21 @@ fn calibrate_verify_export_round_trip() {
     assert_eq!(file["version"], 2);
     assert_eq!(file["verdict"]["verdict"], "good");
     let provenance = &file["provenance"];
-    assert!(provenance["tool"].as_str().expect("tool").starts_with("tscal "));
+    assert!(
+        provenance["tool"]
+            .as_str()
+            .expect("tool")
+            .starts_with("tscal ")
+    );
     assert_eq!(provenance["dataset"], dataset.as_str());
-    assert_eq!(provenance["dataset_sha256"].as_str().map(str::len), Some(64));
-    assert_eq!(file["covariance"]["names"].as_array().map(Vec::len), Some(13));
+    assert_eq!(
+        provenance["dataset_sha256"].as_str().map(str::len),
+        Some(64)
+    );
+    assert_eq!(
+        file["covariance"]["names"].as_array().map(Vec::len),
+        Some(13)
+    );
     for (json, format) in [
         (&report, "tscal-calibration-report"),
         (&verification, "tscal-verification-report"),
@@ -337,10 +348,18 @@ fn a_sign_flipped_inclinometer_is_a_bad_fit_with_its_cause() {
     );
     assert!(line.contains("η's sign flipped"), "{line}");
     assert!(!cal.exists(), "no calibration is written for a bad fit");
-    let out = tscal(&["calibrate", "sensor", &dataset, "--out", &cal_text, "--force"]);
+    let out = tscal(&[
+        "calibrate",
+        "sensor",
+        &dataset,
+        "--out",
+        &cal_text,
+        "--force",
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let file: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&cal).expect("--force writes")).expect("JSON");
+        serde_json::from_str(&std::fs::read_to_string(&cal).expect("--force writes"))
+            .expect("JSON");
     assert_eq!(file["verdict"]["verdict"], "bad_fit");
 }
 
@@ -363,8 +382,19 @@ fn a_camera_rolled_half_round_calibrates() {
     assert_eq!(report["quality"]["good"], true, "{}", report["quality"]);
     let rms = report["spot_rms_px"].as_f64().expect("rms");
     assert!((0.2..0.26).contains(&rms), "rms {rms}");
-    let verification = tscal_json(&["verify", "sensor", &dataset, "--calibration", &cal, "--json"]);
-    assert_eq!(verification["judgement"]["pass"], true, "{}", verification["judgement"]);
+    let verification = tscal_json(&[
+        "verify",
+        "sensor",
+        &dataset,
+        "--calibration",
+        &cal,
+        "--json",
+    ]);
+    assert_eq!(
+        verification["judgement"]["pass"], true,
+        "{}",
+        verification["judgement"]
+    );
 }
 
 /// `verify` judges: a calibration whose ax_px is 700 px off fails yaw, exit 1.
@@ -389,7 +419,15 @@ fn verify_fails_a_wrong_calibration() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("yaw   FAIL"), "{text}");
     // User limits instead of the predicted ones: generous ones pass the right calibration.
-    tscal_ok(&["verify", "sensor", &dataset, "--calibration", &cal_text, "--max-dev-deg", "1,1,1"]);
+    tscal_ok(&[
+        "verify",
+        "sensor",
+        &dataset,
+        "--calibration",
+        &cal_text,
+        "--max-dev-deg",
+        "1,1,1",
+    ]);
 }
 
 /// Another sensor's calibration (another simulated bench's mounting) fails the verification.
@@ -401,7 +439,13 @@ fn verify_fails_another_sensors_calibration() {
     let cal = dir.join("cal.json").display().to_string();
     let other = dir.join("run/dataset.json").display().to_string();
     tscal_ok(&["calibrate", "sensor", &other, "--out", &cal]);
-    let out = tscal(&["verify", "sensor", &fixture("paper-seed42"), "--calibration", &cal]);
+    let out = tscal(&[
+        "verify",
+        "sensor",
+        &fixture("paper-seed42"),
+        "--calibration",
+        &cal,
+    ]);
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr_line(&out).contains("verification FAIL"));
 }
@@ -431,7 +475,14 @@ fn saturated_readings_are_skipped_and_listed() {
         .filter(|s| s["reason"] == "tilt_out_of_range" && s["id"]["sweep"] == "inclinometer")
         .count();
     assert!(flagged >= 9, "{skipped:?}");
-    let verification = tscal_json(&["verify", "sensor", &dataset, "--calibration", &cal, "--json"]);
+    let verification = tscal_json(&[
+        "verify",
+        "sensor",
+        &dataset,
+        "--calibration",
+        &cal,
+        "--json",
+    ]);
     let positions = verification["positions"].as_u64().expect("positions");
     let skipped = verification["skipped"].as_array().map_or(0, Vec::len) as u64;
     assert_eq!(positions + skipped, 27, "{verification}");

@@ -92,10 +92,7 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
         } else {
             "no calibration written (--force writes it)".to_owned()
         };
-        anyhow::bail!(
-            "{}: BAD FIT, {written}: {problem}",
-            args.dataset.display()
-        );
+        anyhow::bail!("{}: BAD FIT, {written}: {problem}", args.dataset.display());
     }
     Ok(())
 }

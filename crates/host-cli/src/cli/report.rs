@@ -84,10 +84,7 @@ pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
     } else {
         Some(verify_variants(&file, &loaded.run).context("verifying")?)
     };
-    let empty = VerificationReport {
-        positions: 0,
-        variants: Vec::new(),
-    };
+    let empty = VerificationReport::new(0, Vec::new(), Vec::new(), None);
     let plots = crate::report::write_plots(
         &args.plots,
         SpotResiduals {

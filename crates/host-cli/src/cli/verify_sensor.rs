@@ -33,7 +33,7 @@ pub struct VerifySensorArgs {
     pub calibration: PathBuf,
     /// Your own limits on max |dev| of yaw, pitch and roll, degrees, instead of the predicted
     /// ones (needed for a version 1 calibration file, which has no covariance).
-    #[arg(long, value_name = "YAW,PITCH,ROLL", value_delimiter = ',', num_args = 3)]
+    #[arg(long, value_name = "YAW,PITCH,ROLL", value_delimiter = ',')]
     pub max_dev_deg: Option<Vec<f64>>,
     /// Print the report as JSON (`tscal-verification-report`) instead of text.
     #[arg(long)]
