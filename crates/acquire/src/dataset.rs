@@ -8,9 +8,7 @@ use tscal_dataset::{FileError, SensorDataset};
 
 use super::plan::RunKind;
 use super::recording::{RecordingError, Recovered, read_recording};
-
-/// The first bytes of every MCAP file.
-const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+use super::scan::MAGIC;
 
 /// Why a run file cannot be loaded as a dataset.
 #[derive(Debug, thiserror::Error)]
@@ -29,6 +27,18 @@ pub enum LoadError {
     NoDefaultPose {
         /// The file.
         path: PathBuf,
+    },
+    /// A damaged or incomplete recording whose intact positions do not make a dataset (a
+    /// sweep is empty, the default pose is missing).
+    #[error("{path}: {shortfall}; the positions read do not make a dataset: {source}")]
+    Incomplete {
+        /// The file.
+        path: PathBuf,
+        /// What was read and what was not ([`Recovered::shortfall`]).
+        shortfall: String,
+        /// Why the positions read are not a dataset.
+        #[source]
+        source: Box<LoadError>,
     },
     /// The file could not be opened to look at its first bytes.
     #[error("{path}: {source}")]
@@ -78,14 +88,50 @@ pub fn dataset_of_recording(
     Ok(tscal_dataset::parse_sensor_dataset(&json, path)?)
 }
 
-/// Reads a recording's dataset.
-pub fn load_recording(path: &Path) -> Result<SensorDataset, LoadError> {
-    dataset_of_recording(&read_recording(path)?, path)
+/// A run file's dataset, and what a recording's dataset lacks.
+#[derive(Debug, Clone)]
+pub struct LoadedRunFile {
+    /// The dataset (of a recording: its intact positions).
+    pub dataset: SensorDataset,
+    /// For a recording that is damaged, cut off or stopped before its end: what was read and
+    /// what was not ([`Recovered::shortfall`]). `None` for a JSON dataset or a complete
+    /// recording.
+    pub shortfall: Option<String>,
+}
+
+/// Loads a run from either kind of file, as [`load_any`] does, and says what a damaged or
+/// incomplete recording lacks.
+pub fn load_run_file(path: &Path) -> Result<LoadedRunFile, LoadError> {
+    if is_recording(path)? {
+        let recovered = read_recording(path)?;
+        let shortfall = recovered.shortfall(path);
+        let dataset =
+            dataset_of_recording(&recovered, path).map_err(|source| match &shortfall {
+                Some(shortfall) => LoadError::Incomplete {
+                    path: path.to_owned(),
+                    shortfall: shortfall.clone(),
+                    source: Box::new(source),
+                },
+                None => source,
+            })?;
+        Ok(LoadedRunFile { dataset, shortfall })
+    } else {
+        Ok(LoadedRunFile {
+            dataset: tscal_dataset::load_sensor_dataset(path)?,
+            shortfall: None,
+        })
+    }
 }
 
 /// Loads a run from either kind of file: an MCAP recording of `tscal acquire` (recognised by
-/// its magic bytes, whatever its extension) or a JSON sensor dataset.
+/// its magic bytes, whatever its extension) or a JSON sensor dataset. A damaged or incomplete
+/// recording gives its intact positions ([`load_run_file`] says what is missing).
 pub fn load_any(path: &Path) -> Result<SensorDataset, LoadError> {
+    load_run_file(path).map(|loaded| loaded.dataset)
+}
+
+/// Whether the file starts with the MCAP magic.
+fn is_recording(path: &Path) -> Result<bool, LoadError> {
     use std::io::Read;
     let mut head = [0u8; 8];
     let read = std::fs::File::open(path)
@@ -103,9 +149,5 @@ pub fn load_any(path: &Path) -> Result<SensorDataset, LoadError> {
             path: path.to_owned(),
             source,
         })?;
-    if head[..read] == *MCAP_MAGIC {
-        load_recording(path)
-    } else {
-        Ok(tscal_dataset::load_sensor_dataset(path)?)
-    }
+    Ok(head[..read] == MAGIC[..])
 }

@@ -21,6 +21,7 @@ pub mod dataset;
 pub mod plan;
 pub mod recording;
 pub mod samples;
+pub mod scan;
 pub mod sequencer;
 #[cfg(feature = "simulated")]
 pub mod simulated;
@@ -31,7 +32,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 pub use config::InstrumentsConfig;
-pub use dataset::{LoadError, load_any};
+pub use dataset::{LoadError, LoadedRunFile, load_any, load_run_file};
 pub use plan::Plan;
 pub use recording::{Recovered, read_recording};
 pub use sequencer::{AcquireError, Instruments, Outcome, Progress};
@@ -46,13 +47,53 @@ pub struct Target<'a> {
     pub out: &'a Path,
     /// The readable prefix of an interrupted recording to continue (its plan is the run's).
     pub resume: Option<&'a Recovered>,
+    /// What makes the bench this bench, recorded as [`recording::BENCH_METADATA`] (with the
+    /// station's identity added, as asked over GeoCOM): each instrument's dialect and baud rate
+    /// without its port, the simulation's seed. A resumed recording must have been made on the
+    /// same bench.
+    pub bench: &'a BTreeMap<String, String>,
+}
+
+/// The differences between the bench a recording was made on and the bench now, one line each
+/// (`station: recorded "TS15 serial 1", now "TS16 serial 2"`); empty for the same bench. A
+/// recording made before the bench was recorded is compared by its station alone.
+pub fn bench_differences(recovered: &Recovered, now: &BTreeMap<String, String>) -> Vec<String> {
+    let station_only;
+    let recorded = match &recovered.bench {
+        Some(bench) => bench,
+        None => {
+            station_only = recovered
+                .instruments
+                .get("station")
+                .map(|s| BTreeMap::from([("station".to_owned(), s.clone())]))
+                .unwrap_or_default();
+            &station_only
+        }
+    };
+    let keys: std::collections::BTreeSet<&String> = if recovered.bench.is_some() {
+        recorded.keys().chain(now.keys()).collect()
+    } else {
+        recorded.keys().collect()
+    };
+    let shown = |v: Option<&String>| v.map_or("nothing".to_owned(), |v| format!("{v:?}"));
+    keys.into_iter()
+        .filter(|key| recorded.get(*key) != now.get(*key))
+        .map(|key| {
+            format!(
+                "{key}: recorded {}, now {}",
+                shown(recorded.get(key)),
+                shown(now.get(key))
+            )
+        })
+        .collect()
 }
 
 /// Records a run: writes the header, the plan and the instruments' identities (`station`
 /// asked over GeoCOM; the others as `descriptions` gives them), copies a resumed recording's
-/// positions, measures the remaining positions, and finishes the file — also when the run
-/// stops on an instrument fault or a stop request, so the file is always complete and valid
-/// (only a crash leaves it without its summary, readable up to the last position).
+/// positions (after checking it was made on the same bench, [`bench_differences`]), measures
+/// the remaining positions, and finishes the file — also when the run stops on an instrument
+/// fault or a stop request, so the file is always complete and valid (only a crash leaves it
+/// without its summary, readable up to the last position).
 pub fn record(
     instruments: &mut Instruments,
     plan: &Plan,
@@ -70,10 +111,18 @@ pub fn record(
             attempts: 1,
         })?;
     let mut identities = descriptions.clone();
-    identities.insert("station".into(), station);
+    identities.insert("station".into(), station.clone());
+    let mut bench = target.bench.clone();
+    bench.insert("station".into(), station);
+    if let Some(recovered) = target.resume {
+        let differences = bench_differences(recovered, &bench);
+        if !differences.is_empty() {
+            return Err(AcquireError::OtherBench { differences });
+        }
+    }
 
     let partial = partial_path(target.out);
-    let mut writer = RecordingWriter::create(&partial, plan, &identities)?;
+    let mut writer = RecordingWriter::create(&partial, plan, &identities, &bench)?;
     let done = match target.resume {
         Some(recovered) => {
             for m in &recovered.messages {

@@ -1,11 +1,13 @@
 //! The MCAP recording of a run: writing it position by position (each position closes a chunk
 //! and flushes the file, so a crash loses at most the position in progress), and reading back
-//! the readable prefix of a complete, interrupted or cut-off file.
+//! the intact prefix of a complete, interrupted, cut-off or damaged file.
 //!
-//! File layout: the header (profile `tscal`), two metadata records — `tscal.plan` (`plan`: the
-//! plan as JSON) and `tscal.instruments` (one entry per instrument: its identity) — then one
+//! File layout: the header (profile `tscal`), three metadata records — `tscal.plan` (`plan`: the
+//! plan as JSON), `tscal.instruments` (one entry per instrument: its identity and port) and
+//! `tscal.bench` (what `--resume` compares, [`BENCH_METADATA`]) — then one
 //! uncompressed chunk per position holding the messages of [`Topic`], then (when the run ended
-//! normally, by an instrument fault or by Ctrl-C) the summary, footer and end magic.
+//! normally, by an instrument fault or on a stop request — Ctrl-C, SIGTERM, SIGHUP) the summary,
+//! footer and end magic.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -13,11 +15,11 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::{MessageHeader, Metadata, Record};
 use serde::Serialize;
 
 use super::plan::{Plan, RunKind};
+use super::scan::{Damage, NotMcap, scan};
 use super::topics::Topic;
 use tscal_dataset::{FileError, VersionedFile};
 
@@ -25,6 +27,10 @@ use tscal_dataset::{FileError, VersionedFile};
 pub const PLAN_METADATA: &str = "tscal.plan";
 /// The metadata record holding the instruments' identities.
 pub const INSTRUMENTS_METADATA: &str = "tscal.instruments";
+/// The metadata record holding what makes the bench this bench, for `--resume` to compare:
+/// the station's model, serial number and firmware, each instrument's dialect and baud rate
+/// (not its port, which may change between sessions), the simulation's seed.
+pub const BENCH_METADATA: &str = "tscal.bench";
 
 /// Why a recording cannot be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -53,9 +59,9 @@ pub enum RecordingError {
     NotMcap {
         /// The file.
         path: PathBuf,
-        /// The reader's error.
+        /// What is missing at its start.
         #[source]
-        source: Box<mcap::McapError>,
+        source: NotMcap,
     },
     /// The readable part holds no plan: the file was cut off before its metadata, or was not
     /// written by `tscal acquire`.
@@ -113,11 +119,13 @@ impl std::fmt::Debug for RecordingWriter {
 }
 
 impl RecordingWriter {
-    /// Creates (or truncates) `path` and writes the header, the channels and the metadata.
+    /// Creates (or truncates) `path` and writes the header, the channels and the metadata
+    /// (the plan, the instruments' identities, the bench's identity).
     pub fn create(
         path: &Path,
         plan: &Plan,
         instruments: &BTreeMap<String, String>,
+        bench: &BTreeMap<String, String>,
     ) -> Result<Self, RecordingError> {
         let file = File::create(path).map_err(|source| RecordingError::Io {
             path: path.to_owned(),
@@ -154,6 +162,12 @@ impl RecordingWriter {
             .write_metadata(&Metadata {
                 name: INSTRUMENTS_METADATA.to_owned(),
                 metadata: instruments.clone(),
+            })
+            .map_err(mcap_error)?;
+        writer
+            .write_metadata(&Metadata {
+                name: BENCH_METADATA.to_owned(),
+                metadata: bench.clone(),
             })
             .map_err(mcap_error)?;
         writer.flush().map_err(mcap_error)?;
@@ -270,18 +284,49 @@ pub struct Recovered {
     pub plan: Plan,
     /// The instruments' identities.
     pub instruments: BTreeMap<String, String>,
+    /// What makes the bench this bench (see [`BENCH_METADATA`]); `None` in a recording made
+    /// before this was recorded.
+    pub bench: Option<BTreeMap<String, String>>,
     /// The messages of every completed position, in file order (messages of a position cut
     /// off before its `/position` record are dropped).
     pub messages: Vec<RecordedMessage>,
     /// The completed positions, in measuring order.
     pub positions: Vec<PositionMessage>,
-    /// Why reading stopped before the end, when the file is damaged or cut off (`None` for a
-    /// complete file).
-    pub damage: Option<String>,
+    /// Where reading stopped before the end, when the file is damaged or cut off (`None` for a
+    /// complete, intact file).
+    pub damage: Option<Damage>,
 }
 
-/// Reads the readable prefix of a recording: everything up to the first damaged record (the
-/// end of a cut-off file, or an unfinished chunk of a crashed run).
+impl Recovered {
+    /// The positions the plan has.
+    pub fn planned(&self) -> usize {
+        self.plan.positions().len()
+    }
+
+    /// What was read and what was not, in one line, when the file is damaged, cut off or
+    /// incomplete: `read 129 of 261 positions; chunk 131 damaged (CRC mismatch) at byte
+    /// 5 312 004; `tscal acquire --resume RUN.mcap` finishes it`. `None` for a complete file
+    /// with every planned position.
+    pub fn shortfall(&self, path: &Path) -> Option<String> {
+        let planned = self.planned();
+        if self.damage.is_none() && self.positions.len() >= planned {
+            return None;
+        }
+        let read = format!("read {} of {planned} positions", self.positions.len());
+        let why = match &self.damage {
+            Some(damage) => damage.to_string(),
+            None => "the run was stopped before its end".to_owned(),
+        };
+        Some(format!(
+            "{read}; {why}; `tscal acquire --resume {}` finishes it",
+            path.display()
+        ))
+    }
+}
+
+/// Reads the intact prefix of a recording: everything up to the first damaged record or chunk
+/// (the end of a cut-off file, an unfinished chunk of a crashed run, a chunk whose CRC does not
+/// match). Never panics, whatever the bytes ([`crate::scan`]).
 pub fn read_recording(path: &Path) -> Result<Recovered, RecordingError> {
     let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
         path: path.to_owned(),
@@ -292,32 +337,16 @@ pub fn read_recording(path: &Path) -> Result<Recovered, RecordingError> {
 
 /// [`read_recording`] over bytes in memory; `path` only names the file in errors.
 pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, RecordingError> {
-    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into()).map_err(
-        |source| RecordingError::NotMcap {
-            path: path.to_owned(),
-            source: Box::new(source),
-        },
-    )?;
+    let scanned = scan(bytes).map_err(|source| RecordingError::NotMcap {
+        path: path.to_owned(),
+        source,
+    })?;
     let mut topics: BTreeMap<u16, Topic> = BTreeMap::new();
     let mut plan_json = None;
     let mut instruments = BTreeMap::new();
+    let mut bench = None;
     let mut messages = Vec::new();
-    let mut damage = None;
-    let mut saw_footer = false;
-    for (index, record) in records.enumerate() {
-        let record = match record {
-            Ok(record) => record,
-            Err(e) if index == 0 => {
-                return Err(RecordingError::NotMcap {
-                    path: path.to_owned(),
-                    source: Box::new(e),
-                });
-            }
-            Err(e) => {
-                damage = Some(e.to_string());
-                break;
-            }
-        };
+    for record in scanned.records {
         match record {
             Record::Channel(channel) => {
                 if let Some(topic) = Topic::from_name(&channel.topic) {
@@ -330,6 +359,9 @@ pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, Recording
             Record::Metadata(metadata) if metadata.name == INSTRUMENTS_METADATA => {
                 instruments = metadata.metadata;
             }
+            Record::Metadata(metadata) if metadata.name == BENCH_METADATA => {
+                bench = Some(metadata.metadata);
+            }
             Record::Message { header, data } => {
                 if let Some(&topic) = topics.get(&header.channel_id) {
                     messages.push(RecordedMessage {
@@ -339,12 +371,8 @@ pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, Recording
                     });
                 }
             }
-            Record::Footer(_) => saw_footer = true,
             _ => {}
         }
-    }
-    if damage.is_none() && !saw_footer {
-        damage = Some("the file ends without a footer (the run did not finish)".to_owned());
     }
     let plan_json = plan_json.ok_or_else(|| RecordingError::NoPlan {
         path: path.to_owned(),
@@ -373,8 +401,9 @@ pub fn parse_recording(bytes: &[u8], path: &Path) -> Result<Recovered, Recording
     Ok(Recovered {
         plan,
         instruments,
+        bench,
         messages,
         positions,
-        damage,
+        damage: scanned.damage,
     })
 }

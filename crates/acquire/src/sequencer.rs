@@ -65,6 +65,16 @@ pub enum AcquireError {
     /// The recording could not be written.
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// The recording to resume was made on another bench (another instrument, dialect or
+    /// simulation seed): its positions cannot be continued with these instruments.
+    #[error(
+        "the recording was made on another bench, not resumed: {}",
+        differences.join("; ")
+    )]
+    OtherBench {
+        /// What differs, one entry per instrument or setting.
+        differences: Vec<String>,
+    },
 }
 
 /// How a run ended without an error.

@@ -95,15 +95,17 @@ fn run(
         done: 0,
         at: Box::new(at),
     };
+    let descriptions = descriptions();
     let target = Target {
         out,
         resume: recovered.as_ref(),
+        bench: &descriptions,
     };
     record(
         &mut instruments,
         &plan,
         &target,
-        &descriptions(),
+        &descriptions,
         stop,
         &mut hook,
     )
@@ -200,7 +202,7 @@ fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
         .expect("a finished file has a summary");
     let stats = summary.stats.unwrap();
     assert_eq!(stats.channel_count, 6);
-    assert_eq!(stats.metadata_count, 2);
+    assert_eq!(stats.metadata_count, 3, "plan, instruments, bench");
     let recovered = read_recording(&out).unwrap();
     assert_eq!(recovered.damage, None);
     assert_eq!(recovered.plan, plan);
@@ -551,6 +553,96 @@ fn a_file_cut_anywhere_keeps_every_position_completed_before_the_cut() {
     }
 }
 
+/// Bytes 9..17 of a recording (the header record's length) set to 0xff: a length near 2⁶⁴,
+/// which made the mcap crate's reader overflow and panic. A clean error, naming the file.
+#[test]
+fn a_record_length_near_two_to_the_64_is_a_clean_error() {
+    let dir = scratch();
+    let out = dir.path().join("ff.mcap");
+    run(&reduced_plan(16), &out, false, &never(), |_, _| {}).unwrap();
+    let mut bytes = std::fs::read(&out).unwrap();
+    bytes[9..17].fill(0xff);
+    let error = parse_recording(&bytes, &out).unwrap_err().to_string();
+    assert!(
+        error.contains("ff.mcap") && error.contains("not an MCAP recording"),
+        "{error}"
+    );
+    // The same length on every record in turn: never a panic, the positions before it kept.
+    let clean = std::fs::read(&out).unwrap();
+    let chunks = position_chunks(&clean);
+    for (k, chunk) in chunks.iter().enumerate() {
+        let mut bytes = clean.clone();
+        bytes[chunk.start + 1..chunk.start + 9].fill(0xff);
+        let recovered = parse_recording(&bytes, &out).unwrap();
+        assert_eq!(recovered.positions.len(), k, "length of chunk {k} damaged");
+        let damage = recovered.damage.expect("damage reported").to_string();
+        assert!(damage.contains("is cut off"), "{damage}");
+    }
+}
+
+/// One digit changed inside a chunk's message: the chunk's CRC no longer matches, and the
+/// reader says which chunk and where, keeps the positions before it, and says how to finish.
+#[test]
+fn a_flipped_byte_in_a_chunk_is_reported_with_its_position() {
+    let dir = scratch();
+    let out = dir.path().join("flipped.mcap");
+    let plan = reduced_plan(16);
+    run(&plan, &out, false, &never(), |_, _| {}).unwrap();
+    let mut bytes = std::fs::read(&out).unwrap();
+    let chunks = position_chunks(&bytes);
+    let damaged = 3;
+    let chunk = &chunks[damaged];
+    // A digit inside the position's JSON (the chunk's last bytes are its message).
+    let digit = (chunk.start..chunk.end)
+        .rev()
+        .find(|&i| bytes[i].is_ascii_digit())
+        .expect("the message has digits");
+    bytes[digit] = if bytes[digit] == b'9' {
+        b'1'
+    } else {
+        bytes[digit] + 1
+    };
+    let recovered = parse_recording(&bytes, &out).unwrap();
+    assert_eq!(recovered.positions.len(), damaged);
+    // Chunk 1 holds the schemas and channels: position k (from 0) is in chunk k + 2.
+    let expected = format!(
+        "read {damaged} of {} positions; chunk {} damaged (CRC mismatch) at byte {}; `tscal acquire --resume {}` finishes it",
+        plan.positions().len(),
+        damaged + 2,
+        tscal_acquire::scan::grouped(chunk.start as u64),
+        out.display()
+    );
+    assert_eq!(
+        recovered.shortfall(&out).as_deref(),
+        Some(expected.as_str())
+    );
+    // Loading it as a dataset gives the intact positions and says what is missing.
+    std::fs::write(&out, &bytes).unwrap();
+    let loaded = tscal_acquire::load_run_file(&out).unwrap();
+    assert_eq!(loaded.shortfall.as_deref(), Some(expected.as_str()));
+}
+
+/// A byte changed outside the chunks (the header's profile) is caught by the data section's
+/// CRC.
+#[test]
+fn a_flipped_byte_outside_the_chunks_is_caught_by_the_data_section_crc() {
+    let dir = scratch();
+    let out = dir.path().join("header.mcap");
+    run(&reduced_plan(16), &out, false, &never(), |_, _| {}).unwrap();
+    let mut bytes = std::fs::read(&out).unwrap();
+    let at = bytes
+        .windows(5)
+        .position(|w| w == b"tscal")
+        .expect("the header's profile");
+    bytes[at] = b'T';
+    let recovered = parse_recording(&bytes, &out).unwrap();
+    let damage = recovered.damage.expect("damage found").to_string();
+    assert!(
+        damage.contains("data section's CRC does not match"),
+        "{damage}"
+    );
+}
+
 #[test]
 fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes_to_the_uninterrupted_run() {
     let plan = calibratable_plan();
@@ -619,11 +711,12 @@ fn a_configured_bench_opened_by_port_names_records_a_run() {
     let plan = reduced_plan(16);
     let dir = scratch();
     let out = dir.path().join("configured.mcap");
+    let descriptions = config.descriptions(&names);
     let target = Target {
         out: &out,
         resume: None,
+        bench: &descriptions,
     };
-    let descriptions = config.descriptions(&names);
     let outcome = record(
         &mut instruments,
         &plan,

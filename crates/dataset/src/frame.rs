@@ -289,7 +289,8 @@ impl GreyFrame {
         Self::from_pixels(width_px, height_px, bit_depth, pixels)
     }
 
-    /// Writes the frame, as PGM or PNG by the file's extension.
+    /// Writes the frame, as PGM or PNG by the file's extension, atomically
+    /// ([`crate::write_atomic`]), replacing an existing file.
     pub fn write(&self, path: &Path) -> Result<(), FrameError> {
         let bytes = match FileKind::of(path) {
             Some(FileKind::Pgm) => self.encode_pgm(),
@@ -300,9 +301,11 @@ impl GreyFrame {
                 });
             }
         };
-        std::fs::write(path, bytes).map_err(|source| FrameError::Io {
-            path: path.to_owned(),
-            source,
+        crate::write_atomic(path, &bytes, crate::Replace::Existing).map_err(|source| {
+            FrameError::Io {
+                path: path.to_owned(),
+                source,
+            }
         })
     }
 

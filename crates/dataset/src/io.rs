@@ -6,6 +6,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
+use crate::atomic::{Replace, write_atomic};
 use crate::error::{FieldProblem, FileError, Location, Section};
 use crate::sensor::{SENSOR_DATASET_FORMAT, SENSOR_DATASET_VERSION, SensorDataset};
 use crate::truth::{SENSOR_TRUTH_FORMAT, SENSOR_TRUTH_VERSION, SensorTruth};
@@ -62,7 +63,11 @@ pub fn load_file<T: VersionedFile>(path: &Path) -> Result<T, FileError> {
     parse_file(&read(path)?, path)
 }
 
-/// Writes a record as pretty JSON ([`to_pretty_json`]).
+/// Writes a record as pretty JSON ([`to_pretty_json`]), atomically ([`write_atomic`]): a
+/// reader, or a process killed half-way, never sees a partial file. An existing file is
+/// replaced; refusing that is the caller's policy (the `tscal` command line's `--force`).
+///
+/// [`write_atomic`]: crate::write_atomic
 pub fn save_file<T: Serialize>(path: &Path, record: &T) -> Result<(), FileError> {
     write(path, &to_pretty_json(record))
 }
@@ -162,7 +167,7 @@ fn read(path: &Path) -> Result<String, FileError> {
 }
 
 fn write(path: &Path, text: &str) -> Result<(), FileError> {
-    std::fs::write(path, text).map_err(|source| FileError::Io {
+    write_atomic(path, text.as_bytes(), Replace::Existing).map_err(|source| FileError::Io {
         path: path.to_owned(),
         source,
     })

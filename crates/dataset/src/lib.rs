@@ -15,6 +15,7 @@
 
 #![warn(missing_docs)]
 
+mod atomic;
 pub mod calibration;
 pub mod error;
 pub mod frame;
@@ -28,6 +29,7 @@ pub mod sensor;
 pub mod truth;
 mod validate;
 
+pub use atomic::{Replace, write_atomic};
 pub use error::{FieldProblem, FileError, Location, Section};
 pub use intrinsics::IntrinsicsRecord;
 pub use io::{

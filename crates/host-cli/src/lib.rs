@@ -4,4 +4,5 @@
 //! printing, figures and progress.
 
 pub mod cli;
+pub mod output;
 pub mod report;

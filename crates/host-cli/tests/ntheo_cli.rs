@@ -21,24 +21,37 @@ fn simulate_calibrate_measure_round_trip() {
         blunder_deg: None,
         blunder_target: 0,
         blunder_station: 0,
+        force: false,
     })
     .unwrap();
     let system_path = dir.join("system.json");
-    run(&NtheoCommand::Calibrate {
-        aims: dir.join("calibration-aims.json"),
-        stations: vec![dir.join("left.json"), dir.join("right.json")],
-        bar_mm: None,
-        bar_sigma_mm: None,
-        angle_sigma_deg: Some(0.005),
-        reject_sigma: 4.0,
-        reject_aim_sigma: 4.0,
-        reject_mm: None,
-        min_bars: 1,
-        out: Some(system_path.clone()),
-        write_problem: None,
-        json: true,
-    })
-    .unwrap();
+    let calibrate = |left: std::path::PathBuf, out: std::path::PathBuf, force: bool| {
+        run(&NtheoCommand::Calibrate {
+            aims: dir.join("calibration-aims.json"),
+            stations: vec![left, dir.join("right.json")],
+            bar_mm: None,
+            bar_sigma_mm: None,
+            angle_sigma_deg: Some(0.005),
+            reject_sigma: 4.0,
+            reject_aim_sigma: 4.0,
+            reject_mm: None,
+            min_bars: 1,
+            out: Some(out),
+            write_problem: None,
+            force,
+            json: true,
+        })
+    };
+    let left = dir.join("left.json");
+    calibrate(left.clone(), system_path.clone(), false).unwrap();
+    // An output that is an input (here the first station file, through a hard link) is refused
+    // before anything runs, and the input is left as it was.
+    let before = fs::read(&left).unwrap();
+    let link = dir.join("left-link.json");
+    fs::hard_link(&left, &link).unwrap();
+    let error = calibrate(left.clone(), link, true).unwrap_err().to_string();
+    assert!(error.contains("a hard link to it"), "{error}");
+    assert_eq!(fs::read(&left).unwrap(), before);
     run(&NtheoCommand::Measure {
         angles: dir.join("validation-aims.json"),
         system: system_path.clone(),

@@ -1,14 +1,17 @@
 //! `tscal acquire`: run the calibration positions on the bench (or on the simulated bench)
 //! and record them to MCAP.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+use signal_hook::flag;
 
 use tscal_acquire::config::PortNames;
 use tscal_acquire::sequencer::{Outcome, PositionSummary, Progress};
@@ -22,18 +25,34 @@ use tscal_acquire::{
     after_help = "Progress: positions done of the plan, time elapsed and estimated time \
 left, and the last position's sample spread — the 1σ of its station Hz, spot centroid and \
 inclinometer samples about their own mean (the readings' residuals; no model is fitted during \
-the run), with the station's re-locks. Ctrl-C stops after the position in progress."
+the run), with the station's re-locks.
+
+Stopping: Ctrl-C, SIGTERM or SIGHUP finishes the position in progress, writes the file's \
+summary and footer, and exits with 130, 143 or 129; a second one stops at once (the file is \
+then readable up to the last position). `--resume RUN.mcap` continues it.
+
+Existing recordings are never replaced silently: --out naming an existing file is refused \
+unless --resume (continue it) or --force (start over; the old file is kept as RUN.mcap.~1~, \
+.~2~, …). Two runs onto one file: the second stops at once, naming the first."
 )]
 pub struct AcquireArgs {
     /// The plan file (`tscal-acquire-plan`); default: the paper's 208 + 25 + 27 positions.
-    #[arg(long, conflicts_with = "resume")]
+    /// With --resume the recording's own plan is used; a --plan given too must be the same.
+    #[arg(long)]
     pub plan: Option<PathBuf>,
-    /// The recording to write.
+    /// The recording to write. Refused if it exists, unless --force.
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
-    /// Continue an interrupted recording (repaired in place unless --out names another file).
+    /// Continue an interrupted, stopped or damaged recording: its intact positions are kept
+    /// and the rest measured (repaired in place unless --out names another file). Refused if
+    /// the bench differs from the recording's (station model and serial number, instrument
+    /// dialects and baud rates, simulation seed), saying what differs.
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Start over on an existing --out: the old file is kept as a numbered backup
+    /// (`RUN.mcap.~1~`, then `.~2~`, …), never deleted.
+    #[arg(long)]
+    pub force: bool,
     /// The instruments configuration (`tscal-instruments`: dialects, baud rates, timeouts,
     /// axis addresses, register map; docs/acquisition.md). Default: GeoCOM at 19200 baud, Zaber
     /// ASCII at 115200, Modbus RTU at 9600, the sensor at 115200 (with --simulated: the
@@ -58,6 +77,108 @@ pub struct AcquireArgs {
     /// The sensor's port.
     #[arg(long, required_unless_present = "simulated")]
     pub sensor: Option<String>,
+}
+
+/// A run stopped by a signal: the recording is complete up to the last position; the process
+/// exits with 128 + the signal's number (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP).
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct Stopped {
+    /// The signal's number.
+    pub signal: i32,
+    /// What was recorded and how to continue.
+    pub message: String,
+}
+
+impl Stopped {
+    /// The process's exit status.
+    pub fn exit_code(&self) -> u8 {
+        u8::try_from(128 + self.signal).unwrap_or(u8::MAX)
+    }
+}
+
+/// The signals that stop a run after the position in progress.
+const STOP_SIGNALS: [i32; 3] = [SIGINT, SIGTERM, SIGHUP];
+
+/// The name of a stop signal, for messages.
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        SIGINT => "SIGINT (Ctrl-C)",
+        SIGTERM => "SIGTERM",
+        SIGHUP => "SIGHUP",
+        _ => "a signal",
+    }
+}
+
+/// Installs the stop signals' handlers: the first sets `stop` and records which signal came;
+/// a second one while `stop` is set takes the signal's default action (the process ends at
+/// once).
+fn on_stop_signals(stop: &Arc<AtomicBool>, which: &Arc<AtomicUsize>) -> anyhow::Result<()> {
+    for signal in STOP_SIGNALS {
+        let install = || -> std::io::Result<()> {
+            flag::register_conditional_default(signal, Arc::clone(stop))?;
+            // Signal numbers are small and positive.
+            flag::register_usize(signal, Arc::clone(which), signal as usize)?;
+            flag::register(signal, Arc::clone(stop))?;
+            Ok(())
+        };
+        install().with_context(|| format!("cannot install the {} handler", signal_name(signal)))?;
+    }
+    Ok(())
+}
+
+/// The first free numbered backup name of `path`: `RUN.mcap.~1~`, `RUN.mcap.~2~`, …
+fn backup_path(path: &Path) -> PathBuf {
+    (1u32..)
+        .map(|n| {
+            let mut name = path.as_os_str().to_owned();
+            name.push(format!(".~{n}~"));
+            PathBuf::from(name)
+        })
+        .find(|candidate| std::fs::symlink_metadata(candidate).is_err())
+        // 2³² backups of one file do not exist.
+        .unwrap_or_else(|| path.with_extension("mcap.backup"))
+}
+
+/// What an existing recording holds, for the refusal: `261 of 261 positions, complete`.
+fn describe_existing(path: &Path) -> String {
+    match read_recording(path) {
+        Ok(r) => match r.shortfall(path) {
+            None => format!(
+                "{} of {} positions, complete",
+                r.positions.len(),
+                r.planned()
+            ),
+            Some(_) => format!(
+                "{} of {} positions, unfinished",
+                r.positions.len(),
+                r.planned()
+            ),
+        },
+        Err(_) => "not a readable recording".to_owned(),
+    }
+}
+
+/// What makes the bench this bench for `--resume` to compare ([`Target::bench`]): the
+/// configuration's descriptions without the port names, and the simulation's seed.
+fn bench_identity(
+    config: &InstrumentsConfig,
+    simulated_seed: Option<u64>,
+) -> BTreeMap<String, String> {
+    let any_port = "a port".to_owned();
+    let mut bench = config.descriptions(&PortNames {
+        station: any_port.clone(),
+        table: any_port.clone(),
+        inclinometer: any_port.clone(),
+        sensor: any_port,
+    });
+    if let Some(seed) = simulated_seed {
+        bench.insert(
+            "simulation".to_owned(),
+            format!("tscal-sim default bench, seed {seed}"),
+        );
+    }
+    bench
 }
 
 /// Reply timeout of the simulated instruments without --config.
@@ -97,52 +218,76 @@ impl Progress for Bar {
 
 /// Runs `tscal acquire`.
 pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
-    let recovered: Option<Recovered> = match &args.resume {
-        Some(path) => Some(read_recording(path)?),
-        None => None,
-    };
-    let plan = match (&recovered, &args.plan) {
-        (Some(r), _) => r.plan.clone(),
-        (None, Some(path)) => Plan::load(path)?,
-        (None, None) if args.simulated => {
-            Plan::of_simulation(&tscal_sim::SimConfig::default(), args.seed)?
-        }
-        (None, None) => Plan::paper()?,
-    };
     let out = args
         .out
         .clone()
         .or_else(|| args.resume.clone())
         .context("--out is required")?;
+    let in_place = args
+        .resume
+        .as_deref()
+        .is_some_and(|resume| crate::output::same_file(resume, &out));
+    let inputs: Vec<&Path> = [args.plan.as_deref(), args.config.as_deref()]
+        .into_iter()
+        .flatten()
+        .chain(args.resume.as_deref().filter(|_| !in_place))
+        .collect();
+    // The lock only: whether an existing file may be replaced is decided below.
+    let _outputs = crate::output::Outputs::claim(&[&out], &inputs, true)?;
+    let recovered: Option<Recovered> = match &args.resume {
+        Some(path) => Some(read_recording(path)?),
+        None => None,
+    };
+    let given_plan = args.plan.as_deref().map(Plan::load).transpose()?;
+    let plan = match (&recovered, given_plan) {
+        (Some(r), Some(given)) if given != r.plan => bail!(
+            "{} is not the plan {} was recorded with; resume without --plan",
+            args.plan.as_deref().unwrap_or(Path::new("")).display(),
+            out.display()
+        ),
+        (Some(r), _) => r.plan.clone(),
+        (None, Some(plan)) => plan,
+        (None, None) if args.simulated => {
+            Plan::of_simulation(&tscal_sim::SimConfig::default(), args.seed)?
+        }
+        (None, None) => Plan::paper()?,
+    };
     let config = args
         .config
         .as_deref()
         .map(InstrumentsConfig::load)
         .transpose()?;
+    let exists = std::fs::symlink_metadata(&out).is_ok();
+    if exists && !in_place && !args.force {
+        bail!(
+            "{} exists ({}); continue it with `tscal acquire --resume {}`, or start over with --force (the old file is kept as {})",
+            out.display(),
+            describe_existing(&out),
+            out.display(),
+            backup_path(&out).display()
+        );
+    }
 
     let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
-            .context("cannot install the Ctrl-C handler")?;
-    }
+    let which = Arc::new(AtomicUsize::new(0));
+    on_stop_signals(&stop, &which)?;
     let bar = ProgressBar::new(0);
     bar.set_style(ProgressStyle::with_template(BAR_TEMPLATE).context("progress template")?);
     let mut progress = Bar(bar.clone());
-    if let Some(r) = &recovered
-        && let Some(damage) = &r.damage
-    {
-        bar.println(format!(
-            "resuming after {} recorded position(s); the old file ended: {damage}",
-            r.positions.len()
-        ));
+    if let Some(r) = &recovered {
+        // On stderr in every case (the bar draws only on a terminal).
+        let ended = match &r.damage {
+            Some(damage) => format!("; the old file ended: {damage}"),
+            None => String::new(),
+        };
+        eprintln!(
+            "resuming after {} of {} position(s){ended}",
+            r.positions.len(),
+            r.planned()
+        );
     }
-    let target = Target {
-        out: &out,
-        resume: recovered.as_ref(),
-    };
     let sim = tscal_sim::SimConfig::default();
-    let (_bench, mut instruments, descriptions) = if args.simulated {
+    let (_bench, mut instruments, descriptions, bench) = if args.simulated {
         let done = recovered.as_ref().map_or(0, |r| r.positions.len());
         let config =
             config.unwrap_or_else(|| simulated::instruments_config(&sim, SIMULATED_TIMEOUT));
@@ -161,7 +306,8 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
             "simulation".to_owned(),
             format!("tscal-sim default bench, seed {}", args.seed),
         );
-        (Some(bench), instruments, descriptions)
+        let identity = bench_identity(&config, Some(args.seed));
+        (Some(bench), instruments, descriptions, identity)
     } else {
         let (Some(station), Some(table), Some(inclinometer), Some(sensor)) =
             (&args.station, &args.table, &args.inclinometer, &args.sensor)
@@ -177,7 +323,24 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
             sensor: sensor.clone(),
         };
         let config = config.unwrap_or_else(InstrumentsConfig::serial_default);
-        (None, config.open(&names)?, config.descriptions(&names))
+        let identity = bench_identity(&config, None);
+        (
+            None,
+            config.open(&names)?,
+            config.descriptions(&names),
+            identity,
+        )
+    };
+    if exists && !in_place {
+        let backup = backup_path(&out);
+        std::fs::rename(&out, &backup)
+            .with_context(|| format!("keeping {} as {}", out.display(), backup.display()))?;
+        eprintln!("kept the old {} as {}", out.display(), backup.display());
+    }
+    let target = Target {
+        out: &out,
+        resume: recovered.as_ref(),
+        bench: &bench,
     };
     let outcome = record(
         &mut instruments,
@@ -194,16 +357,26 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
                 "{}: complete, {recorded} position(s) recorded in this run",
                 out.display()
             );
+            Ok(())
         }
         Outcome::Interrupted { recorded } => {
-            println!(
-                "{}: stopped on request after {recorded} position(s); continue with `tscal acquire --resume {}`",
-                out.display(),
-                out.display()
-            );
+            let signal = match which.load(Ordering::SeqCst) {
+                0 => SIGINT,
+                // A signal number, stored by the handler.
+                n => i32::try_from(n).unwrap_or(SIGINT),
+            };
+            Err(Stopped {
+                signal,
+                message: format!(
+                    "{}: stopped by {} after {recorded} position(s) in this run, the file finished; continue with `tscal acquire --resume {}`",
+                    out.display(),
+                    signal_name(signal),
+                    out.display()
+                ),
+            }
+            .into())
         }
     }
-    Ok(())
 }
 
 #[cfg(test)]

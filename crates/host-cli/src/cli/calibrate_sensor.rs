@@ -33,6 +33,16 @@ pub struct CalibrateSensorArgs {
     /// closed-form start, the solution) to this file, for external solvers (`bench/`).
     #[arg(long, value_name = "PROBLEM.json")]
     pub write_problem: Option<PathBuf>,
+    /// Replace an existing --out (or --write-problem) file. Default: refuse, before anything
+    /// runs. An output that is the dataset itself (same path, symbolic or hard link) is always
+    /// refused.
+    #[arg(long)]
+    pub force: bool,
+    /// Calibrate from a damaged, cut-off or unfinished recording: use the positions read and
+    /// say in the report what was skipped. Default: refuse it, saying what was read and that
+    /// `tscal acquire --resume RUN.mcap` finishes it.
+    #[arg(long)]
+    pub accept_damaged: bool,
     /// Print the report as JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -40,7 +50,12 @@ pub struct CalibrateSensorArgs {
 
 /// Runs the command.
 pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
-    let loaded = super::load_run(&args.dataset)?;
+    let outputs: Vec<&std::path::Path> = std::iter::once(args.out.as_path())
+        .chain(args.write_problem.as_deref())
+        .collect();
+    let _outputs = crate::output::Outputs::claim(&outputs, &[&args.dataset], args.force)?;
+    let (loaded, skipped) = super::load_run(&args.dataset, args.accept_damaged)?;
+    super::note_skipped(&args.dataset, skipped.as_deref(), args.json);
     let outliers = if args.keep_outliers {
         Outliers::Keep
     } else {
@@ -63,8 +78,7 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
     }
     if let Some(path) = &args.write_problem {
         let problem = tscal_calibration::problem_file::problem_file(&loaded.run, &calibration)?;
-        std::fs::write(path, tscal_dataset::to_pretty_json(&problem))
-            .with_context(|| format!("writing {}", path.display()))?;
+        crate::output::write(path, tscal_dataset::to_pretty_json(&problem).as_bytes())?;
     }
     let file = calibration_file(
         &calibration,

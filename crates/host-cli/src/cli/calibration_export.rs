@@ -19,6 +19,10 @@ pub struct ExportArgs {
     /// Where to write the blob.
     #[arg(long, value_name = "OUT.bin")]
     pub blob: PathBuf,
+    /// Replace an existing blob file. Default: refuse, before anything is read. A blob path
+    /// that is the calibration file itself is always refused.
+    #[arg(long)]
+    pub force: bool,
     /// Print what was written as JSON.
     #[arg(long)]
     pub json: bool,
@@ -35,12 +39,13 @@ struct Exported {
 
 /// Runs the command.
 pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
+    let _outputs = crate::output::Outputs::claim(&[&args.blob], &[&args.calibration], args.force)?;
     let file = CalibrationFile::load(&args.calibration)?;
     let record = file
         .to_core()
         .with_context(|| format!("{}: not a valid sensor record", args.calibration.display()))?;
     let blob = record.encode();
-    std::fs::write(&args.blob, blob).with_context(|| format!("writing {}", args.blob.display()))?;
+    crate::output::write(&args.blob, &blob)?;
     // The blob ends with its CRC-32, little-endian (tscal-core's layout table).
     let [.., c0, c1, c2, c3] = blob;
     let crc = u32::from_le_bytes([c0, c1, c2, c3]);

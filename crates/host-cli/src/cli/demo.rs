@@ -26,9 +26,13 @@ pub struct DemoArgs {
     /// Seed of the simulation (the same seed gives the same run on any machine).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Also write the plots (SVG) into this directory.
+    /// Also write the plots (SVG and PNG) into this directory.
     #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
+    /// Replace existing figures in the --plots directory. Default: refuse, before anything
+    /// runs.
+    #[arg(long)]
+    pub force: bool,
     /// Print everything as JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -62,6 +66,11 @@ pub struct DemoReport {
 
 /// Runs the command.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    let _outputs = args
+        .plots
+        .as_deref()
+        .map(|dir| crate::report::claim_plots(dir, &[], args.force))
+        .transpose()?;
     let report = demo(args.seed)?;
     if let Some(dir) = &args.plots {
         crate::report::write_plots(dir, (&report.calibration).into(), &report.verification)?;

@@ -111,11 +111,46 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
 }
 
 /// Loads and converts a sensor dataset or an acquisition recording (MCAP), naming the file in
-/// every error.
-pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
-    let dataset = tscal_acquire::load_any(path)?;
-    run_from_dataset(&dataset, path)
-        .with_context(|| format!("{}: cannot calibrate", path.display()))
+/// every error. A recording that is damaged, cut off or stopped before its end is refused
+/// with what was read and how to finish it, unless `accept_damaged`; then its intact
+/// positions are used and the second value says what was skipped (for the report).
+pub(crate) fn load_run(
+    path: &Path,
+    accept_damaged: bool,
+) -> anyhow::Result<(LoadedRun, Option<String>)> {
+    let loaded = tscal_acquire::load_run_file(path);
+    let shortfall = match &loaded {
+        Ok(loaded) => loaded.shortfall.clone(),
+        Err(_) => None,
+    };
+    if let Some(shortfall) = &shortfall
+        && !accept_damaged
+    {
+        anyhow::bail!(
+            "{}: {shortfall}; --accept-damaged uses the positions read",
+            path.display()
+        );
+    }
+    let dataset = loaded?.dataset;
+    let run = run_from_dataset(&dataset, path)
+        .with_context(|| format!("{}: cannot calibrate", path.display()))?;
+    Ok((run, shortfall))
+}
+
+/// The `--accept-damaged` note: printed at the top of a text report, on stderr beside a JSON
+/// one (which stays one JSON record).
+pub(crate) fn note_skipped(path: &Path, skipped: Option<&str>, json: bool) {
+    if let Some(skipped) = skipped {
+        let note = format!(
+            "note: {} is damaged or incomplete, used as it is (--accept-damaged): {skipped}",
+            path.display()
+        );
+        if json {
+            eprintln!("{note}");
+        } else {
+            println!("{note}");
+        }
+    }
 }
 
 /// Prints `value` as pretty JSON on stdout.

@@ -35,6 +35,10 @@ pub enum NtheoCommand {
         /// instead of least squares (the default). The σ reported are the least-squares ones.
         #[arg(long)]
         min_zone: bool,
+        /// Replace existing output files. Default: refuse, before anything runs. An output
+        /// that is one of the inputs is always refused.
+        #[arg(long)]
+        force: bool,
         /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -80,6 +84,10 @@ pub enum NtheoCommand {
         /// (`tscal-ntheo-bundle-problem` JSON; `bench/`).
         #[arg(long)]
         write_problem: Option<PathBuf>,
+        /// Replace existing output files. Default: refuse, before anything runs. An output
+        /// that is one of the inputs is always refused.
+        #[arg(long)]
+        force: bool,
         /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -105,6 +113,9 @@ pub struct SimulateNtheoArgs {
     /// Directory to write the station, aims and truth files into (created if missing).
     #[arg(long)]
     pub out_dir: PathBuf,
+    /// Replace existing files in the directory. Default: refuse, before anything runs.
+    #[arg(long)]
+    pub force: bool,
     /// 1σ of every table angle, degrees ([W]'s rotary-table accuracy).
     #[arg(long, default_value_t = 0.005)]
     pub sigma_deg: f64,
@@ -143,8 +154,12 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
             cmm,
             out,
             min_zone,
+            force,
             json,
-        } => run_intrinsics(cmm, out, *min_zone, *json),
+        } => {
+            let _outputs = crate::output::Outputs::claim(&[out], &[cmm], *force)?;
+            run_intrinsics(cmm, out, *min_zone, *json)
+        }
         NtheoCommand::Calibrate {
             aims,
             stations,
@@ -157,8 +172,19 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
             min_bars,
             out,
             write_problem,
+            force,
             json,
         } => {
+            let outputs: Vec<&Path> = out
+                .iter()
+                .chain(write_problem)
+                .map(PathBuf::as_path)
+                .collect();
+            let inputs: Vec<&Path> = std::iter::once(aims)
+                .chain(stations)
+                .map(PathBuf::as_path)
+                .collect();
+            let _outputs = crate::output::Outputs::claim(&outputs, &inputs, *force)?;
             let options = CalibrateArgs {
                 bar_mm: *bar_mm,
                 bar_sigma_mm: *bar_sigma_mm,
@@ -188,7 +214,7 @@ fn read(path: &Path) -> anyhow::Result<String> {
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
-    fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+    crate::output::write(path, text.as_bytes())
 }
 
 fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow::Result<()> {
@@ -686,14 +712,30 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
             .into_iter()
             .collect(),
     };
-    let run = simulate(&config)?;
     fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("creating {}", args.out_dir.display()))?;
+    let station_count = if args.three_stations { 3 } else { 2 };
     let names: Vec<String> = ["left", "right", "third"]
         .iter()
-        .take(run.stations.len())
+        .take(station_count)
         .map(|s| (*s).to_owned())
         .collect();
+    let files: Vec<PathBuf> = names
+        .iter()
+        .map(|name| format!("{name}.json"))
+        .chain(
+            [
+                "calibration-aims.json",
+                "validation-aims.json",
+                "truth.json",
+            ]
+            .map(String::from),
+        )
+        .map(|file| args.out_dir.join(file))
+        .collect();
+    let outputs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+    let _outputs = crate::output::Outputs::claim(&outputs, &[], args.force)?;
+    let run = simulate(&config)?;
     for (name, station) in names.iter().zip(&run.stations) {
         let data = StationData {
             name: name.clone(),

@@ -34,6 +34,15 @@ pub struct ReportSensorArgs {
     /// of the dataset's imaging positions under it (px) and its verification.
     #[arg(long, value_name = "CAL.json")]
     pub calibration: Option<PathBuf>,
+    /// Replace existing figures in the --plots directory. Default: refuse, before anything
+    /// runs.
+    #[arg(long)]
+    pub force: bool,
+    /// Report on a damaged, cut-off or unfinished recording: use the positions read and say
+    /// what was skipped. Default: refuse it, saying what was read and that `tscal acquire
+    /// --resume RUN.mcap` finishes it.
+    #[arg(long)]
+    pub accept_damaged: bool,
     /// Print the reports as JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -52,7 +61,12 @@ struct Reports {
 
 /// Runs the command.
 pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
-    let loaded = super::load_run(&args.dataset)?;
+    let inputs: Vec<&std::path::Path> = std::iter::once(args.dataset.as_path())
+        .chain(args.calibration.as_deref())
+        .collect();
+    let _outputs = crate::report::claim_plots(&args.plots, &inputs, args.force)?;
+    let (loaded, skipped) = super::load_run(&args.dataset, args.accept_damaged)?;
+    super::note_skipped(&args.dataset, skipped.as_deref(), args.json);
     let (file, report, residuals): (
         CalibrationFile,
         Option<CalibrationReport>,

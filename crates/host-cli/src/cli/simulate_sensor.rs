@@ -21,6 +21,10 @@ pub struct SimulateSensorArgs {
     /// Do not write truth.json.
     #[arg(long)]
     pub no_truth: bool,
+    /// Replace an existing dataset.json, truth.json or images/ in the output directory.
+    /// Default: refuse, before anything runs.
+    #[arg(long)]
+    pub force: bool,
     /// Switch every noise off (table, station, inclinometer, centroid, frame noise).
     #[arg(long)]
     pub noise_free: bool,
@@ -230,6 +234,19 @@ impl SimulateSensorArgs {
 /// Runs `tscal simulate sensor`.
 pub fn run(args: &SimulateSensorArgs) -> anyhow::Result<()> {
     let config = args.config()?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let files: Vec<PathBuf> = [
+        Some(tscal_sim::simulate::DATASET_FILE),
+        (!args.no_truth).then_some(tscal_sim::simulate::TRUTH_FILE),
+        args.images.then_some("images"),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|file| args.out.join(file))
+    .collect();
+    let outputs: Vec<&std::path::Path> = files.iter().map(PathBuf::as_path).collect();
+    let _outputs = crate::output::Outputs::claim(&outputs, &[], args.force)?;
     let simulation = tscal_sim::simulate(&config, args.seed).context("simulating the bench")?;
     let written = simulation
         .write(&args.out, !args.no_truth)

@@ -23,6 +23,11 @@ pub struct VerifySensorArgs {
     /// The calibration file to verify.
     #[arg(long, value_name = "CAL.json")]
     pub calibration: PathBuf,
+    /// Verify with a damaged, cut-off or unfinished recording: use the positions read and say
+    /// what was skipped. Default: refuse it, saying what was read and that `tscal acquire
+    /// --resume RUN.mcap` finishes it.
+    #[arg(long)]
+    pub accept_damaged: bool,
     /// Print the report as JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -30,7 +35,8 @@ pub struct VerifySensorArgs {
 
 /// Runs the command.
 pub fn run(args: &VerifySensorArgs) -> anyhow::Result<()> {
-    let loaded = super::load_run(&args.dataset)?;
+    let (loaded, skipped) = super::load_run(&args.dataset, args.accept_damaged)?;
+    super::note_skipped(&args.dataset, skipped.as_deref(), args.json);
     let calibration = CalibrationFile::load(&args.calibration)?;
     let report = verify_variants(&calibration, &loaded.run)
         .with_context(|| format!("{}: verification failed", args.dataset.display()))?;

@@ -45,6 +45,37 @@ impl<'a> From<&'a CalibrationReport> for SpotResiduals<'a> {
     }
 }
 
+/// The figures' names: each is written as `NAME.svg` and `NAME.png`.
+pub const FIGURES: [&str; 5] = [
+    "spot_residuals",
+    "residuals_per_position",
+    "fig7_calibrated",
+    "fig8_ideal_nominal_link",
+    "fig8_ideal_fitted_link",
+];
+
+/// The files [`write_plots`] writes into `dir`.
+fn plot_paths(dir: &Path) -> Vec<PathBuf> {
+    FIGURES
+        .iter()
+        .flat_map(|name| ["svg", "png"].map(|ext| dir.join(format!("{name}.{ext}"))))
+        .collect()
+}
+
+/// Creates `dir` if needed and claims the figures' files in it ([`crate::output::Outputs`]):
+/// refused if one is an input or is being written by another process, or exists without
+/// `force`.
+pub fn claim_plots(
+    dir: &Path,
+    inputs: &[&Path],
+    force: bool,
+) -> anyhow::Result<crate::output::Outputs> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let paths = plot_paths(dir);
+    let outputs: Vec<&Path> = paths.iter().map(PathBuf::as_path).collect();
+    Ok(crate::output::Outputs::claim(&outputs, inputs, force)?)
+}
+
 /// Writes every figure into `dir` (created if needed) and returns their paths.
 pub fn write_plots(
     dir: &Path,
@@ -54,21 +85,14 @@ pub fn write_plots(
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     register_font()?;
     let mut written = Vec::new();
+    let [spot, per_position, variants @ ..] = FIGURES;
+    written.extend(write_both(dir, spot, &SpotResidualFigure(calibration))?);
     written.extend(write_both(
         dir,
-        "spot_residuals",
-        &SpotResidualFigure(calibration),
-    )?);
-    written.extend(write_both(
-        dir,
-        "residuals_per_position",
+        per_position,
         &PerPositionFigure(calibration),
     )?);
-    for (variant, name) in verification.variants.iter().zip([
-        "fig7_calibrated",
-        "fig8_ideal_nominal_link",
-        "fig8_ideal_fitted_link",
-    ]) {
+    for (variant, name) in verification.variants.iter().zip(variants) {
         written.extend(write_both(dir, name, &DeviationFigure(variant))?);
     }
     Ok(written)
@@ -148,7 +172,12 @@ impl Figure for DeviationFigure<'_> {
 /// Draws `figure` as `dir/NAME.svg` and as `dir/NAME.png` (RGB, 8 bits, through `png`).
 fn write_both<F: Figure>(dir: &Path, name: &str, figure: &F) -> anyhow::Result<[PathBuf; 2]> {
     let svg = dir.join(format!("{name}.svg"));
-    figure.draw(SVGBackend::new(&svg, F::SIZE).into_drawing_area(), &svg)?;
+    let mut text = String::new();
+    figure.draw(
+        SVGBackend::with_string(&mut text, F::SIZE).into_drawing_area(),
+        &svg,
+    )?;
+    crate::output::write(&svg, text.as_bytes())?;
     let png = dir.join(format!("{name}.png"));
     let (width, height) = F::SIZE;
     let mut pixels = vec![0u8; width as usize * height as usize * 3];
@@ -156,15 +185,15 @@ fn write_both<F: Figure>(dir: &Path, name: &str, figure: &F) -> anyhow::Result<[
         BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area(),
         &png,
     )?;
-    let file =
-        std::fs::File::create(&png).with_context(|| format!("creating {}", png.display()))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    let mut encoded = Vec::new();
+    let mut encoder = png::Encoder::new(&mut encoded, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     encoder
         .write_header()
         .and_then(|mut writer| writer.write_image_data(&pixels))
-        .with_context(|| format!("writing {}", png.display()))?;
+        .with_context(|| format!("encoding {}", png.display()))?;
+    crate::output::write(&png, &encoded)?;
     Ok([svg, png])
 }
 
