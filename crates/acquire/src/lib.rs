@@ -18,6 +18,8 @@
 
 pub mod config;
 pub mod dataset;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod plan;
 pub mod recording;
 pub mod samples;

@@ -741,3 +741,13 @@ fn a_configured_bench_opened_by_port_names_records_a_run() {
     assert_matches_simulation(&load_any(&out).unwrap(), &plan);
     drop(ports);
 }
+
+#[path = "../../../fuzz/corpus_check.rs"]
+mod corpus_check;
+
+/// The fuzz target's minimised corpus (`fuzz/corpus/mcap_recording/`), run through the same check as
+/// the fuzzer, so that every test run covers it without one.
+#[test]
+fn mcap_recording_corpus() {
+    corpus_check::run("mcap_recording", tscal_acquire::fuzzing::mcap_recording);
+}

@@ -10,8 +10,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use crate::calibration::CalibrationFile;
 use crate::frame::GreyFrame;
-use crate::{FileError, parse_sensor_dataset, parse_sensor_truth, to_pretty_json};
+use crate::{FileError, parse_file, parse_sensor_dataset, parse_sensor_truth, to_pretty_json};
 
 /// The name the parsers put in their errors.
 const PATH: &str = "fuzz.json";
@@ -25,6 +26,26 @@ pub fn sensor_json(bytes: &[u8]) {
     };
     round_trip(text, parse_sensor_dataset);
     round_trip(text, parse_sensor_truth);
+}
+
+/// The calibration file's parser ([`CalibrationFile`] through [`parse_file`]) on `bytes`. A
+/// file that parses must write as JSON that parses to the same record and writes identically,
+/// and its sensor record must encode as a flash blob that decodes to the same record.
+pub fn calibration_json(bytes: &[u8]) {
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        return;
+    };
+    round_trip(text, parse_file::<CalibrationFile>);
+    if let Ok(file) = parse_file::<CalibrationFile>(text, Path::new(PATH)) {
+        // `check` passed, so the record is one the sensor can use.
+        let record = file
+            .to_core()
+            .unwrap_or_else(|e| panic!("a checked calibration has no sensor record: {e}"));
+        let blob = record.encode();
+        let decoded = tscal_core::calibration::SensorCalibration::decode(&blob)
+            .unwrap_or_else(|e| panic!("an encoded blob does not decode: {e:?}"));
+        assert_eq!(decoded.encode(), blob, "blob changed through decoding");
+    }
 }
 
 fn round_trip<T: PartialEq + Serialize + Debug>(

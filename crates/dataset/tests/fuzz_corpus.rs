@@ -20,3 +20,8 @@ fn frame_pgm_corpus() {
 fn frame_png_corpus() {
     corpus_check::run("frame_png", fuzzing::png_frame);
 }
+
+#[test]
+fn calibration_json_corpus() {
+    corpus_check::run("calibration_json", fuzzing::calibration_json);
+}

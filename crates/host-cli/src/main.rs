@@ -12,7 +12,6 @@ fn main() -> ExitCode {
     let cli = tscal::cli::Cli::parse();
     match tscal::cli::run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(error) if is_closed_pipe(&error) => ExitCode::SUCCESS,
         Err(error) => {
             if let Some(stopped) = error.downcast_ref::<tscal::cli::acquire::Stopped>() {
                 // Ignored: after SIGHUP the terminal may be gone.
@@ -37,18 +36,10 @@ fn main() -> ExitCode {
     }
 }
 
-/// Whether an error is a write to a closed pipe (the reader, such as `head`, has what it
-/// wanted).
-fn is_closed_pipe(error: &anyhow::Error) -> bool {
-    error.chain().any(|cause| {
-        cause
-            .downcast_ref::<std::io::Error>()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
-    })
-}
-
 /// `print!` panics when stdout is a closed pipe; that panic ends the process quietly with exit
-/// code 0 instead, as a closed pipe ends a C program. Every other panic is reported as usual.
+/// code 0 instead, as a closed pipe ends a C program (the commands print their reports through
+/// `cli::print_text`, which ignores a closed pipe, so the outputs are written before a final
+/// `print!` ends the process). Every other panic is reported as usual.
 fn quiet_on_closed_pipe() {
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {

@@ -236,16 +236,9 @@ impl Lock {
             match file.try_lock() {
                 Ok(()) => {}
                 Err(TryLockError::WouldBlock) => {
-                    let mut holder = String::new();
-                    let _ = file.read_to_string(&mut holder);
-                    let holder = holder.trim();
                     return Err(OutputError::Busy {
                         path: output.to_owned(),
-                        holder: if holder.is_empty() {
-                            "a process that has not yet said who it is".to_owned()
-                        } else {
-                            holder.to_owned()
-                        },
+                        holder: holder_of(&mut file),
                     });
                 }
                 Err(TryLockError::Error(source)) => return Err(io(source)),
@@ -259,10 +252,25 @@ impl Lock {
             file.set_len(0).map_err(io)?;
             file.rewind().map_err(io)?;
             let command: Vec<String> = std::env::args().collect();
-            writeln!(file, "pid {}: {}", std::process::id(), command.join(" ")).map_err(io)?;
+            // One write, so that a reader sees the whole line or nothing.
+            let line = format!("pid {}: {}\n", std::process::id(), command.join(" "));
+            file.write_all(line.as_bytes()).map_err(io)?;
             return Ok(Self { path, file });
         }
     }
+}
+
+/// Who holds a lock, as its lock file says: the line the holder writes just after taking it
+/// (waited for a moment if it is not there yet).
+fn holder_of(file: &mut File) -> String {
+    for _ in 0..20 {
+        let mut text = String::new();
+        if file.rewind().is_ok() && file.read_to_string(&mut text).is_ok() && text.ends_with('\n') {
+            return text.trim_end().to_owned();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    "a process that has not yet said who it is".to_owned()
 }
 
 impl Drop for Lock {

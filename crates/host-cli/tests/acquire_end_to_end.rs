@@ -155,4 +155,40 @@ fn a_simulated_acquisition_calibrates_at_least_as_well_as_the_simulators_dataset
             from_dataset.rms_deg[k],
         );
     }
+
+    // One byte changed in a verification position's chunk: refused with what was read and
+    // where the damage is; with --accept-damaged calibrated from the intact part, saying so.
+    let mut bytes = std::fs::read(&recording).expect("recorded");
+    let at = bytes.len() * 93 / 100;
+    bytes[at] ^= 0x01;
+    let damaged = path(dir.path(), "damaged.mcap");
+    std::fs::write(&damaged, &bytes).expect("writable");
+    let cal = path(dir.path(), "damaged.cal.json");
+    let refused = Command::new(env!("CARGO_BIN_EXE_tscal"))
+        .args(["calibrate", "sensor", &damaged, "--out", &cal])
+        .output()
+        .expect("the tscal binary runs");
+    assert_eq!(refused.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains(" of 261 positions; chunk ")
+            && stderr.contains(" at byte ")
+            && stderr.contains(&format!("`tscal acquire --resume {damaged}` finishes it"))
+            && stderr.contains("--accept-damaged"),
+        "{stderr}"
+    );
+    assert!(!Path::new(&cal).exists());
+    let accepted = tscal(&[
+        "calibrate",
+        "sensor",
+        &damaged,
+        "--out",
+        &cal,
+        "--accept-damaged",
+    ]);
+    let report = String::from_utf8_lossy(&accepted.stdout);
+    assert!(
+        report.starts_with("note: ") && report.contains("of 261 positions; chunk "),
+        "{report}"
+    );
 }

@@ -291,3 +291,177 @@ fn report_takes_a_stored_calibration() {
     );
     assert_eq!(report["plots"].as_array().map(Vec::len), Some(10));
 }
+
+/// A copy of the paper fixture's dataset in `dir` (it references no image files).
+fn dataset_copy(dir: &Path) -> PathBuf {
+    let path = dir.join("ds.json");
+    std::fs::copy(fixture("paper-seed42"), &path).expect("temp dir is writable");
+    path
+}
+
+#[test]
+fn an_output_that_is_an_input_is_refused_and_the_input_left_as_it_was() {
+    let dir = scratch("same-file");
+    let dataset = dataset_copy(&dir);
+    let before = std::fs::read(&dataset).expect("readable");
+    let link = dir.join("link.json");
+    std::fs::hard_link(&dataset, &link).expect("hard links work here");
+    let ds = dataset.display().to_string();
+    let dotted = dir.join(".").join("ds.json").display().to_string();
+    let link = link.display().to_string();
+    for args in [
+        vec!["calibrate", "sensor", &ds, "--out", &dotted, "--force"],
+        vec!["calibrate", "sensor", &ds, "--out", &link, "--force"],
+        vec![
+            "calibrate",
+            "sensor",
+            &ds,
+            "--out",
+            "x.json",
+            "--write-problem",
+            &ds,
+        ],
+        vec!["calibration", "export", &ds, "--blob", &link, "--force"],
+    ] {
+        let out = tscal(&args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let line = stderr_line(&out);
+        assert!(
+            line.contains("the same file as the input"),
+            "{args:?}: {line}"
+        );
+        assert_eq!(
+            std::fs::read(&dataset).expect("readable"),
+            before,
+            "{args:?}"
+        );
+    }
+}
+
+#[test]
+fn an_existing_output_is_replaced_only_with_force() {
+    let dir = scratch("force");
+    let cal = dir.join("cal.json");
+    std::fs::write(&cal, "a good calibration").expect("writable");
+    let (ds, cal_arg) = (fixture("paper-seed42"), cal.display().to_string());
+    let out = tscal(&["calibrate", "sensor", &ds, "--out", &cal_arg]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr_line(&out).contains("exists; --force replaces it"));
+    assert_eq!(std::fs::read(&cal).expect("kept"), b"a good calibration");
+    tscal_ok(&["calibrate", "sensor", &ds, "--out", &cal_arg, "--force"]);
+    let written = std::fs::read_to_string(&cal).expect("written");
+    assert!(written.contains("tscal-sensor-calibration"));
+    let help =
+        String::from_utf8_lossy(&tscal(&["calibrate", "sensor", "--help"]).stdout).into_owned();
+    assert!(help.contains("--force"), "{help}");
+}
+
+/// `tscal calibrate sensor … --force` killed with SIGKILL at random points while it replaces a
+/// good calibration: the file in place is always a complete calibration (the old one or the
+/// new, which are the same bytes here), never a partial one. 20 kills by default, 200 with
+/// TSCAL_FULL_TESTS=1.
+#[cfg(unix)]
+#[test]
+fn a_write_killed_at_any_point_never_leaves_a_partial_file() {
+    let kills = if tscal_testkit::full() { 200 } else { 20 };
+    let dir = scratch("sigkill");
+    let cal = dir.join("cal.json");
+    let (ds, cal_arg) = (fixture("paper-seed42"), cal.display().to_string());
+    let args = ["calibrate", "sensor", &ds, "--out", &cal_arg, "--force"];
+    let started = std::time::Instant::now();
+    tscal_ok(&args);
+    let run_time = started.elapsed();
+    let good = std::fs::read(&cal).expect("written");
+    let mut killed_running = 0;
+    for kill in 0..kills {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tscal"))
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("the tscal binary runs");
+        // Spread evenly over the whole run and a little past its end, in an order that
+        // interleaves early and late (the golden-ratio sequence).
+        let fraction = (f64::from(kill) * 0.618_033_988_749_895).fract();
+        let at = run_time.mul_f64(1.1 * fraction);
+        std::thread::sleep(at);
+        if child.try_wait().expect("waitable").is_none() {
+            killed_running += 1;
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        assert_eq!(
+            std::fs::read(&cal).expect("the calibration is still there"),
+            good,
+            "kill {kill} at {at:?}"
+        );
+    }
+    assert!(
+        killed_running > kills / 2,
+        "only {killed_running} of {kills} kills hit a running process"
+    );
+}
+
+/// Four `calibrate` runs onto one new output at once: exactly one succeeds, the others stop
+/// at once naming the one that holds the output (or find it written), and the file is a
+/// valid calibration. 10 rounds by default, 50 with TSCAL_FULL_TESTS=1.
+#[test]
+fn concurrent_writers_leave_one_valid_file_and_one_success() {
+    let rounds = if tscal_testkit::full() { 50 } else { 10 };
+    let dir = scratch("concurrent");
+    let ds = fixture("paper-seed42");
+    for round in 0..rounds {
+        let cal = dir.join(format!("cal-{round}.json"));
+        let cal_arg = cal.display().to_string();
+        let children: Vec<_> = (0..4)
+            .map(|_| {
+                Command::new(env!("CARGO_BIN_EXE_tscal"))
+                    .args(["calibrate", "sensor", &ds, "--out", &cal_arg])
+                    .stdout(std::process::Stdio::null())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .expect("the tscal binary runs")
+            })
+            .collect();
+        let outputs: Vec<Output> = children
+            .into_iter()
+            .map(|c| c.wait_with_output().expect("waitable"))
+            .collect();
+        let successes = outputs.iter().filter(|o| o.status.success()).count();
+        assert_eq!(successes, 1, "round {round}");
+        for failed in outputs.iter().filter(|o| !o.status.success()) {
+            let line = stderr_line(failed);
+            assert!(
+                line.contains("being written by another process (pid ")
+                    || line.contains("exists; --force replaces it"),
+                "round {round}: {line}"
+            );
+        }
+        let file: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&cal).expect("written"))
+                .expect("a complete JSON file");
+        assert_eq!(file["format"], "tscal-sensor-calibration", "round {round}");
+    }
+}
+
+/// `tscal calibrate sensor … | head -c 1`: the closed pipe ends nothing but the printing —
+/// no panic, exit 0, and the calibration is written.
+#[test]
+fn a_closed_pipe_is_not_a_crash_and_the_output_is_still_written() {
+    let dir = scratch("pipe");
+    let cal = dir.join("cal.json");
+    let script = format!(
+        "set -o pipefail; {} calibrate sensor {} --out {} | head -c 1 > /dev/null",
+        env!("CARGO_BIN_EXE_tscal"),
+        fixture("paper-seed42"),
+        cal.display()
+    );
+    let out = Command::new("bash")
+        .args(["-c", &script])
+        .output()
+        .expect("bash runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(cal.exists(), "the calibration is written");
+}

@@ -11,6 +11,8 @@ pub mod bundle;
 pub mod circle;
 pub mod files;
 pub mod fit;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod intrinsics;
 pub mod line;
 pub mod paper;

@@ -206,3 +206,13 @@ fn bad_inputs_are_clear_errors() {
         Err(CalibrateError::StationCount { aims: 2, given: 1 })
     ));
 }
+
+#[path = "../../../fuzz/corpus_check.rs"]
+mod corpus_check;
+
+/// The fuzz target's minimised corpus (`fuzz/corpus/ntheo_files/`), run through the same check as
+/// the fuzzer, so that every test run covers it without one.
+#[test]
+fn ntheo_files_corpus() {
+    corpus_check::run("ntheo_files", tscal_ntheo::fuzzing::ntheo_files);
+}

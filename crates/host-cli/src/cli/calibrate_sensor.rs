@@ -68,7 +68,7 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
     if args.json {
         super::print_json(&report)?;
     } else {
-        print!("{report}");
+        super::print_text(&report)?;
     }
     if let Some(problem) = calibration.quality.problems.first() {
         anyhow::bail!(

@@ -153,11 +153,22 @@ pub(crate) fn note_skipped(path: &Path, skipped: Option<&str>, json: bool) {
     }
 }
 
-/// Prints `value` as pretty JSON on stdout.
+/// Prints `value` as pretty JSON on stdout ([`print_text`]).
 pub(crate) fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
-    println!(
-        "{}",
-        serde_json::to_string_pretty(value).context("writing JSON")?
-    );
-    Ok(())
+    let mut text = serde_json::to_string_pretty(value).context("writing JSON")?;
+    text.push('\n');
+    print_text(&text)
+}
+
+/// Prints `text` on stdout; a closed pipe (`tscal … | head`) is not an error, so that a
+/// command whose report comes before its output file still writes the file.
+pub(crate) fn print_text(text: &impl std::fmt::Display) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match write!(stdout, "{text}").and_then(|()| stdout.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("writing to stdout"))
+        }
+        _ => Ok(()),
+    }
 }
