@@ -35,10 +35,17 @@ pub struct CalibrateSensorArgs {
     /// whose residual exceeds 5·√2 σ of the stated spot noise, and the rest is refitted.
     #[arg(long)]
     pub keep_outliers: bool,
-    /// Write the calibration even when the verdict is BAD FIT (the file records the verdict;
-    /// the exit status is still 1).
+    /// Replace an existing --out (or --write-problem) file, and write the calibration even when
+    /// the verdict is BAD FIT (the file records the verdict; the exit status is still 1).
+    /// Default: refuse an existing output before anything runs, and write nothing on BAD FIT.
+    /// An output that is the dataset itself (same path, symbolic or hard link) is always refused.
     #[arg(long)]
     pub force: bool,
+    /// Calibrate from a damaged, cut-off or unfinished recording: use the positions read and
+    /// say in the report what was skipped. Default: refuse it, saying what was read and that
+    /// `tscal acquire --resume RUN.mcap` finishes it.
+    #[arg(long)]
+    pub accept_damaged: bool,
     /// Also write the imaging least-squares problem (observations as the LM sees them, the
     /// closed-form start, the solution) to this file, for external solvers (`bench/`).
     #[arg(long, value_name = "PROBLEM.json")]
@@ -50,7 +57,12 @@ pub struct CalibrateSensorArgs {
 
 /// Runs the command.
 pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
-    let loaded = super::load_run(&args.dataset)?;
+    let outputs: Vec<&std::path::Path> = std::iter::once(args.out.as_path())
+        .chain(args.write_problem.as_deref())
+        .collect();
+    let _outputs = crate::output::Outputs::claim(&outputs, &[&args.dataset], args.force)?;
+    let (loaded, skipped) = super::load_run(&args.dataset, args.accept_damaged)?;
+    super::note_skipped(&args.dataset, skipped.as_deref(), args.json);
     let outliers = if args.keep_outliers {
         Outliers::Keep
     } else {
@@ -63,14 +75,13 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
     if args.json {
         super::print_json(&report)?;
     } else {
-        print!("{report}");
+        super::print_text(&report)?;
     }
     let bad = calibration.quality.problems.first();
     if bad.is_none() || args.force {
         if let Some(path) = &args.write_problem {
             let problem = tscal_calibration::problem_file::problem_file(&loaded.run, &calibration)?;
-            std::fs::write(path, tscal_dataset::to_pretty_json(&problem))
-                .with_context(|| format!("writing {}", path.display()))?;
+            crate::output::write(path, tscal_dataset::to_pretty_json(&problem).as_bytes())?;
         }
         let source = args.dataset.display().to_string();
         let bytes = std::fs::read(&args.dataset)

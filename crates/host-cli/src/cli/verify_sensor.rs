@@ -35,6 +35,11 @@ pub struct VerifySensorArgs {
     /// ones (needed for a version 1 calibration file, which has no covariance).
     #[arg(long, value_name = "YAW,PITCH,ROLL", value_delimiter = ',')]
     pub max_dev_deg: Option<Vec<f64>>,
+    /// Verify with a damaged, cut-off or unfinished recording: use the positions read and say
+    /// what was skipped. Default: refuse it, saying what was read and that `tscal acquire
+    /// --resume RUN.mcap` finishes it.
+    #[arg(long)]
+    pub accept_damaged: bool,
     /// Print the report as JSON (`tscal-verification-report`) instead of text.
     #[arg(long)]
     pub json: bool,
@@ -42,7 +47,8 @@ pub struct VerifySensorArgs {
 
 /// Runs the command.
 pub fn run(args: &VerifySensorArgs) -> anyhow::Result<()> {
-    let loaded = super::load_run(&args.dataset)?;
+    let (loaded, skipped) = super::load_run(&args.dataset, args.accept_damaged)?;
+    super::note_skipped(&args.dataset, skipped.as_deref(), args.json);
     let calibration = CalibrationFile::load(&args.calibration)?;
     let limits = match &args.max_dev_deg {
         Some(d) => {
@@ -67,7 +73,7 @@ pub fn run(args: &VerifySensorArgs) -> anyhow::Result<()> {
     if args.json {
         super::print_json(&report)?;
     } else {
-        print!("{report}");
+        super::print_text(&report)?;
     }
     match &report.judgement {
         Some(j) if !j.pass => {
