@@ -8,41 +8,40 @@ use anyhow::Context;
 use tscal_core::camera::Intrinsics;
 use tscal_sim::SimConfig;
 
-use tscal_calibration::calibrate::{CalibrationOptions, calibrate};
-use tscal_calibration::dataset::run_from_dataset;
+use crate::report::Provenance;
+use crate::report::sensor::{
+    InclinometerResiduals, PAPER_FIG7_MEAN_ABS_DEG, PAPER_FIG8_MEAN_ABS_DEG, SpotResiduals,
+};
+pub use crate::report::sensor_page::PaperLine;
+use crate::report::sensor_page::{Correlation, SensorReport, inclinometer_residuals};
+use tscal_calibration::calibrate::{Calibration, CalibrationOptions, calibrate};
+use tscal_calibration::dataset::{LoadedRun, run_from_dataset};
 use tscal_calibration::file::calibration_file;
 use tscal_calibration::report::{CalibrationReport, VerificationReport};
 use tscal_calibration::truth::{TruthLine, parameter_errors};
 use tscal_calibration::verify::verify_variants;
+use tscal_dataset::SensorDataset;
 
 /// Simulate the paper's bench (seeded), calibrate, verify, and compare with the paper.
 ///
 /// Simulates the bench of [G] §4 at the paper's noise (208 imaging, 25 inclinometer and 27
 /// verification positions; spot 0.164 px, inclinometer 0.0025°, table and station 1″), calibrates
 /// it, verifies it, and prints both reports with the paper's Table 1 and Figs. 7–8 figures and the
-/// error of every parameter against the simulation's truth, in units of its own σ.
+/// error of every parameter against the simulation's truth, in units of its own σ. With
+/// `--report DIR` it also writes the run's HTML report (`DIR/report.html`, self-contained) and
+/// its figures as SVG and PNG (see `tscal report sensor --help`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct DemoArgs {
     /// Seed of the simulation (the same seed gives the same run on any machine).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Also write the plots (SVG) into this directory.
+    /// Also write the HTML report (`report.html`) and the figures (SVG and PNG) into this
+    /// directory (created if needed).
     #[arg(long, value_name = "DIR")]
-    pub plots: Option<PathBuf>,
+    pub report: Option<PathBuf>,
     /// Print everything as JSON instead of text.
     #[arg(long)]
     pub json: bool,
-}
-
-/// One line of the comparison with the paper.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct PaperLine {
-    /// What is compared.
-    pub quantity: String,
-    /// The paper's value.
-    pub paper: f64,
-    /// This run's value.
-    pub this_run: f64,
 }
 
 /// Everything the demo shows.
@@ -60,26 +59,78 @@ pub struct DemoReport {
     pub truth: Vec<TruthLine>,
 }
 
+/// A demo run: its report and what the HTML page needs beyond it.
+#[derive(Debug, Clone)]
+pub struct Demo {
+    /// The report.
+    pub report: DemoReport,
+    /// The simulated dataset.
+    pub dataset: SensorDataset,
+    /// The dataset as the calibration reads it.
+    pub loaded: LoadedRun,
+    /// The calibration.
+    pub calibration: Calibration,
+}
+
 /// Runs the command.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
-    let report = demo(args.seed)?;
-    if let Some(dir) = &args.plots {
-        crate::report::write_plots(dir, (&report.calibration).into(), &report.verification)?;
-    }
+    let demo = demo(args.seed)?;
+    let written = match &args.report {
+        Some(dir) => write_report(&demo, dir)?,
+        None => Vec::new(),
+    };
     if args.json {
-        super::print_json(&report)
+        super::print_json(&demo.report)
     } else {
-        print!("{report}");
+        print!("{}", demo.report);
+        for path in written {
+            println!("wrote {}", path.display());
+        }
         Ok(())
     }
 }
 
+/// Writes the demo's HTML report (`dir/report.html`) and figures into `dir`.
+pub fn write_report(demo: &Demo, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let provenance = Provenance::now();
+    let report = &demo.report;
+    let correlation = Correlation::of(&demo.calibration);
+    let inclinometer = inclinometer_residuals(&demo.calibration);
+    let design = &demo.loaded.run.design;
+    let page = SensorReport {
+        provenance: &provenance,
+        file: None,
+        dataset: &demo.dataset,
+        calibration: Some(&report.calibration),
+        stored_calibration: None,
+        correlation: Some(&correlation),
+        spot: SpotResiduals {
+            residuals: &report.calibration.residuals,
+            rms_px: report.calibration.spot_rms_px,
+            expected_rms_px: report.calibration.expected_spot_rms_px,
+            no_spot: &demo.loaded.no_spot,
+            image_px: (f64::from(design.width_px), f64::from(design.height_px)),
+        },
+        inclinometer: Some(InclinometerResiduals {
+            residuals: &inclinometer,
+            rms_axis_deg: report.calibration.inclinometer_rms_axis_deg,
+            sigma_deg: demo.loaded.run.accuracy.tilt_sigma_rad.to_degrees(),
+        }),
+        verification: Some(&report.verification),
+        paper: &report.paper,
+        truth: &report.truth,
+    };
+    page.write(Some(dir), Some(&dir.join("report.html")))
+}
+
 /// Simulates, calibrates and verifies the paper's bench with `seed`.
-pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
+pub fn demo(seed: u64) -> anyhow::Result<Demo> {
     let simulation =
         tscal_sim::simulate(&SimConfig::default(), seed).context("simulating the bench")?;
     let source = format!("tscal-sim seed {seed}");
-    let loaded = run_from_dataset(&simulation.dataset, Path::new(&source))?;
+    let mut dataset = simulation.dataset;
+    dataset.source.get_or_insert_with(|| source.clone());
+    let loaded = run_from_dataset(&dataset, Path::new(&source))?;
     let calibration =
         calibrate(&loaded.run, &CalibrationOptions::default()).context("calibrating")?;
     let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.no_spot);
@@ -143,8 +194,8 @@ pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
         },
     ];
     let axes = ["yaw", "pitch", "roll"];
-    let calibrated_paper = [0.0066, 0.0018, 0.0023];
-    let uncalibrated_paper = [0.0193, 0.0119, 0.0163];
+    let calibrated_paper = PAPER_FIG7_MEAN_ABS_DEG;
+    let uncalibrated_paper = PAPER_FIG8_MEAN_ABS_DEG;
     for (k, axis) in axes.iter().enumerate() {
         paper.push(PaperLine {
             quantity: format!("calibrated mean|dev| {axis} [deg] (Fig. 7)"),
@@ -161,12 +212,17 @@ pub fn demo(seed: u64) -> anyhow::Result<DemoReport> {
     }
 
     let truth = parameter_errors(&calibration, &simulation.truth);
-    Ok(DemoReport {
-        seed,
-        calibration: report,
-        verification,
-        paper,
-        truth,
+    Ok(Demo {
+        report: DemoReport {
+            seed,
+            calibration: report,
+            verification,
+            paper,
+            truth,
+        },
+        dataset,
+        loaded,
+        calibration,
     })
 }
 

@@ -93,6 +93,7 @@ pub enum CalibrationCommand {
 #[derive(Debug, Subcommand)]
 pub enum ReportCommand {
     Sensor(report::ReportSensorArgs),
+    Ntheo(report::ReportNtheoArgs),
 }
 
 /// Runs a parsed command line.
@@ -103,6 +104,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Verify(VerifyCommand::Sensor(args)) => verify_sensor::run(args),
         Command::Calibration(CalibrationCommand::Export(args)) => calibration_export::run(args),
         Command::Report(ReportCommand::Sensor(args)) => report::run(args),
+        Command::Report(ReportCommand::Ntheo(args)) => report::run_ntheo(args),
         Command::Demo(args) => demo::run(args),
         Command::Ntheo(cmd) => ntheo::run(cmd),
         Command::Simulate(SimulateCommand::Ntheo(args)) => ntheo::run_simulate(args),
@@ -113,9 +115,17 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
 /// Loads and converts a sensor dataset or an acquisition recording (MCAP), naming the file in
 /// every error.
 pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
+    Ok(load_dataset_and_run(path)?.1)
+}
+
+/// [`load_run`], with the dataset it was converted from.
+pub(crate) fn load_dataset_and_run(
+    path: &Path,
+) -> anyhow::Result<(tscal_dataset::SensorDataset, LoadedRun)> {
     let dataset = tscal_acquire::load_any(path)?;
-    run_from_dataset(&dataset, path)
-        .with_context(|| format!("{}: cannot calibrate", path.display()))
+    let run = run_from_dataset(&dataset, path)
+        .with_context(|| format!("{}: cannot calibrate", path.display()))?;
+    Ok((dataset, run))
 }
 
 /// Prints `value` as pretty JSON on stdout.

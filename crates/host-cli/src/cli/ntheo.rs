@@ -17,7 +17,7 @@ use tscal_ntheo::circle::CircleCriterion;
 use tscal_ntheo::files::{self, AimsData, StationData, SystemData, truth_pose};
 use tscal_ntheo::intrinsics::calibrate_intrinsics;
 use tscal_ntheo::problem_file::problem_file;
-use tscal_ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
+use tscal_ntheo::system::{MeasuredPoint, MeasuringSystem, SystemStation, length_variance_mm2};
 use tscal_sim::ntheo::{AngleBlunder, GrossError, SimConfig, simulate};
 
 /// The N-theodolite commands.
@@ -554,7 +554,20 @@ fn report_calibration(
     Ok(())
 }
 
-fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<()> {
+/// An angles file measured with a system file.
+pub(crate) struct Measured {
+    /// The angles file.
+    pub aims: AimsData,
+    /// The system file.
+    pub system: SystemData,
+    /// Every target of the angles file, triangulated.
+    pub points: Vec<MeasuredPoint>,
+    /// Each bar of the angles file (in its order): measured length and its 1σ, mm.
+    pub lengths: Vec<(f64, f64)>,
+}
+
+/// Reads `angles` and `system_path` and measures every target and bar of the angles file.
+pub(crate) fn measure_files(angles: &Path, system_path: &Path) -> anyhow::Result<Measured> {
     let aims = files::parse_aims(&read(angles)?, angles)
         .with_context(|| format!("in {}", angles.display()))?;
     let system = files::parse_system(&read(system_path)?, system_path)
@@ -585,16 +598,43 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
     };
     let set = readings.to_aim_set(&system.readings)?;
     let (points, joint) = system.system.measure(&set.aims())?;
-    // (bar, measured length mm, its 1σ mm)
-    let lengths: Vec<(&files::BarData, f64, f64)> = aims
+    let lengths = aims
         .bars
         .iter()
         .map(|bar| {
             let [a, b] = bar.ends;
             let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
             let s = length_variance_mm2(&points, &joint, a, b).max(0.0).sqrt();
-            (bar, l, s)
+            (l, s)
         })
+        .collect();
+    Ok(Measured {
+        aims,
+        system,
+        points,
+        lengths,
+    })
+}
+
+fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<()> {
+    let Measured {
+        aims,
+        system,
+        points,
+        lengths,
+    } = measure_files(angles, system_path)?;
+    let names: Vec<&str> = system
+        .system
+        .stations
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    // (bar, measured length mm, its 1σ mm)
+    let lengths: Vec<(&files::BarData, f64, f64)> = aims
+        .bars
+        .iter()
+        .zip(lengths)
+        .map(|(bar, (l, s))| (bar, l, s))
         .collect();
     if json {
         let pts: Vec<_> = points

@@ -1,368 +1,180 @@
-//! Figures for the sensor calibration and verification, each as `NAME.svg` and `NAME.png`
-//! (through plotters; text in Noto Sans from the `notosans` crate, so no system font is needed):
+//! Reports a reader can hand on: figures as `NAME.svg` and `NAME.png` (plotters; text in Noto
+//! Sans from the `notosans` crate, so no system font is needed) and one self-contained HTML page
+//! per run, for the sensor ([`sensor_page`]) and for the N-theodolite system ([`ntheo_page`]).
 //!
-//! - `spot_residuals.svg`: the spot residual vectors over the image (magnified), rejected
-//!   positions in red;
-//! - `residuals_per_position.svg`: |residual| (px) per imaging position;
-//! - `fig7_calibrated.svg`, `fig8_ideal_fitted_link.svg`, `fig8_ideal_nominal_link.svg`: the
-//!   yaw, pitch and roll deviations per verification position for each labelled variant, as
-//!   [G] Figs. 7–8.
+//! Every file a report writes goes through [`write_output`].
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use plotters::coord::Shift;
-use plotters::prelude::*;
+use sha2::Digest as _;
 
-use tscal_calibration::calibrate::SpotResidual;
-use tscal_calibration::report::{CalibrationReport, VerificationReport, VerificationVariant};
+pub mod figure;
+pub mod html;
+pub mod ntheo;
+pub mod ntheo_page;
+pub mod sensor;
+pub mod sensor_page;
 
-/// Image size of the residual-vector plot's frame, px (the paper's sensor).
-const IMAGE_SIZE_PX: (f64, f64) = (1280.0, 1024.0);
+pub use figure::Rendered;
 
-fn plot_error<E: std::error::Error + Send + Sync + 'static>(
-    path: &Path,
-) -> impl FnOnce(DrawingAreaErrorKind<E>) -> anyhow::Error + '_ {
-    move |e| anyhow::anyhow!("drawing {}: {e}", path.display())
-}
-
-/// The spot residuals the figures show: every imaging position's, with their RMS over the
-/// accepted ones, px.
-#[derive(Debug, Clone, Copy)]
-pub struct SpotResiduals<'a> {
-    /// Every imaging position's residual, rejected ones marked.
-    pub residuals: &'a [SpotResidual],
-    /// RMS over the accepted positions, px.
-    pub spot_rms_px: f64,
-}
-
-impl<'a> From<&'a CalibrationReport> for SpotResiduals<'a> {
-    fn from(report: &'a CalibrationReport) -> Self {
-        Self {
-            residuals: &report.residuals,
-            spot_rms_px: report.spot_rms_px,
-        }
+/// Writes `bytes` to `path` (creating its directory), naming the file in the error.
+pub fn write_output(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Writes every figure into `dir` (created if needed) and returns their paths.
-pub fn write_plots(
-    dir: &Path,
-    calibration: SpotResiduals<'_>,
-    verification: &VerificationReport,
-) -> anyhow::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    register_font()?;
-    let mut written = Vec::new();
-    written.extend(write_both(
-        dir,
-        "spot_residuals",
-        &SpotResidualFigure(calibration),
-    )?);
-    written.extend(write_both(
-        dir,
-        "residuals_per_position",
-        &PerPositionFigure(calibration),
-    )?);
-    for (variant, name) in verification.variants.iter().zip([
-        "fig7_calibrated",
-        "fig8_ideal_nominal_link",
-        "fig8_ideal_fitted_link",
-    ]) {
-        written.extend(write_both(dir, name, &DeviationFigure(variant))?);
+/// Writes every figure into `dir` as `NAME.svg` and `NAME.png`; returns the paths written.
+pub fn write_figures(dir: &Path, figures: &[Rendered]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut written = Vec::with_capacity(2 * figures.len());
+    for figure in figures {
+        let svg = dir.join(format!("{}.svg", figure.name));
+        write_output(&svg, figure.svg.as_bytes())?;
+        let png = dir.join(format!("{}.png", figure.name));
+        write_output(&png, &figure.png)?;
+        written.extend([svg, png]);
     }
     Ok(written)
 }
 
-/// Makes Noto Sans the figures' "sans-serif" (once per process).
-fn register_font() -> anyhow::Result<()> {
-    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, notosans::REGULAR_TTF)
-            .is_ok()
-    });
-    anyhow::ensure!(ok, "the bundled Noto Sans font could not be loaded");
-    Ok(())
-}
-
-/// A figure that draws on any plotters backend.
-trait Figure {
-    /// Its size, px.
-    const SIZE: (u32, u32);
-    /// Draws it on `root`; `path` names the file in errors.
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: DrawingArea<DB, Shift>,
-        path: &Path,
-    ) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static;
-}
-
-struct SpotResidualFigure<'a>(SpotResiduals<'a>);
-struct PerPositionFigure<'a>(SpotResiduals<'a>);
-struct DeviationFigure<'a>(&'a VerificationVariant);
-
-impl Figure for SpotResidualFigure<'_> {
-    const SIZE: (u32, u32) = (1000, 850);
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: DrawingArea<DB, Shift>,
-        path: &Path,
-    ) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        spot_residuals(root, path, self.0)
-    }
-}
-
-impl Figure for PerPositionFigure<'_> {
-    const SIZE: (u32, u32) = (1000, 500);
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: DrawingArea<DB, Shift>,
-        path: &Path,
-    ) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        residuals_per_position(root, path, self.0)
-    }
-}
-
-impl Figure for DeviationFigure<'_> {
-    const SIZE: (u32, u32) = (1000, 600);
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: DrawingArea<DB, Shift>,
-        path: &Path,
-    ) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        deviations(root, path, self.0)
-    }
-}
-
-/// Draws `figure` as `dir/NAME.svg` and as `dir/NAME.png` (RGB, 8 bits, through `png`).
-fn write_both<F: Figure>(dir: &Path, name: &str, figure: &F) -> anyhow::Result<[PathBuf; 2]> {
-    let svg = dir.join(format!("{name}.svg"));
-    figure.draw(SVGBackend::new(&svg, F::SIZE).into_drawing_area(), &svg)?;
-    let png = dir.join(format!("{name}.png"));
-    let (width, height) = F::SIZE;
-    let mut pixels = vec![0u8; width as usize * height as usize * 3];
-    figure.draw(
-        BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area(),
-        &png,
-    )?;
-    let file =
-        std::fs::File::create(&png).with_context(|| format!("creating {}", png.display()))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder
-        .write_header()
-        .and_then(|mut writer| writer.write_image_data(&pixels))
-        .with_context(|| format!("writing {}", png.display()))?;
-    Ok([svg, png])
-}
-
-/// The spot residual vectors over the image, magnified so the largest accepted one is ~60 px.
-fn spot_residuals<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    path: &Path,
-    report: SpotResiduals<'_>,
-) -> anyhow::Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let largest = report
-        .residuals
-        .iter()
-        .filter(|r| !r.rejected)
-        .map(|r| r.norm_px())
-        .fold(0.0, f64::max);
-    let magnification = if largest > 0.0 {
-        (60.0 / largest).round().max(1.0)
-    } else {
-        1.0
+/// Writes `figures` into the directory `plots` and the page `page(figures)` to `html`, each if
+/// given; returns the paths written.
+pub fn write_report(
+    figures: &[Rendered],
+    plots: Option<&Path>,
+    html: Option<&Path>,
+    page: impl FnOnce(&[Rendered]) -> String,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let mut written = match plots {
+        Some(dir) => write_figures(dir, figures)?,
+        None => Vec::new(),
     };
-    let fail = plot_error(path);
-    root.fill(&WHITE).map_err(plot_error(path))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "Spot residuals (measured − model) ×{magnification}, RMS {:.3} px",
-                report.spot_rms_px
-            ),
-            ("sans-serif", 22),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(0.0..IMAGE_SIZE_PX.0, IMAGE_SIZE_PX.1..0.0)
-        .map_err(plot_error(path))?;
-    chart
-        .configure_mesh()
-        .x_desc("u [px]")
-        .y_desc("v [px]")
-        .draw()
-        .map_err(plot_error(path))?;
-    for r in report.residuals {
-        let colour = if r.rejected { RED } else { BLUE };
-        let (du, dv) = if r.rejected {
-            // A gross error would leave the image: draw its direction at the largest length.
-            let n = r.norm_px().max(f64::MIN_POSITIVE);
-            (r.du_px / n * largest, r.dv_px / n * largest)
-        } else {
-            (r.du_px, r.dv_px)
-        };
-        let tip = (r.u_px + magnification * du, r.v_px + magnification * dv);
-        chart
-            .draw_series([PathElement::new(
-                vec![(r.u_px, r.v_px), tip],
-                colour.stroke_width(2),
-            )])
-            .map_err(plot_error(path))?;
-        chart
-            .draw_series([Circle::new((r.u_px, r.v_px), 2, colour.filled())])
-            .map_err(plot_error(path))?;
+    if let Some(path) = html {
+        write_output(path, page(figures).as_bytes())?;
+        written.push(path.to_owned());
     }
-    root.present().map_err(fail)?;
-    Ok(())
+    Ok(written)
 }
 
-/// |residual| per imaging position, rejected positions in red.
-fn residuals_per_position<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    path: &Path,
-    report: SpotResiduals<'_>,
-) -> anyhow::Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(plot_error(path))?;
-    let n = report.residuals.len().max(1) as f64;
-    let top = report
-        .residuals
-        .iter()
-        .filter(|r| !r.rejected)
-        .map(|r| r.norm_px())
-        .fold(0.0, f64::max)
-        .max(1e-12)
-        * 1.2;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Spot residual per imaging position", ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(65)
-        .build_cartesian_2d(0.0..n, 0.0..top)
-        .map_err(plot_error(path))?;
-    chart
-        .configure_mesh()
-        .x_desc("imaging position")
-        .y_desc("|residual| [px] (rejected clipped)")
-        .draw()
-        .map_err(plot_error(path))?;
-    chart
-        .draw_series(report.residuals.iter().map(|r| {
-            let colour = if r.rejected { RED } else { BLUE };
-            Circle::new(
-                (r.id.index as f64, r.norm_px().min(top)),
-                3,
-                colour.filled(),
-            )
-        }))
-        .map_err(plot_error(path))?;
-    root.present().map_err(plot_error(path))?;
-    Ok(())
+/// Which tool wrote a report, when, and from what command line.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Provenance {
+    /// `tscal` and its version.
+    pub tool: String,
+    /// When, UTC, `YYYY-MM-DD HH:MM`; from `SOURCE_DATE_EPOCH` when that is set (reproducible
+    /// reports), else the clock.
+    pub date_utc: String,
+    /// The command line.
+    pub command: String,
 }
 
-/// Yaw, pitch, roll deviations per verification position ([G] Figs. 7–8).
-fn deviations<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    path: &Path,
-    variant: &VerificationVariant,
-) -> anyhow::Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(plot_error(path))?;
-    let n = variant.positions.len().max(1) as f64;
-    let largest = variant
-        .positions
-        .iter()
-        .flat_map(|p| p.deviation_deg.map(f64::abs))
-        .fold(0.0, f64::max)
-        .max(1e-12)
-        * 1.15;
-    let title = format!(
-        "{}: mean |dev| yaw {:.4}°, pitch {:.4}°, roll {:.4}°",
-        variant.label,
-        variant.yaw.mean_abs_deg,
-        variant.pitch.mean_abs_deg,
-        variant.roll.mean_abs_deg
-    );
-    draw_deviation_chart(&root, path, &title, n, largest, variant)?;
-    root.present().map_err(plot_error(path))?;
-    Ok(())
-}
-
-fn draw_deviation_chart<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    path: &Path,
-    title: &str,
-    n: f64,
-    largest: f64,
-    variant: &VerificationVariant,
-) -> anyhow::Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 20))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.5..n + 0.5, -largest..largest)
-        .map_err(plot_error(path))?;
-    chart
-        .configure_mesh()
-        .x_desc("verification position")
-        .y_desc("deviation from the table [deg]")
-        .draw()
-        .map_err(plot_error(path))?;
-    for (axis, (name, colour)) in [("yaw", RED), ("pitch", GREEN), ("roll", BLUE)]
-        .into_iter()
-        .enumerate()
-    {
-        let points: Vec<(f64, f64)> = variant
-            .positions
-            .iter()
-            .enumerate()
-            .map(|(k, p)| ((k + 1) as f64, p.deviation_deg[axis]))
-            .collect();
-        chart
-            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
-            .map_err(plot_error(path))?
-            .label(name)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+impl Provenance {
+    /// This process's.
+    pub fn now() -> Self {
+        let seconds = std::env::var("SOURCE_DATE_EPOCH")
+            .ok()
+            .and_then(|s| s.trim().parse::<u64>().ok())
+            .unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs())
             });
-        chart
-            .draw_series(
-                points
-                    .into_iter()
-                    .map(|p| Circle::new(p, 3, colour.filled())),
-            )
-            .map_err(plot_error(path))?;
+        Self {
+            tool: format!("tscal {}", env!("CARGO_PKG_VERSION")),
+            date_utc: utc_date(seconds),
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+        }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(plot_error(path))?;
-    Ok(())
+
+    /// The line a page shows under its title.
+    pub fn line(&self) -> String {
+        format!("{}, {} UTC: {}", self.tool, self.date_utc, self.command)
+    }
+}
+
+/// `YYYY-MM-DD HH:MM` of a Unix time (the proleptic Gregorian calendar; days from the epoch
+/// to civil dates by Hinnant's algorithm).
+fn utc_date(seconds: u64) -> String {
+    let days = (seconds / 86_400) as i64;
+    let minutes = (seconds % 86_400) / 60;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02}",
+        minutes / 60,
+        minutes % 60
+    )
+}
+
+/// A file a report is about: where it is, its size and its content hash.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct FileIdentity {
+    /// The path as given.
+    pub path: String,
+    /// Its size, bytes.
+    pub bytes: u64,
+    /// SHA-256 of its content, hex.
+    pub sha256: String,
+}
+
+impl FileIdentity {
+    /// Reads `path` and hashes it.
+    pub fn of(path: &Path) -> anyhow::Result<Self> {
+        let content = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let digest = sha2::Sha256::digest(&content);
+        Ok(Self {
+            path: path.display().to_string(),
+            bytes: content.len() as u64,
+            sha256: digest.iter().fold(String::new(), |mut s, b| {
+                use std::fmt::Write as _;
+                let _ = write!(s, "{b:02x}");
+                s
+            }),
+        })
+    }
+
+    /// One line: path, size and hash.
+    pub fn line(&self) -> String {
+        format!(
+            "{} ({} bytes, SHA-256 {})",
+            self.path, self.bytes, self.sha256
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unix_times_become_utc_dates() {
+        assert_eq!(utc_date(0), "1970-01-01 00:00");
+        // 2000-02-29 12:34 UTC, a leap day in a year divisible by 400.
+        assert_eq!(utc_date(951_827_640), "2000-02-29 12:34");
+        // 2026-12-21 21:05 UTC.
+        assert_eq!(utc_date(1_797_887_100), "2026-12-21 21:05");
+    }
+
+    #[test]
+    fn a_file_is_identified_by_its_sha256() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("abc.txt");
+        write_output(&path, b"abc").expect("written");
+        let id = FileIdentity::of(&path).expect("hashed");
+        assert_eq!(id.bytes, 3);
+        // FIPS 180-2, appendix B.1: SHA-256("abc").
+        assert_eq!(
+            id.sha256,
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
 }

@@ -1,0 +1,289 @@
+//! The N-theodolite system's one-page report: the verdict on the measurement, the figures
+//! (the measuring volume with the error ellipsoids, the bar deviations per placement beside the
+//! paper's), the stations' poses with σ, every point with its miss distance and ellipsoid, every
+//! bar, the input files' identities and the tool's.
+
+use nalgebra::Vector3;
+use tscal_ntheo::files::{AimsData, SystemData};
+use tscal_ntheo::relative::station_centre;
+use tscal_ntheo::system::MeasuredPoint;
+
+use super::figure::{Rendered, render};
+use super::html::{Page, Table, num, sci, text};
+use super::ntheo::{BarDeviation, BarFigure, VolumeFigure, VolumePoint, VolumeView};
+use super::{FileIdentity, Provenance};
+
+/// Everything the N-theodolite page shows.
+#[derive(Debug, Clone, Copy)]
+pub struct NtheoReport<'a> {
+    /// Who wrote it, when.
+    pub provenance: &'a Provenance,
+    /// The angles file and the system file.
+    pub files: &'a [FileIdentity],
+    /// The angles measured.
+    pub aims: &'a AimsData,
+    /// The calibrated system.
+    pub system: &'a SystemData,
+    /// Every target of the angles file, triangulated.
+    pub points: &'a [MeasuredPoint],
+    /// Each bar of the angles file: measured length and its 1σ, mm.
+    pub lengths: &'a [(f64, f64)],
+}
+
+impl NtheoReport<'_> {
+    /// The bars' deviations from their nominal lengths (bars without one are left out).
+    pub fn bar_deviations(&self) -> Vec<BarDeviation> {
+        self.aims
+            .bars
+            .iter()
+            .zip(self.lengths)
+            .filter_map(|(bar, (length, sigma))| {
+                let nominal = bar.length_mm?;
+                Some(BarDeviation {
+                    label: self.bar_label(bar.ends),
+                    deviation_mm: length - nominal,
+                    sigma_mm: *sigma,
+                    paper_mm: bar.reference_mm.map(|r| r - nominal),
+                })
+            })
+            .collect()
+    }
+
+    fn bar_label(&self, ends: [usize; 2]) -> String {
+        let name = |k: usize| self.aims.targets.get(k).map_or("?", |t| t.0.as_str());
+        format!("{}–{}", name(ends[0]), name(ends[1]))
+    }
+
+    /// Draws every figure.
+    pub fn figures(&self) -> anyhow::Result<Vec<Rendered>> {
+        let stations: Vec<(String, Vector3<f64>)> = self
+            .system
+            .system
+            .stations
+            .iter()
+            .map(|s| {
+                (
+                    s.name.clone(),
+                    s.pose.point_to_first(&station_centre(&s.station)),
+                )
+            })
+            .collect();
+        let up = self
+            .system
+            .system
+            .stations
+            .first()
+            .map_or_else(Vector3::z, |s| s.station.vertical.direction.into_inner());
+        let points: Vec<VolumePoint> = self
+            .points
+            .iter()
+            .zip(&self.aims.targets)
+            .map(|(p, (name, _))| VolumePoint {
+                name: name.clone(),
+                x_mm: p.intersection.point_mm,
+                covariance_mm2: p.covariance_mm2,
+            })
+            .collect();
+        let bars: Vec<[usize; 2]> = self.aims.bars.iter().map(|b| b.ends).collect();
+        let mut figures = vec![render(&VolumeFigure(VolumeView {
+            stations: &stations,
+            up,
+            points: &points,
+            bars: &bars,
+        }))?];
+        let deviations = self.bar_deviations();
+        if !deviations.is_empty() {
+            figures.push(render(&BarFigure(&deviations))?);
+        }
+        Ok(figures)
+    }
+
+    /// The page, with `figures` (from [`Self::figures`]).
+    pub fn html(&self, figures: &[Rendered]) -> String {
+        let mut page = Page::new("N-theodolite measurement report", &self.provenance.line());
+        self.verdict(&mut page);
+        page.section("inputs", "Input files and stations");
+        let mut items: Vec<(String, String)> = self
+            .files
+            .iter()
+            .map(|f| ("file".to_owned(), f.line()))
+            .collect();
+        items.push(("stations".to_owned(), self.aims.stations.join(", ")));
+        items.push((
+            "stated angle σ".to_owned(),
+            format!("{:.5}°", self.system.system.angle_sigma_rad.to_degrees()),
+        ));
+        page.definitions("instruments", &items);
+        page.section("figures", "Figures");
+        for figure in figures {
+            page.figure(figure);
+        }
+        self.poses(&mut page);
+        self.points_section(&mut page);
+        self.bars_section(&mut page);
+        page.section("provenance", "Tool");
+        page.definitions(
+            "tool",
+            &[
+                ("tool".to_owned(), self.provenance.tool.clone()),
+                ("date (UTC)".to_owned(), self.provenance.date_utc.clone()),
+                ("command".to_owned(), self.provenance.command.clone()),
+            ],
+        );
+        page.finish()
+    }
+
+    /// The verdict, from the measurement's records: the misses against the points' σ and the
+    /// bars against their nominal lengths.
+    fn verdict(&self, page: &mut Page) {
+        page.section("verdict", "Verdict");
+        let worst_miss = self
+            .points
+            .iter()
+            .map(|p| p.intersection.miss_mm)
+            .fold(0.0, f64::max);
+        let largest_sigma = self
+            .points
+            .iter()
+            .map(|p| p.ellipsoid.semi_axes_mm.iter().copied().fold(0.0, f64::max))
+            .fold(0.0, f64::max);
+        page.paragraph(&format!(
+            "{} points measured; largest miss distance of the sight lines {worst_miss:.4} mm, largest 1σ semi-axis {largest_sigma:.4} mm.",
+            self.points.len()
+        ));
+        let deviations = self.bar_deviations();
+        if !deviations.is_empty() {
+            let worst = deviations
+                .iter()
+                .map(|b| b.deviation_mm.abs() / b.sigma_mm.max(f64::MIN_POSITIVE))
+                .fold(0.0, f64::max);
+            let largest = deviations
+                .iter()
+                .map(|b| b.deviation_mm.abs())
+                .fold(0.0, f64::max);
+            page.verdict(
+                worst <= 3.0,
+                &format!(
+                    "Bars: largest |measured − nominal| {largest:.3} mm, {worst:.1} of its own σ (within 3σ: {}).",
+                    if worst <= 3.0 { "yes" } else { "no" }
+                ),
+            );
+        }
+    }
+
+    fn poses(&self, page: &mut Page) {
+        page.section("poses", "Stations' poses");
+        let mut table = Table::new(
+            "pose-table",
+            "first_from_station of every station: translation with σ (mm) and rotation σ (rad)",
+            &[
+                "station",
+                "T x [mm]",
+                "T y [mm]",
+                "T z [mm]",
+                "σ T x",
+                "σ T y",
+                "σ T z",
+                "σ ω x [rad]",
+                "σ ω y [rad]",
+                "σ ω z [rad]",
+            ],
+        );
+        for s in &self.system.system.stations {
+            let t = s.pose.translation_mm;
+            let mut cells = vec![text(s.name.clone()), num(t.x, 4), num(t.y, 4), num(t.z, 4)];
+            match s.pose_covariance {
+                Some(c) => {
+                    let sd = |i: usize| c[(i, i)].max(0.0).sqrt();
+                    cells.extend([3, 4, 5].map(|i| num(sd(i), 4)));
+                    cells.extend([0, 1, 2].map(|i| sci(sd(i), 2)));
+                }
+                None => cells.extend((0..6).map(|_| text("—"))),
+            }
+            table.row(cells);
+        }
+        page.table(&table);
+    }
+
+    fn points_section(&self, page: &mut Page) {
+        page.section("points", "Points");
+        let first = self.aims.stations.first().map_or("first", String::as_str);
+        let mut table = Table::new(
+            "point-table",
+            &format!("Every target in {first}'s frame, with its miss distance and 1σ ellipsoid"),
+            &[
+                "point",
+                "x [mm]",
+                "y [mm]",
+                "z [mm]",
+                "miss [mm]",
+                "σ x [mm]",
+                "σ y [mm]",
+                "σ z [mm]",
+                "ellipsoid semi-axes [mm]",
+            ],
+        )
+        .scrolling();
+        for (p, (name, _)) in self.points.iter().zip(&self.aims.targets) {
+            let x = p.intersection.point_mm;
+            let sd = |i: usize| p.covariance_mm2[(i, i)].max(0.0).sqrt();
+            let e = p.ellipsoid.semi_axes_mm;
+            table.row(vec![
+                text(name.clone()),
+                num(x.x, 4),
+                num(x.y, 4),
+                num(x.z, 4),
+                num(p.intersection.miss_mm, 4),
+                num(sd(0), 4),
+                num(sd(1), 4),
+                num(sd(2), 4),
+                text(format!("{:.4} × {:.4} × {:.4}", e[0], e[1], e[2])),
+            ]);
+        }
+        page.table(&table);
+    }
+
+    fn bars_section(&self, page: &mut Page) {
+        page.section("bars", "Bars");
+        if self.aims.bars.is_empty() {
+            page.paragraph("The angles file names no bars.");
+            return;
+        }
+        let mut table = Table::new(
+            "bar-table",
+            "Every bar: measured length with σ, its nominal length and the paper's measured one",
+            &[
+                "bar",
+                "length [mm]",
+                "σ [mm]",
+                "nominal [mm]",
+                "deviation [mm]",
+                "paper [mm]",
+                "paper deviation [mm]",
+            ],
+        );
+        let optional = |v: Option<f64>| v.map_or_else(|| text("—"), |v| num(v, 3));
+        for (bar, (length, sigma)) in self.aims.bars.iter().zip(self.lengths) {
+            table.row(vec![
+                text(self.bar_label(bar.ends)),
+                num(*length, 3),
+                num(*sigma, 3),
+                optional(bar.length_mm),
+                optional(bar.length_mm.map(|n| length - n)),
+                optional(bar.reference_mm),
+                optional(bar.reference_mm.zip(bar.length_mm).map(|(r, n)| r - n)),
+            ]);
+        }
+        page.table(&table);
+    }
+
+    /// Draws the figures once and writes them into `plots` and the page to `html`, each if
+    /// given; returns the paths written.
+    pub fn write(
+        &self,
+        plots: Option<&std::path::Path>,
+        html: Option<&std::path::Path>,
+    ) -> anyhow::Result<Vec<std::path::PathBuf>> {
+        super::write_report(&self.figures()?, plots, html, |f| self.html(f))
+    }
+}
