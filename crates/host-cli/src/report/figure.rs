@@ -297,6 +297,8 @@ pub enum Mark {
     Cross(RGBColor),
     /// An open square.
     Square(RGBColor),
+    /// A filled square (a bar of a bar chart).
+    Block(RGBColor),
     /// A solid line.
     Line(RGBColor),
     /// A dashed line.
@@ -353,6 +355,9 @@ where
                 [(x, y - 6), (x + 12, y + 6)],
                 c.stroke_width(2),
             ))
+            .drawn()?,
+        Mark::Block(c) => area
+            .draw(&Rectangle::new([(x, y - 7), (x + 12, y + 7)], c.filled()))
             .drawn()?,
         Mark::Line(c) => {
             area.draw(&PathElement::new(

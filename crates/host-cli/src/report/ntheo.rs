@@ -2,7 +2,8 @@
 //!
 //! - `ntheo_volume`: the measuring volume seen from above and from the side (the view of
 //!   [W] Fig. 9), with the stations, the measured points, their bars, and each point's 1σ error
-//!   ellipsoid projected into the view, drawn ×[`ELLIPSOID_EXAGGERATION`] with a scale bar;
+//!   ellipsoid projected into the view, drawn × an exaggeration chosen per dataset (see
+//!   [`exaggeration`]) and printed on the plot, with a scale arrow;
 //! - `ntheo_bar_deviations`: each bar's measured length − its nominal length per placement, with
 //!   its 1σ, beside the paper's where the angles file carries them ([W] Table IV).
 
@@ -11,16 +12,50 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::figure::{
-    Drawn as _, Figure, LABEL_PX, Mark, TICK_PX, frame, index_label, legend_row, padded_range,
-    palette,
+    Drawn as _, Figure, LABEL_PX, Mark, TICK_PX, frame, legend_row, padded_range, palette,
 };
 
-/// How many times the error ellipsoids are drawn larger than they are: fixed, so that reports
-/// compare by eye (a 0.05 mm σ, [W] Table II's typical deviation, is drawn 100 mm).
-pub const ELLIPSOID_EXAGGERATION: f64 = 2000.0;
+/// How many times the error ellipsoids are drawn larger than they are: the 1-2-5 step that draws
+/// the typical (median) point's largest semi-axis at most [`ELLIPSE_PX`] px long at the view's
+/// scale of `mm_per_px` (the points' σ range from hundredths of a mm in [W]'s simulation to
+/// tenths in its Table IV, too far apart for one fixed factor; a point far worse than the others
+/// then shows as a large ellipse). It is printed in the title, and the scale arrow shows
+/// [`scale_arrow_mm`] at it.
+pub fn exaggeration(typical_semi_axis_mm: f64, mm_per_px: f64) -> f64 {
+    let ideal = ELLIPSE_PX * mm_per_px / typical_semi_axis_mm.max(f64::MIN_POSITIVE);
+    let decade = 10f64.powf(ideal.log10().floor());
+    [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|m| m * decade)
+        .find(|&e| e <= ideal)
+        .unwrap_or(decade)
+        .max(1.0)
+}
 
-/// The length of the volume figure's scale bar, mm of error.
-const SCALE_BAR_MM: f64 = 0.1;
+/// The drawn length of a typical ellipsoid's largest semi-axis, px.
+pub const ELLIPSE_PX: f64 = 30.0;
+
+/// The volume figure's size, px, and its panels' plotting areas (each panel half of what the
+/// title and legend strips leave, less its label areas and margins).
+const VOLUME_SIZE: (u32, u32) = (1000, 1120);
+const PANEL_PLOT_PX: (f64, f64) = (
+    VOLUME_SIZE.0 as f64 - 95.0 - 30.0,
+    (VOLUME_SIZE.1 as f64 - 46.0 - 36.0) / 2.0 - 55.0 - 30.0,
+);
+
+/// The scale arrow's length, mm of error: the 1-2-5 step nearest the typical semi-axis.
+fn scale_arrow_mm(typical_semi_axis_mm: f64) -> f64 {
+    let decade = 10f64.powf(typical_semi_axis_mm.max(1e-9).log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * decade)
+        .min_by(|a, b| {
+            (a - typical_semi_axis_mm)
+                .abs()
+                .total_cmp(&(b - typical_semi_axis_mm).abs())
+        })
+        .unwrap_or(decade)
+}
 
 /// A measured point with its covariance, in the first station's frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,17 +150,94 @@ fn ellipse(
         .collect()
 }
 
+impl VolumeView<'_> {
+    /// The median over the points of each one's largest 1σ semi-axis, mm.
+    fn typical_semi_axis_mm(&self) -> f64 {
+        let mut largest: Vec<f64> = self
+            .points
+            .iter()
+            .map(|p| {
+                p.covariance_mm2
+                    .symmetric_eigenvalues()
+                    .max()
+                    .max(0.0)
+                    .sqrt()
+            })
+            .collect();
+        largest.sort_by(f64::total_cmp);
+        largest.get(largest.len() / 2).copied().unwrap_or(0.0)
+    }
+
+    /// The two panels: (vertical axis of the view, its name), the points' and stations' view
+    /// coordinates, and their ranges (mm).
+    fn panels(&self) -> Vec<ViewPanel> {
+        let (across, depth) = view_axes(self);
+        [(depth, "depth [mm]"), (self.up, "height [mm]")]
+            .into_iter()
+            .map(|(vertical, name)| {
+                let all: Vec<(f64, f64)> = self
+                    .points
+                    .iter()
+                    .map(|p| p.x_mm)
+                    .chain(self.stations.iter().map(|s| s.1))
+                    .map(|x| (across.dot(&x), vertical.dot(&x)))
+                    .collect();
+                ViewPanel {
+                    across,
+                    vertical,
+                    name,
+                    xs: padded_range(all.iter().map(|p| p.0), 0.1),
+                    ys: padded_range(all.iter().map(|p| p.1), 0.15),
+                }
+            })
+            .collect()
+    }
+
+    /// The scale, mm per px (one for both axes and both panels, so the ellipses keep their
+    /// shape and the scale arrow holds for both), and the ellipsoids' exaggeration.
+    pub fn scale(&self) -> (f64, f64) {
+        let mm_per_px = self
+            .panels()
+            .iter()
+            .map(|p| {
+                ((p.xs.end - p.xs.start) / PANEL_PLOT_PX.0)
+                    .max((p.ys.end - p.ys.start) / PANEL_PLOT_PX.1)
+            })
+            .fold(f64::MIN_POSITIVE, f64::max);
+        (
+            mm_per_px,
+            exaggeration(self.typical_semi_axis_mm(), mm_per_px),
+        )
+    }
+}
+
+/// One panel of the volume figure.
+#[derive(Debug, Clone)]
+struct ViewPanel {
+    /// The view's horizontal axis (across), a unit vector.
+    across: Vector3<f64>,
+    /// The view's vertical axis (depth or height), a unit vector.
+    vertical: Vector3<f64>,
+    /// The vertical axis's description.
+    name: &'static str,
+    /// Range across, mm.
+    xs: std::ops::Range<f64>,
+    /// Range of the vertical axis, mm.
+    ys: std::ops::Range<f64>,
+}
+
 impl Figure for VolumeFigure<'_> {
     fn name(&self) -> String {
         "ntheo_volume".to_owned()
     }
     fn size(&self) -> (u32, u32) {
-        (1000, 1120)
+        VOLUME_SIZE
     }
     fn caption(&self) -> String {
         format!(
-            "The measuring volume from above and from the side (the view of [W] Fig. 9): the stations, the {} measured points and their bars, each point's 1σ error ellipsoid projected into the view and drawn ×{ELLIPSOID_EXAGGERATION:.0}.",
-            self.0.points.len()
+            "The measuring volume from above and from the side (the view of [W] Fig. 9): the stations, the {} measured points and their bars, each point's 1σ error ellipsoid projected into the view and drawn ×{:.0}.",
+            self.0.points.len(),
+            self.0.scale().1
         )
     }
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
@@ -133,34 +245,23 @@ impl Figure for VolumeFigure<'_> {
         DB::ErrorType: 'static,
     {
         let view = self.0;
+        let (mm_per_px, times) = view.scale();
+        let scale_mm = scale_arrow_mm(view.typical_semi_axis_mm());
         let (strip, area) = frame(
             root,
-            &format!("Measuring volume: 1σ error ellipsoids drawn ×{ELLIPSOID_EXAGGERATION:.0}"),
+            &format!("Measuring volume: 1σ error ellipsoids drawn ×{times:.0}"),
         )?;
-        let (across, depth) = view_axes(&view);
-        let up = view.up;
-        let panels = area.split_evenly((2, 1));
-        let mut scale_px = 0;
-        for (panel, (vertical, name)) in panels
-            .iter()
-            .zip([(depth, "depth [mm]"), (up, "height [mm]")])
-        {
-            let project = |x: &Vector3<f64>| (across.dot(x), vertical.dot(x));
-            let all: Vec<(f64, f64)> = view
-                .points
-                .iter()
-                .map(|p| project(&p.x_mm))
-                .chain(view.stations.iter().map(|s| project(&s.1)))
-                .collect();
-            let xs = padded_range(all.iter().map(|p| p.0), 0.08);
-            let ys = padded_range(all.iter().map(|p| p.1), 0.12);
-            // Equal scales on both axes, so the ellipses keep their shape.
-            let (width, height) = panel.dim_in_pixel();
-            let (plot_w, plot_h) = (f64::from(width) - 125.0, f64::from(height) - 95.0);
-            let mm_per_px = ((xs.end - xs.start) / plot_w).max((ys.end - ys.start) / plot_h);
-            let centre = ((xs.start + xs.end) / 2.0, (ys.start + ys.end) / 2.0);
-            let (hw, hh) = (mm_per_px * plot_w / 2.0, mm_per_px * plot_h / 2.0);
-            let mut chart = ChartBuilder::on(panel)
+        let (hw, hh) = (
+            mm_per_px * PANEL_PLOT_PX.0 / 2.0,
+            mm_per_px * PANEL_PLOT_PX.1 / 2.0,
+        );
+        for (area, panel) in area.split_evenly((2, 1)).iter().zip(view.panels()) {
+            let project = |x: &Vector3<f64>| (panel.across.dot(x), panel.vertical.dot(x));
+            let centre = (
+                (panel.xs.start + panel.xs.end) / 2.0,
+                (panel.ys.start + panel.ys.end) / 2.0,
+            );
+            let mut chart = ChartBuilder::on(area)
                 .margin(15)
                 .x_label_area_size(55)
                 .y_label_area_size(95)
@@ -172,7 +273,7 @@ impl Figure for VolumeFigure<'_> {
             chart
                 .configure_mesh()
                 .x_desc("across [mm]")
-                .y_desc(name)
+                .y_desc(panel.name)
                 .label_style(("sans-serif", TICK_PX))
                 .axis_desc_style(("sans-serif", LABEL_PX))
                 .draw()
@@ -191,13 +292,7 @@ impl Figure for VolumeFigure<'_> {
                 let c = project(&p.x_mm);
                 chart
                     .draw_series([PathElement::new(
-                        ellipse(
-                            &p.covariance_mm2,
-                            &across,
-                            &vertical,
-                            c,
-                            ELLIPSOID_EXAGGERATION,
-                        ),
+                        ellipse(&p.covariance_mm2, &panel.across, &panel.vertical, c, times),
                         palette::VERMILLION.stroke_width(2),
                     )])
                     .drawn()?;
@@ -218,11 +313,8 @@ impl Figure for VolumeFigure<'_> {
                     )])
                     .drawn()?;
             }
-            let (x_px, _) = chart.plotting_area().get_pixel_range();
-            scale_px = (SCALE_BAR_MM * ELLIPSOID_EXAGGERATION / (2.0 * hw)
-                * f64::from(x_px.end - x_px.start))
-            .round() as i32;
         }
+        let scale_px = (scale_mm * times / mm_per_px).round() as i32;
         legend_row(
             &strip,
             &[
@@ -232,7 +324,7 @@ impl Figure for VolumeFigure<'_> {
                 (Mark::Line(palette::VERMILLION), "1σ ellipsoid".to_owned()),
                 (
                     Mark::Arrow(palette::VERMILLION, scale_px),
-                    format!("{SCALE_BAR_MM} mm of error"),
+                    format!("scale: {scale_mm} mm of error"),
                 ),
             ],
         )
@@ -290,9 +382,14 @@ impl Figure for BarFigure<'_> {
             .drawn()?;
         chart
             .configure_mesh()
-            .x_desc("bar placement")
+            .x_desc("bar placement (its end points)")
             .y_desc("deviation [mm]")
-            .x_label_formatter(&index_label)
+            .x_label_formatter(&|k: &i32| {
+                usize::try_from(*k - 1)
+                    .ok()
+                    .and_then(|k| bars.get(k))
+                    .map_or_else(String::new, |b| b.label.clone())
+            })
             .x_labels(n as usize + 2)
             .label_style(("sans-serif", TICK_PX))
             .axis_desc_style(("sans-serif", LABEL_PX))
@@ -344,7 +441,7 @@ impl Figure for BarFigure<'_> {
             )])
             .drawn()?;
         let mut legend = vec![
-            (Mark::Square(palette::BLUE), "this run".to_owned()),
+            (Mark::Block(palette::BLUE), "this run".to_owned()),
             (Mark::Line(palette::BLACK), "± 1σ".to_owned()),
         ];
         if has_paper {
@@ -360,6 +457,16 @@ impl Figure for BarFigure<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exaggeration_is_a_1_2_5_step_that_keeps_ellipsoids_small() {
+        // 0.05 mm at 10 mm/px: at most 300 mm (30 px) drawn, so ×5000 (250 mm, 25 px).
+        assert!((exaggeration(0.05, 10.0) - 5000.0).abs() < 1e-9);
+        // 0.25 mm at 4 mm/px: at most 120 mm, so ×200 (50 mm).
+        assert!((exaggeration(0.25, 4.0) - 200.0).abs() < 1e-9);
+        assert!((scale_arrow_mm(0.23) - 0.2).abs() < 1e-12);
+        assert!((scale_arrow_mm(0.04) - 0.05).abs() < 1e-12);
+    }
 
     /// A covariance with σ 2 along `a` and 1 along `b` projects to an ellipse reaching 2·scale
     /// along the view's first axis and 1·scale along its second.

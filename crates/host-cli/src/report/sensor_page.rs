@@ -92,36 +92,44 @@ pub struct SensorReport<'a> {
     pub truth: &'a [TruthLine],
 }
 
-/// The labels `verify_variants` gives, with each figure's file stem and the figure of [G] it
-/// reproduces, if any.
-const VARIANT_FIGURES: [(&str, &str, Option<(&str, [f64; 3])>); 3] = [
+/// A verification variant's figure: its file stem, a short label for table headings, and the
+/// figure of [G] it reproduces with the paper's mean |dev|, if any.
+type VariantFigure = (&'static str, &'static str, Option<(&'static str, [f64; 3])>);
+
+/// The labels `verify_variants` gives, each with its [`VariantFigure`].
+const VARIANT_FIGURES: [(&str, VariantFigure); 3] = [
     (
         "calibrated",
-        "fig7_calibrated",
-        Some(("Fig. 7", PAPER_FIG7_MEAN_ABS_DEG)),
+        (
+            "fig7_calibrated",
+            "calibrated",
+            Some(("Fig. 7", PAPER_FIG7_MEAN_ABS_DEG)),
+        ),
     ),
     (
         "ideal, link fitted to poses",
-        "fig8_ideal_fitted_link",
-        Some(("Fig. 8", PAPER_FIG8_MEAN_ABS_DEG)),
+        (
+            "fig8_ideal_fitted_link",
+            "ideal, fitted link",
+            Some(("Fig. 8", PAPER_FIG8_MEAN_ABS_DEG)),
+        ),
     ),
     (
         "ideal, nominal link",
-        "verification_ideal_nominal_link",
-        None,
+        (
+            "verification_ideal_nominal_link",
+            "ideal, nominal link",
+            None,
+        ),
     ),
 ];
 
-/// The figure stem and the paper's figure of a verification variant.
-fn variant_figure(
-    variant: &VerificationVariant,
-) -> (&'static str, Option<(&'static str, [f64; 3])>) {
+/// The figure of a verification variant.
+fn variant_figure(variant: &VerificationVariant) -> VariantFigure {
     VARIANT_FIGURES
         .iter()
-        .find(|(label, _, _)| *label == variant.label)
-        .map_or(("verification_other", None), |(_, stem, paper)| {
-            (*stem, *paper)
-        })
+        .find(|(label, _)| *label == variant.label)
+        .map_or(("verification_other", "other", None), |(_, f)| *f)
 }
 
 impl SensorReport<'_> {
@@ -135,7 +143,7 @@ impl SensorReport<'_> {
             figures.push(render(&InclinometerFigure(inclinometer))?);
         }
         for variant in self.verification.iter().flat_map(|v| &v.variants) {
-            let (name, paper) = variant_figure(variant);
+            let (name, _, paper) = variant_figure(variant);
             figures.push(render(&DeviationFigure {
                 name,
                 variant,
@@ -470,7 +478,7 @@ impl SensorReport<'_> {
                     num(s.max_abs_deg, 5),
                 ]);
             }
-            cells.push(match variant_figure(v).1 {
+            cells.push(match variant_figure(v).2 {
                 Some((figure, p)) => text(format!("{figure}: {}, {}, {}", p[0], p[1], p[2])),
                 None => text("—"),
             });
@@ -491,7 +499,7 @@ impl SensorReport<'_> {
         ];
         for v in &verification.variants {
             for axis in ["yaw", "pitch", "roll"] {
-                header.push(format!("{}: {axis} dev [deg]", v.label));
+                header.push(format!("{} {axis} [deg]", variant_figure(v).1));
             }
         }
         let header: Vec<&str> = header.iter().map(String::as_str).collect();
