@@ -1,5 +1,6 @@
 //! The `tscal` binary's sensor commands on the checked-in fixtures (`fixtures/sensor/`): exit
-//! codes, one-line errors, the calibration file and its flash blob, `--json` output.
+//! codes, one-line errors, the calibration file and its flash blob, `--json` output; and the
+//! HTML reports (sensor, demo, N-theodolite), whose outline is compared with a golden file.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -216,9 +217,48 @@ fn every_command_has_help_with_units_and_defaults() {
     }
 }
 
+/// Compares the outline of the HTML page `html` (sections, tables with their row counts,
+/// figures) with `tests/golden/NAME.outline`; `TSCAL_UPDATE_GOLDEN=1` rewrites the golden file
+/// after an intended change. Also checks the page is self-contained: every image inlined, no
+/// address outside it.
+fn assert_outline(name: &str, html: &Path) {
+    let page = std::fs::read_to_string(html).expect("the HTML report is written");
+    assert!(
+        !page.contains("http://") && !page.contains("https://") && !page.contains("<script"),
+        "{name}: the page must open offline, without scripts"
+    );
+    assert_eq!(
+        page.matches("<img src=\"data:image/png;base64,").count(),
+        page.matches("<img").count(),
+        "{name}: every figure inlined"
+    );
+    let outline = tscal::report::html::outline(&page);
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(format!("{name}.outline"));
+    if std::env::var_os("TSCAL_UPDATE_GOLDEN").is_some() {
+        std::fs::write(&golden, &outline).expect("golden file is writable");
+    }
+    let expected = std::fs::read_to_string(&golden).expect("golden file exists");
+    assert_eq!(
+        outline,
+        expected,
+        "{name}: outline differs from {}",
+        golden.display()
+    );
+}
+
 #[test]
 fn demo_runs_and_compares_with_the_paper() {
-    let demo = tscal_json(&["demo", "--seed", "2", "--json"]);
+    let dir = scratch("demo-report");
+    let demo = tscal_json(&[
+        "demo",
+        "--seed",
+        "2",
+        "--report",
+        &dir.display().to_string(),
+        "--json",
+    ]);
     assert_eq!(demo["seed"], 2);
     let paper = demo["paper"].as_array().expect("paper lines");
     assert!(
@@ -227,25 +267,33 @@ fn demo_runs_and_compares_with_the_paper() {
             .any(|l| l["quantity"] == "spot residual RMS [px]" && l["paper"] == 0.23)
     );
     assert_eq!(demo["truth"].as_array().map(Vec::len), Some(16));
+    assert_outline("demo", &dir.join("report.html"));
+    assert!(dir.join("fig7_calibrated.png").is_file());
 }
 
 #[test]
-fn report_writes_the_figures() {
+fn report_writes_the_figures_and_the_page() {
     let dir = scratch("report");
     let plots = dir.join("plots");
-    tscal_ok(&[
+    let html = dir.join("report.html");
+    let dataset = fixture("paper-seed42");
+    let report = tscal_json(&[
         "report",
         "sensor",
-        &fixture("paper-seed42"),
+        &dataset,
         "--plots",
         &plots.display().to_string(),
+        "--html",
+        &html.display().to_string(),
+        "--json",
     ]);
     for name in [
         "spot_residuals",
         "residuals_per_position",
+        "inclinometer_residuals",
         "fig7_calibrated",
-        "fig8_ideal_nominal_link",
         "fig8_ideal_fitted_link",
+        "verification_ideal_nominal_link",
     ] {
         let svg = std::fs::read_to_string(plots.join(format!("{name}.svg"))).expect("SVG written");
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{name}");
@@ -255,6 +303,55 @@ fn report_writes_the_figures() {
             "{name}.png signature"
         );
     }
+    assert_eq!(report["dataset"]["path"], dataset.as_str());
+    assert_eq!(
+        report["dataset"]["sha256"].as_str().map(str::len),
+        Some(64),
+        "SHA-256 in hex"
+    );
+    assert!(
+        report["provenance"]["tool"]
+            .as_str()
+            .is_some_and(|t| t == format!("tscal {}", env!("CARGO_PKG_VERSION"))),
+        "{}",
+        report["provenance"]
+    );
+    assert_outline("report-sensor", &html);
+}
+
+#[test]
+fn report_ntheo_on_table_iv() {
+    let dir = scratch("report-ntheo");
+    let html = dir.join("report.html");
+    let ntheo = |name: &str| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/ntheo")
+            .join(name)
+            .display()
+            .to_string()
+    };
+    let out = tscal_json(&[
+        "report",
+        "ntheo",
+        &ntheo("table4-angles.json"),
+        "--system",
+        &ntheo("system.json"),
+        "--plots",
+        &dir.display().to_string(),
+        "--html",
+        &html.display().to_string(),
+        "--json",
+    ]);
+    let bars = out["bars"].as_array().expect("bars");
+    assert_eq!(bars.len(), 7, "Table IV's seven placements");
+    assert!(
+        bars.iter().all(|b| b["paper_mm"].is_number()),
+        "each beside the paper's"
+    );
+    for name in ["ntheo_volume", "ntheo_bar_deviations"] {
+        assert!(dir.join(format!("{name}.png")).is_file(), "{name}");
+    }
+    assert_outline("report-ntheo", &html);
 }
 
 /// `report sensor --calibration` reports on a stored calibration without refitting: on its own

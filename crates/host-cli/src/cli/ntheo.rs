@@ -623,12 +623,6 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
         points,
         lengths,
     } = measure_files(angles, system_path)?;
-    let names: Vec<&str> = system
-        .system
-        .stations
-        .iter()
-        .map(|s| s.name.as_str())
-        .collect();
     // (bar, measured length mm, its 1σ mm)
     let lengths: Vec<(&files::BarData, f64, f64)> = aims
         .bars
@@ -666,7 +660,14 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
             .collect();
         return print_json(&json!({ "points": pts, "lengths": ls }));
     }
-    println!("points ({}'s frame, mm):", names[0]);
+    println!(
+        "points ({}'s frame, mm):",
+        system
+            .system
+            .stations
+            .first()
+            .map_or("", |s| s.name.as_str())
+    );
     for (p, (name, _)) in points.iter().zip(&aims.targets) {
         let x = p.intersection.point_mm;
         let e = p.ellipsoid.semi_axes_mm;

@@ -451,6 +451,28 @@ where
     Ok(rest.split_vertically(36))
 }
 
+/// Tick labels for a value axis spanning `span`: as many decimals as ticks about an eighth of
+/// the span apart need, and "0" rather than "-0.000".
+pub fn value_labels(span: f64) -> impl Fn(&f64) -> String {
+    let decimals = if span > 0.0 && span.is_finite() {
+        ((-(span / 8.0).log10()).ceil().max(0.0) as usize).min(9)
+    } else {
+        1
+    };
+    move |v: &f64| {
+        let text = format!("{v:.decimals$}");
+        if text
+            .trim_start_matches('-')
+            .chars()
+            .all(|c| c == '0' || c == '.')
+        {
+            "0".to_owned()
+        } else {
+            text
+        }
+    }
+}
+
 /// A tick label for an index axis: the integer, or nothing between integers.
 pub fn index_label(x: &i32) -> String {
     x.to_string()
@@ -475,6 +497,15 @@ pub fn padded_range(values: impl IntoIterator<Item = f64>, margin: f64) -> std::
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn value_labels_have_the_decimals_their_span_needs() {
+        let deg = value_labels(0.016);
+        assert_eq!(deg(&0.004), "0.004");
+        assert_eq!(deg(&-1e-18), "0");
+        let px = value_labels(1280.0);
+        assert_eq!(px(&200.0), "200");
+    }
 
     #[test]
     fn a_padded_range_holds_its_values_and_is_never_empty() {

@@ -241,6 +241,14 @@ impl Page {
         }
     }
 
+    /// The figures' section: every figure, in order.
+    pub fn figures(&mut self, figures: &[Rendered]) {
+        self.section("figures", "Figures");
+        for figure in figures {
+            self.figure(figure);
+        }
+    }
+
     /// A figure, its PNG inlined as a `data:` URI, with its caption.
     pub fn figure(&mut self, figure: &Rendered) {
         let png = base64::engine::general_purpose::STANDARD.encode(&figure.png);
@@ -266,6 +274,54 @@ impl Page {
     }
 }
 
+/// The outline of a page this module wrote, one line each: every section (id and heading),
+/// every table in it (id, columns, row count), every figure (id) and the figures' total. What
+/// a reader finds where, and not the numbers: the golden tests compare it.
+pub fn outline(html: &str) -> String {
+    let mut out = String::new();
+    let mut rest = html;
+    while let Some(start) = rest.find('<') {
+        rest = &rest[start..];
+        let tag_end = rest.find('>').map_or(rest.len(), |e| e + 1);
+        let tag = &rest[..tag_end];
+        let id = attribute(tag, "id");
+        if tag.starts_with("<section") {
+            let heading = between(rest, "<h2>", "</h2>").unwrap_or_default();
+            let _ = writeln!(out, "section {}: {heading}", id.unwrap_or_default());
+        } else if tag.starts_with("<table") {
+            let table = &rest[..rest.find("</table>").unwrap_or(rest.len())];
+            let columns = table.matches("<th>").count();
+            let rows = table.matches("<tr").count().saturating_sub(1);
+            let _ = writeln!(
+                out,
+                "  table {}: {columns} columns, {rows} rows",
+                id.unwrap_or_default()
+            );
+        } else if tag.starts_with("<figure") {
+            let _ = writeln!(out, "  figure {}", id.unwrap_or_default());
+        } else if tag.starts_with("<dl") {
+            let items = rest[..rest.find("</dl>").unwrap_or(rest.len())]
+                .matches("<dt>")
+                .count();
+            let _ = writeln!(out, "  list {}: {items} items", id.unwrap_or_default());
+        }
+        rest = &rest[tag_end..];
+    }
+    out
+}
+
+/// The value of `name="…"` in a tag.
+fn attribute<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
+    between(tag, &format!(" {name}=\""), "\"")
+}
+
+/// The text between the first `open` and the next `close`.
+fn between<'a>(text: &'a str, open: &str, close: &str) -> Option<&'a str> {
+    let start = text.find(open)? + open.len();
+    let len = text[start..].find(close)?;
+    Some(&text[start..start + len])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,5 +338,9 @@ mod tests {
         assert!(!html.contains("<script>"), "{html}");
         assert!(html.contains("<h2>x &gt; y</h2>"));
         assert!(html.contains("<title>&lt;t&gt;</title>"));
+        assert_eq!(
+            outline(&html),
+            "section s: x &gt; y\n  table t: 1 columns, 1 rows\n"
+        );
     }
 }

@@ -88,6 +88,19 @@ impl Provenance {
         }
     }
 
+    /// The page's last section: the tool, the date and the command line.
+    pub fn section(&self, page: &mut html::Page) {
+        page.section("provenance", "Tool");
+        page.definitions(
+            "tool",
+            &[
+                ("tool".to_owned(), self.tool.clone()),
+                ("date (UTC)".to_owned(), self.date_utc.clone()),
+                ("command".to_owned(), self.command.clone()),
+            ],
+        );
+    }
+
     /// The line a page shows under its title.
     pub fn line(&self) -> String {
         format!("{}, {} UTC: {}", self.tool, self.date_utc, self.command)

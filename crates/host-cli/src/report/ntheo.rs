@@ -13,6 +13,7 @@ use plotters::prelude::*;
 
 use super::figure::{
     Drawn as _, Figure, LABEL_PX, Mark, TICK_PX, frame, legend_row, padded_range, palette,
+    value_labels,
 };
 
 /// How many times the error ellipsoids are drawn larger than they are: the 1-2-5 step that draws
@@ -270,10 +271,13 @@ impl Figure for VolumeFigure<'_> {
                     (centre.1 - hh)..(centre.1 + hh),
                 )
                 .drawn()?;
+            let millimetres = value_labels(2.0 * hw);
             chart
                 .configure_mesh()
                 .x_desc("across [mm]")
                 .y_desc(panel.name)
+                .x_label_formatter(&millimetres)
+                .y_label_formatter(&millimetres)
                 .label_style(("sans-serif", TICK_PX))
                 .axis_desc_style(("sans-serif", LABEL_PX))
                 .draw()
@@ -384,6 +388,7 @@ impl Figure for BarFigure<'_> {
             .configure_mesh()
             .x_desc("bar placement (its end points)")
             .y_desc("deviation [mm]")
+            .y_label_formatter(&value_labels(2.0 * half))
             .x_label_formatter(&|k: &i32| {
                 usize::try_from(*k - 1)
                     .ok()

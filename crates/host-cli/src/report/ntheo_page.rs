@@ -114,22 +114,11 @@ impl NtheoReport<'_> {
             format!("{:.5}°", self.system.system.angle_sigma_rad.to_degrees()),
         ));
         page.definitions("instruments", &items);
-        page.section("figures", "Figures");
-        for figure in figures {
-            page.figure(figure);
-        }
+        page.figures(figures);
         self.poses(&mut page);
         self.points_section(&mut page);
         self.bars_section(&mut page);
-        page.section("provenance", "Tool");
-        page.definitions(
-            "tool",
-            &[
-                ("tool".to_owned(), self.provenance.tool.clone()),
-                ("date (UTC)".to_owned(), self.provenance.date_utc.clone()),
-                ("command".to_owned(), self.provenance.command.clone()),
-            ],
-        );
+        self.provenance.section(&mut page);
         page.finish()
     }
 
@@ -172,7 +161,7 @@ impl NtheoReport<'_> {
     }
 
     fn poses(&self, page: &mut Page) {
-        page.section("poses", "Stations' poses");
+        page.section("poses", "Station poses");
         let mut table = Table::new(
             "pose-table",
             "first_from_station of every station: translation with σ (mm) and rotation σ (rad)",

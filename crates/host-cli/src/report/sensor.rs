@@ -20,7 +20,7 @@ use tscal_calibration::run::PositionId;
 
 use super::figure::{
     Drawn as _, Figure, LABEL_PX, Mark, TICK_PX, arrow, frame, index_label, legend_row,
-    padded_range, palette,
+    padded_range, palette, value_labels,
 };
 
 /// How many times the spot residual vectors are drawn longer than they are: fixed, so that two
@@ -127,10 +127,13 @@ impl Figure for SpotResidualFigure<'_> {
             .y_label_area_size(80)
             .build_cartesian_2d(0.0..report.image_px.0, report.image_px.1..0.0)
             .drawn()?;
+        let pixels = value_labels(report.image_px.0);
         chart
             .configure_mesh()
             .x_desc("u [px]")
             .y_desc("v [px]")
+            .x_label_formatter(&pixels)
+            .y_label_formatter(&pixels)
             .label_style(("sans-serif", TICK_PX))
             .axis_desc_style(("sans-serif", LABEL_PX))
             .draw()
@@ -228,6 +231,7 @@ impl Figure for PerPositionFigure<'_> {
             .x_desc("imaging position (index in the sweep)")
             .y_desc("|residual| [px]")
             .x_label_formatter(&index_label)
+            .y_label_formatter(&value_labels(top))
             .label_style(("sans-serif", TICK_PX))
             .axis_desc_style(("sans-serif", LABEL_PX))
             .draw()
@@ -373,6 +377,7 @@ impl Figure for InclinometerFigure<'_> {
             .x_desc("inclinometer position (index in the sweep)")
             .y_desc("residual [deg]")
             .x_label_formatter(&index_label)
+            .y_label_formatter(&value_labels(2.0 * top))
             .label_style(("sans-serif", TICK_PX))
             .axis_desc_style(("sans-serif", LABEL_PX))
             .draw()
@@ -498,9 +503,11 @@ impl Figure for DeviationFigure<'_> {
                 .y_label_area_size(95)
                 .build_cartesian_2d(0..n + 1, -half..half)
                 .drawn()?;
+            let labels = value_labels(2.0 * half);
             let mut mesh = chart.configure_mesh();
             mesh.y_desc(format!("{name} [deg]"))
                 .x_label_formatter(&index_label)
+                .y_label_formatter(&labels)
                 .label_style(("sans-serif", TICK_PX))
                 .axis_desc_style(("sans-serif", LABEL_PX));
             if axis == 2 {

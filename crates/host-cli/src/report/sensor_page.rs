@@ -158,24 +158,13 @@ impl SensorReport<'_> {
         let mut page = Page::new("Sensor calibration report", &self.provenance.line());
         self.verdict(&mut page);
         self.dataset_section(&mut page);
-        page.section("figures", "Figures");
-        for figure in figures {
-            page.figure(figure);
-        }
+        page.figures(figures);
         self.parameters(&mut page);
         self.spot_section(&mut page);
         self.inclinometer_section(&mut page);
         self.verification_section(&mut page);
         self.paper_section(&mut page);
-        page.section("provenance", "Tool");
-        page.definitions(
-            "tool",
-            &[
-                ("tool".to_owned(), self.provenance.tool.clone()),
-                ("date (UTC)".to_owned(), self.provenance.date_utc.clone()),
-                ("command".to_owned(), self.provenance.command.clone()),
-            ],
-        );
+        self.provenance.section(&mut page);
         page.finish()
     }
 
