@@ -181,12 +181,13 @@ fn print_written(written: &[String]) {
 /// Measures the angles file with the calibrated system (as `tscal ntheo measure` does) and
 /// writes, with `--plots DIR`, the figures as SVG and PNG: the measuring volume from above and
 /// from the side ([W] Fig. 9's view) with the stations, the points, their bars and each point's
-/// 1σ error ellipsoid drawn ×2000 with a scale bar; and each bar's measured − nominal length per
-/// placement with its 1σ, beside the paper's where the angles file carries them
-/// (`reference_mm`, as the Table IV fixture does). `--html REPORT.html` writes one
-/// self-contained page with the verdict, the figures, the stations' poses with σ, every point
-/// (miss distance, σ, ellipsoid), every bar, the input files' paths and SHA-256, and the tool's
-/// version and the date.
+/// 1σ error ellipsoid, drawn ×N (a 1-2-5 step chosen for the dataset so that a typical
+/// ellipsoid is about 30 px long, printed in the title) with a scale arrow; and each bar's
+/// measured − nominal length per placement with its 1σ, beside the paper's where the angles
+/// file carries them (`reference_mm`, as the Table IV fixture does). `--html REPORT.html` writes
+/// one self-contained page with the verdict, the figures, the stations' poses with σ, every
+/// point (miss distance, σ, ellipsoid), every bar, the input files' paths and SHA-256, and the
+/// tool's version and the date.
 #[derive(Debug, Clone, clap::Args)]
 #[command(group(clap::ArgGroup::new("outputs").required(true).multiple(true).args(["plots", "html"])))]
 pub struct ReportNtheoArgs {
