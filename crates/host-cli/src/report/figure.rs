@@ -2,9 +2,9 @@
 //! colour-blind-safe palette, legends in a strip outside the data, and index axes with integer
 //! ticks.
 //!
-//! The PNG is drawn through [`GlyphBackend`], which places each glyph at its own left side
-//! bearing: plotters 0.3.7's `ab_glyph` text drops it, so narrow digits ("1") leave gaps
-//! ("0.001 8°").
+//! The PNG is drawn through a wrapper of the bitmap backend that places each glyph at its own
+//! left side bearing: plotters 0.3.7's `ab_glyph` text drops it, so narrow digits ("1") leave
+//! gaps ("0.001 8°").
 
 use ab_glyph::{Font as _, FontRef, PxScale, ScaleFont as _, point};
 use anyhow::Context;

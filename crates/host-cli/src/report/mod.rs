@@ -84,7 +84,17 @@ impl Provenance {
         Self {
             tool: format!("tscal {}", env!("CARGO_PKG_VERSION")),
             date_utc: utc_date(seconds),
-            command: std::env::args().collect::<Vec<_>>().join(" "),
+            // The program by its name, not the path it was started from.
+            command: std::env::args()
+                .enumerate()
+                .map(|(k, arg)| match k {
+                    0 => Path::new(&arg)
+                        .file_name()
+                        .map_or(arg.clone(), |n| n.to_string_lossy().into_owned()),
+                    _ => arg,
+                })
+                .collect::<Vec<_>>()
+                .join(" "),
         }
     }
 

@@ -21,7 +21,7 @@ use super::figure::{
 /// scale of `mm_per_px` (the points' σ range from hundredths of a mm in [W]'s simulation to
 /// tenths in its Table IV, too far apart for one fixed factor; a point far worse than the others
 /// then shows as a large ellipse). It is printed in the title, and the scale arrow shows
-/// [`scale_arrow_mm`] at it.
+/// a 1-2-5 step near the typical semi-axis at it.
 pub fn exaggeration(typical_semi_axis_mm: f64, mm_per_px: f64) -> f64 {
     let ideal = ELLIPSE_PX * mm_per_px / typical_semi_axis_mm.max(f64::MIN_POSITIVE);
     let decade = 10f64.powf(ideal.log10().floor());
