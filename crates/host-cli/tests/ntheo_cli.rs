@@ -1,9 +1,10 @@
-//! End to end through the CLI functions: `simulate ntheo` → `ntheo calibrate` → `ntheo measure`,
-//! noise-free, so the written system must reproduce the simulation's truth.
+//! End to end through the CLI functions: `simulate ntheo` → `ntheo calibrate` → `ntheo measure`
+//! → `report ntheo`, noise-free, so the written system must reproduce the simulation's truth.
 
 use std::fs;
 
 use tscal::cli::ntheo::{NtheoCommand, SimulateNtheoArgs, run, run_simulate};
+use tscal::cli::report::{ReportNtheoArgs, run_ntheo};
 use tscal_dataset::ntheo::TruthFile;
 use tscal_ntheo::files::parse_system;
 
@@ -60,6 +61,27 @@ fn simulate_calibrate_measure_round_trip() {
         for (j, v) in row.iter().enumerate() {
             assert!((m[(i, j)] - v).abs() < 1e-10);
         }
+    }
+    // The report of the validation, with the calibration's bars beside it.
+    let html = dir.join("report.html");
+    run_ntheo(&ReportNtheoArgs {
+        angles: dir.join("validation-aims.json"),
+        system: system_path,
+        calibration_aims: Some(dir.join("calibration-aims.json")),
+        plots: None,
+        html: Some(html.clone()),
+        json: true,
+    })
+    .unwrap();
+    let outline = tscal::report::html::outline(&fs::read_to_string(&html).unwrap());
+    for line in [
+        "  figure ntheo_volume",
+        "  figure ntheo_bar_deviations",
+        "  table bar-table: 7 columns, 9 rows",
+        "section calibration-bars: Calibration bars",
+        "  table calibration-bar-table: 7 columns, 4 rows",
+    ] {
+        assert!(outline.lines().any(|l| l == line), "{line:?} in\n{outline}");
     }
     fs::remove_dir_all(&dir).unwrap();
 }

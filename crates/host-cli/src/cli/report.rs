@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::report::ntheo_page::NtheoReport;
+use crate::report::ntheo_page::{Measurement, NtheoReport};
 use crate::report::sensor::{InclinometerResiduals, SpotResiduals};
 use crate::report::sensor_page::{Correlation, SensorReport, inclinometer_residuals};
 use crate::report::{FileIdentity, Provenance};
@@ -197,6 +197,10 @@ pub struct ReportNtheoArgs {
     /// The system file (`tscal-ntheo-system` JSON).
     #[arg(long, value_name = "SYSTEM.json")]
     pub system: PathBuf,
+    /// The aims the system was calibrated from (`tscal-ntheo-aims` JSON): its bars, measured
+    /// with the calibrated system, are reported too and drawn in the volume.
+    #[arg(long, value_name = "AIMS.json")]
+    pub calibration_aims: Option<PathBuf>,
     /// Directory for the figures, SVG and PNG (created if needed).
     #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
@@ -208,21 +212,39 @@ pub struct ReportNtheoArgs {
     pub json: bool,
 }
 
+/// The report's view of a measured angles file.
+fn measurement(m: &super::ntheo::Measured) -> Measurement<'_> {
+    Measurement {
+        aims: &m.aims,
+        points: &m.points,
+        lengths: &m.lengths,
+    }
+}
+
 /// Runs `tscal report ntheo`.
 pub fn run_ntheo(args: &ReportNtheoArgs) -> anyhow::Result<()> {
     let measured = super::ntheo::measure_files(&args.angles, &args.system)?;
+    let calibration = args
+        .calibration_aims
+        .as_deref()
+        .map(|aims| super::ntheo::measure_files(aims, &args.system))
+        .transpose()?;
     let provenance = Provenance::now();
     let files = [
-        FileIdentity::of(&args.angles)?,
-        FileIdentity::of(&args.system)?,
-    ];
+        Some(&args.angles),
+        Some(&args.system),
+        args.calibration_aims.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|p| FileIdentity::of(p))
+    .collect::<anyhow::Result<Vec<_>>>()?;
     let report = NtheoReport {
         provenance: &provenance,
         files: &files,
-        aims: &measured.aims,
         system: &measured.system,
-        points: &measured.points,
-        lengths: &measured.lengths,
+        measured: measurement(&measured),
+        calibration: calibration.as_ref().map(measurement),
     };
     let written = report.write(args.plots.as_deref(), args.html.as_deref())?;
     let written: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();

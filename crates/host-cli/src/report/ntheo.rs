@@ -80,6 +80,8 @@ pub struct VolumeView<'a> {
     pub points: &'a [VolumePoint],
     /// The bars between them (indices into `points`).
     pub bars: &'a [[usize; 2]],
+    /// The calibration's bars, their ends (mm), drawn for reference.
+    pub calibration_bars: &'a [[Vector3<f64>; 2]],
 }
 
 /// The figure of the measuring volume.
@@ -181,6 +183,7 @@ impl VolumeView<'_> {
                     .iter()
                     .map(|p| p.x_mm)
                     .chain(self.stations.iter().map(|s| s.1))
+                    .chain(self.calibration_bars.iter().flatten().copied())
                     .map(|x| (across.dot(&x), vertical.dot(&x)))
                     .collect();
                 ViewPanel {
@@ -282,6 +285,14 @@ impl Figure for VolumeFigure<'_> {
                 .axis_desc_style(("sans-serif", LABEL_PX))
                 .draw()
                 .drawn()?;
+            for [a, b] in view.calibration_bars {
+                chart
+                    .draw_series([PathElement::new(
+                        vec![project(a), project(b)],
+                        palette::GREY.stroke_width(3),
+                    )])
+                    .drawn()?;
+            }
             for [a, b] in view.bars {
                 if let (Some(a), Some(b)) = (view.points.get(*a), view.points.get(*b)) {
                     chart
@@ -319,19 +330,22 @@ impl Figure for VolumeFigure<'_> {
             }
         }
         let scale_px = (scale_mm * times / mm_per_px).round() as i32;
-        legend_row(
-            &strip,
-            &[
-                (Mark::Triangle(palette::BLACK), "station".to_owned()),
-                (Mark::Dot(palette::BLUE), "measured point".to_owned()),
-                (Mark::Line(palette::SKY), "bar".to_owned()),
-                (Mark::Line(palette::VERMILLION), "1σ ellipsoid".to_owned()),
-                (
-                    Mark::Arrow(palette::VERMILLION, scale_px),
-                    format!("scale: {scale_mm} mm of error"),
-                ),
-            ],
-        )
+        let mut legend = vec![
+            (Mark::Triangle(palette::BLACK), "station".to_owned()),
+            (Mark::Dot(palette::BLUE), "measured point".to_owned()),
+            (Mark::Line(palette::SKY), "bar".to_owned()),
+        ];
+        if !view.calibration_bars.is_empty() {
+            legend.push((Mark::Line(palette::GREY), "calibration bar".to_owned()));
+        }
+        legend.extend([
+            (Mark::Line(palette::VERMILLION), "1σ ellipsoid".to_owned()),
+            (
+                Mark::Arrow(palette::VERMILLION, scale_px),
+                format!("scale: {scale_mm} mm of error"),
+            ),
+        ]);
+        legend_row(&strip, &legend)
     }
 }
 

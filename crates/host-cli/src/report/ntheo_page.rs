@@ -13,24 +13,18 @@ use super::html::{Page, Table, num, sci, text};
 use super::ntheo::{BarDeviation, BarFigure, VolumeFigure, VolumePoint, VolumeView};
 use super::{FileIdentity, Provenance};
 
-/// Everything the N-theodolite page shows.
+/// One angles file measured with the system.
 #[derive(Debug, Clone, Copy)]
-pub struct NtheoReport<'a> {
-    /// Who wrote it, when.
-    pub provenance: &'a Provenance,
-    /// The angles file and the system file.
-    pub files: &'a [FileIdentity],
-    /// The angles measured.
+pub struct Measurement<'a> {
+    /// The angles.
     pub aims: &'a AimsData,
-    /// The calibrated system.
-    pub system: &'a SystemData,
     /// Every target of the angles file, triangulated.
     pub points: &'a [MeasuredPoint],
     /// Each bar of the angles file: measured length and its 1σ, mm.
     pub lengths: &'a [(f64, f64)],
 }
 
-impl NtheoReport<'_> {
+impl Measurement<'_> {
     /// The bars' deviations from their nominal lengths (bars without one are left out).
     pub fn bar_deviations(&self) -> Vec<BarDeviation> {
         self.aims
@@ -54,6 +48,71 @@ impl NtheoReport<'_> {
         format!("{}–{}", name(ends[0]), name(ends[1]))
     }
 
+    /// Each bar's two measured ends, mm.
+    fn bar_ends_mm(&self) -> Vec<[Vector3<f64>; 2]> {
+        self.aims
+            .bars
+            .iter()
+            .filter_map(|b| {
+                let end = |k: usize| self.points.get(k).map(|p| p.intersection.point_mm);
+                Some([end(b.ends[0])?, end(b.ends[1])?])
+            })
+            .collect()
+    }
+
+    /// A table of every bar: measured length with σ, nominal, the paper's.
+    fn bar_table(&self, id: &str, caption: &str) -> Table {
+        let mut table = Table::new(
+            id,
+            caption,
+            &[
+                "bar",
+                "length [mm]",
+                "σ [mm]",
+                "nominal [mm]",
+                "deviation [mm]",
+                "paper [mm]",
+                "paper deviation [mm]",
+            ],
+        );
+        let optional = |v: Option<f64>| v.map_or_else(|| text("—"), |v| num(v, 3));
+        for (bar, (length, sigma)) in self.aims.bars.iter().zip(self.lengths) {
+            table.row(vec![
+                text(self.bar_label(bar.ends)),
+                num(*length, 3),
+                num(*sigma, 3),
+                optional(bar.length_mm),
+                optional(bar.length_mm.map(|n| length - n)),
+                optional(bar.reference_mm),
+                optional(bar.reference_mm.zip(bar.length_mm).map(|(r, n)| r - n)),
+            ]);
+        }
+        table
+    }
+}
+
+/// Everything the N-theodolite page shows.
+#[derive(Debug, Clone, Copy)]
+pub struct NtheoReport<'a> {
+    /// Who wrote it, when.
+    pub provenance: &'a Provenance,
+    /// The input files (angles, system, calibration aims).
+    pub files: &'a [FileIdentity],
+    /// The calibrated system.
+    pub system: &'a SystemData,
+    /// The angles measured.
+    pub measured: Measurement<'a>,
+    /// The calibration's aims measured with the system, if given: its bars as the calibrated
+    /// system sees them.
+    pub calibration: Option<Measurement<'a>>,
+}
+
+impl NtheoReport<'_> {
+    /// The measured bars' deviations from their nominal lengths.
+    pub fn bar_deviations(&self) -> Vec<BarDeviation> {
+        self.measured.bar_deviations()
+    }
+
     /// Draws every figure.
     pub fn figures(&self) -> anyhow::Result<Vec<Rendered>> {
         let stations: Vec<(String, Vector3<f64>)> = self
@@ -75,21 +134,24 @@ impl NtheoReport<'_> {
             .first()
             .map_or_else(Vector3::z, |s| s.station.vertical.direction.into_inner());
         let points: Vec<VolumePoint> = self
+            .measured
             .points
             .iter()
-            .zip(&self.aims.targets)
+            .zip(&self.measured.aims.targets)
             .map(|(p, (name, _))| VolumePoint {
                 name: name.clone(),
                 x_mm: p.intersection.point_mm,
                 covariance_mm2: p.covariance_mm2,
             })
             .collect();
-        let bars: Vec<[usize; 2]> = self.aims.bars.iter().map(|b| b.ends).collect();
+        let bars: Vec<[usize; 2]> = self.measured.aims.bars.iter().map(|b| b.ends).collect();
+        let calibration_bars = self.calibration.map_or_else(Vec::new, |c| c.bar_ends_mm());
         let mut figures = vec![render(&VolumeFigure(VolumeView {
             stations: &stations,
             up,
             points: &points,
             bars: &bars,
+            calibration_bars: &calibration_bars,
         }))?];
         let deviations = self.bar_deviations();
         if !deviations.is_empty() {
@@ -108,7 +170,10 @@ impl NtheoReport<'_> {
             .iter()
             .map(|f| ("file".to_owned(), f.line()))
             .collect();
-        items.push(("stations".to_owned(), self.aims.stations.join(", ")));
+        items.push((
+            "stations".to_owned(),
+            self.measured.aims.stations.join(", "),
+        ));
         items.push((
             "stated angle σ".to_owned(),
             format!("{:.5}°", self.system.system.angle_sigma_rad.to_degrees()),
@@ -118,6 +183,13 @@ impl NtheoReport<'_> {
         self.poses(&mut page);
         self.points_section(&mut page);
         self.bars_section(&mut page);
+        if let Some(calibration) = self.calibration {
+            page.section("calibration-bars", "Calibration bars");
+            page.table(&calibration.bar_table(
+                "calibration-bar-table",
+                "The calibration's bars, measured with the calibrated system",
+            ));
+        }
         self.provenance.section(&mut page);
         page.finish()
     }
@@ -127,18 +199,20 @@ impl NtheoReport<'_> {
     fn verdict(&self, page: &mut Page) {
         page.section("verdict", "Verdict");
         let worst_miss = self
+            .measured
             .points
             .iter()
             .map(|p| p.intersection.miss_mm)
             .fold(0.0, f64::max);
         let largest_sigma = self
+            .measured
             .points
             .iter()
             .map(|p| p.ellipsoid.semi_axes_mm.iter().copied().fold(0.0, f64::max))
             .fold(0.0, f64::max);
         page.paragraph(&format!(
             "{} points measured; largest miss distance of the sight lines {worst_miss:.4} mm, largest 1σ semi-axis {largest_sigma:.4} mm.",
-            self.points.len()
+            self.measured.points.len()
         ));
         let deviations = self.bar_deviations();
         if !deviations.is_empty() {
@@ -196,7 +270,12 @@ impl NtheoReport<'_> {
 
     fn points_section(&self, page: &mut Page) {
         page.section("points", "Points");
-        let first = self.aims.stations.first().map_or("first", String::as_str);
+        let first = self
+            .measured
+            .aims
+            .stations
+            .first()
+            .map_or("first", String::as_str);
         let mut table = Table::new(
             "point-table",
             &format!("Every target in {first}'s frame, with its miss distance and 1σ ellipsoid"),
@@ -213,7 +292,7 @@ impl NtheoReport<'_> {
             ],
         )
         .scrolling();
-        for (p, (name, _)) in self.points.iter().zip(&self.aims.targets) {
+        for (p, (name, _)) in self.measured.points.iter().zip(&self.measured.aims.targets) {
             let x = p.intersection.point_mm;
             let sd = |i: usize| p.covariance_mm2[(i, i)].max(0.0).sqrt();
             let e = p.ellipsoid.semi_axes_mm;
@@ -234,36 +313,14 @@ impl NtheoReport<'_> {
 
     fn bars_section(&self, page: &mut Page) {
         page.section("bars", "Bars");
-        if self.aims.bars.is_empty() {
+        if self.measured.aims.bars.is_empty() {
             page.paragraph("The angles file names no bars.");
             return;
         }
-        let mut table = Table::new(
+        page.table(&self.measured.bar_table(
             "bar-table",
             "Every bar: measured length with σ, its nominal length and the paper's measured one",
-            &[
-                "bar",
-                "length [mm]",
-                "σ [mm]",
-                "nominal [mm]",
-                "deviation [mm]",
-                "paper [mm]",
-                "paper deviation [mm]",
-            ],
-        );
-        let optional = |v: Option<f64>| v.map_or_else(|| text("—"), |v| num(v, 3));
-        for (bar, (length, sigma)) in self.aims.bars.iter().zip(self.lengths) {
-            table.row(vec![
-                text(self.bar_label(bar.ends)),
-                num(*length, 3),
-                num(*sigma, 3),
-                optional(bar.length_mm),
-                optional(bar.length_mm.map(|n| length - n)),
-                optional(bar.reference_mm),
-                optional(bar.reference_mm.zip(bar.length_mm).map(|(r, n)| r - n)),
-            ]);
-        }
-        page.table(&table);
+        ));
     }
 
     /// Draws the figures once and writes them into `plots` and the page to `html`, each if
