@@ -9,6 +9,7 @@ use tscal_core::camera::Intrinsics;
 use tscal_sim::SimConfig;
 
 use crate::report::Provenance;
+use crate::report::Report as _;
 use crate::report::sensor::{
     InclinometerResiduals, PAPER_FIG7_MEAN_ABS_DEG, PAPER_FIG8_MEAN_ABS_DEG, SpotResiduals,
 };

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
+use crate::report::Report as _;
 use crate::report::ntheo_page::{Measurement, NtheoReport};
 use crate::report::sensor::{InclinometerResiduals, SpotResiduals};
 use crate::report::sensor_page::{Correlation, SensorReport, inclinometer_residuals};

@@ -39,23 +39,28 @@ pub fn write_figures(dir: &Path, figures: &[Rendered]) -> anyhow::Result<Vec<Pat
     Ok(written)
 }
 
-/// Writes `figures` into the directory `plots` and the page `page(figures)` to `html`, each if
-/// given; returns the paths written.
-pub fn write_report(
-    figures: &[Rendered],
-    plots: Option<&Path>,
-    html: Option<&Path>,
-    page: impl FnOnce(&[Rendered]) -> String,
-) -> anyhow::Result<Vec<PathBuf>> {
-    let mut written = match plots {
-        Some(dir) => write_figures(dir, figures)?,
-        None => Vec::new(),
-    };
-    if let Some(path) = html {
-        write_output(path, page(figures).as_bytes())?;
-        written.push(path.to_owned());
+/// A report: its figures and its page.
+pub trait Report {
+    /// Draws every figure.
+    fn figures(&self) -> anyhow::Result<Vec<Rendered>>;
+
+    /// The page, with `figures` (from [`Report::figures`]).
+    fn html(&self, figures: &[Rendered]) -> String;
+
+    /// Draws the figures once and writes them into the directory `plots` (as SVG and PNG) and
+    /// the page to `html`, each if given; returns the paths written.
+    fn write(&self, plots: Option<&Path>, html: Option<&Path>) -> anyhow::Result<Vec<PathBuf>> {
+        let figures = self.figures()?;
+        let mut written = match plots {
+            Some(dir) => write_figures(dir, &figures)?,
+            None => Vec::new(),
+        };
+        if let Some(path) = html {
+            write_output(path, self.html(&figures).as_bytes())?;
+            written.push(path.to_owned());
+        }
+        Ok(written)
     }
-    Ok(written)
 }
 
 /// Which tool wrote a report, when, and from what command line.

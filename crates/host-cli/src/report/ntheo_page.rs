@@ -107,14 +107,8 @@ pub struct NtheoReport<'a> {
     pub calibration: Option<Measurement<'a>>,
 }
 
-impl NtheoReport<'_> {
-    /// The measured bars' deviations from their nominal lengths.
-    pub fn bar_deviations(&self) -> Vec<BarDeviation> {
-        self.measured.bar_deviations()
-    }
-
-    /// Draws every figure.
-    pub fn figures(&self) -> anyhow::Result<Vec<Rendered>> {
+impl super::Report for NtheoReport<'_> {
+    fn figures(&self) -> anyhow::Result<Vec<Rendered>> {
         let stations: Vec<(String, Vector3<f64>)> = self
             .system
             .system
@@ -160,8 +154,7 @@ impl NtheoReport<'_> {
         Ok(figures)
     }
 
-    /// The page, with `figures` (from [`Self::figures`]).
-    pub fn html(&self, figures: &[Rendered]) -> String {
+    fn html(&self, figures: &[Rendered]) -> String {
         let mut page = Page::new("N-theodolite measurement report", &self.provenance.line());
         self.verdict(&mut page);
         page.section("inputs", "Input files and stations");
@@ -192,6 +185,13 @@ impl NtheoReport<'_> {
         }
         self.provenance.section(&mut page);
         page.finish()
+    }
+}
+
+impl NtheoReport<'_> {
+    /// The measured bars' deviations from their nominal lengths.
+    pub fn bar_deviations(&self) -> Vec<BarDeviation> {
+        self.measured.bar_deviations()
     }
 
     /// The verdict, from the measurement's records: the misses against the points' σ and the
@@ -321,15 +321,5 @@ impl NtheoReport<'_> {
             "bar-table",
             "Every bar: measured length with σ, its nominal length and the paper's measured one",
         ));
-    }
-
-    /// Draws the figures once and writes them into `plots` and the page to `html`, each if
-    /// given; returns the paths written.
-    pub fn write(
-        &self,
-        plots: Option<&std::path::Path>,
-        html: Option<&std::path::Path>,
-    ) -> anyhow::Result<Vec<std::path::PathBuf>> {
-        super::write_report(&self.figures()?, plots, html, |f| self.html(f))
     }
 }

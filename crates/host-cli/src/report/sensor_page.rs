@@ -132,9 +132,8 @@ fn variant_figure(variant: &VerificationVariant) -> VariantFigure {
         .map_or(("verification_other", "other", None), |(_, f)| *f)
 }
 
-impl SensorReport<'_> {
-    /// Draws every figure.
-    pub fn figures(&self) -> anyhow::Result<Vec<Rendered>> {
+impl super::Report for SensorReport<'_> {
+    fn figures(&self) -> anyhow::Result<Vec<Rendered>> {
         let mut figures = vec![
             render(&SpotResidualFigure(self.spot))?,
             render(&PerPositionFigure(self.spot))?,
@@ -153,8 +152,7 @@ impl SensorReport<'_> {
         Ok(figures)
     }
 
-    /// The page, with `figures` (from [`Self::figures`]).
-    pub fn html(&self, figures: &[Rendered]) -> String {
+    fn html(&self, figures: &[Rendered]) -> String {
         let mut page = Page::new("Sensor calibration report", &self.provenance.line());
         self.verdict(&mut page);
         self.dataset_section(&mut page);
@@ -167,7 +165,9 @@ impl SensorReport<'_> {
         self.provenance.section(&mut page);
         page.finish()
     }
+}
 
+impl SensorReport<'_> {
     /// The verdict, from the report records only (the fit's quality, the verification's
     /// figures).
     fn verdict(&self, page: &mut Page) {
@@ -553,17 +553,5 @@ impl SensorReport<'_> {
             }
             page.table(&table);
         }
-    }
-}
-
-impl SensorReport<'_> {
-    /// Draws the figures once and writes them into `plots` (as SVG and PNG) and the page to
-    /// `html`, each if given; returns the paths written.
-    pub fn write(
-        &self,
-        plots: Option<&std::path::Path>,
-        html: Option<&std::path::Path>,
-    ) -> anyhow::Result<Vec<std::path::PathBuf>> {
-        super::write_report(&self.figures()?, plots, html, |f| self.html(f))
     }
 }
