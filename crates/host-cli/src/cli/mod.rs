@@ -93,6 +93,7 @@ pub enum CalibrationCommand {
 #[derive(Debug, Subcommand)]
 pub enum ReportCommand {
     Sensor(report::ReportSensorArgs),
+    Ntheo(report::ReportNtheoArgs),
 }
 
 /// Runs a parsed command line.
@@ -103,6 +104,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Verify(VerifyCommand::Sensor(args)) => verify_sensor::run(args),
         Command::Calibration(CalibrationCommand::Export(args)) => calibration_export::run(args),
         Command::Report(ReportCommand::Sensor(args)) => report::run(args),
+        Command::Report(ReportCommand::Ntheo(args)) => report::run_ntheo(args),
         Command::Demo(args) => demo::run(args),
         Command::Ntheo(cmd) => ntheo::run(cmd),
         Command::Simulate(SimulateCommand::Ntheo(args)) => ntheo::run_simulate(args),
@@ -118,6 +120,15 @@ pub(crate) fn load_run(
     path: &Path,
     accept_damaged: bool,
 ) -> anyhow::Result<(LoadedRun, Option<String>)> {
+    let (_, run, shortfall) = load_dataset_and_run(path, accept_damaged)?;
+    Ok((run, shortfall))
+}
+
+/// [`load_run`], with the dataset it was converted from.
+pub(crate) fn load_dataset_and_run(
+    path: &Path,
+    accept_damaged: bool,
+) -> anyhow::Result<(tscal_dataset::SensorDataset, LoadedRun, Option<String>)> {
     let loaded = tscal_acquire::load_run_file(path);
     let shortfall = match &loaded {
         Ok(loaded) => loaded.shortfall.clone(),
@@ -134,7 +145,7 @@ pub(crate) fn load_run(
     let dataset = loaded?.dataset;
     let run = run_from_dataset(&dataset, path)
         .with_context(|| format!("{}: cannot calibrate", path.display()))?;
-    Ok((run, shortfall))
+    Ok((dataset, run, shortfall))
 }
 
 /// The `--accept-damaged` note: printed at the top of a text report, on stderr beside a JSON
