@@ -1,13 +1,23 @@
 //! A recording as a sensor dataset (`tscal_dataset::SensorDataset`), and [`load_any`], which
 //! reads either a recording or a JSON dataset, so the calibration and the verification take
 //! both.
+//!
+//! A position recorded without a centroid but with a raw window (`/sensor/raw_window`, a
+//! sensor that sends its pixels rather than the spot) gets the firmware's centroid of that
+//! window, computed here (`tscal_calibration::frames`); [`dataset_of_recording_windows`] does
+//! that for every position that has a window.
 
 use std::path::{Path, PathBuf};
 
-use tscal_dataset::{FileError, SensorDataset};
+use std::collections::BTreeMap;
+
+use tscal_calibration::frames::{FrameCentroids, spot_of_frame};
+use tscal_dataset::frame::GreyFrame;
+use tscal_dataset::{FileError, SensorDataset, Spot};
 
 use super::plan::RunKind;
 use super::recording::{RecordingError, Recovered, read_recording};
+use super::topics::{RawImageMessage, Topic};
 
 /// The first bytes of every MCAP file.
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -30,6 +40,16 @@ pub enum LoadError {
         /// The file.
         path: PathBuf,
     },
+    /// A raw window message that is not a `mono8` `foxglove.RawImage` of the sensor.
+    #[error("{path}: raw window {index}: {why}")]
+    BadWindow {
+        /// The file.
+        path: PathBuf,
+        /// The window's index among the recording's windows.
+        index: usize,
+        /// What is wrong with it.
+        why: String,
+    },
     /// The file could not be opened to look at its first bytes.
     #[error("{path}: {source}")]
     Io {
@@ -48,34 +68,126 @@ pub fn dataset_of_recording(
     recovered: &Recovered,
     path: &Path,
 ) -> Result<SensorDataset, LoadError> {
-    let mut positions = recovered.positions.iter();
-    let default_pose = positions
-        .find(|p| p.run == RunKind::Default)
+    dataset_with_spots(recovered, path, Windows::WhereNoCentroid).map(|(dataset, _)| dataset)
+}
+
+/// [`dataset_of_recording`] with every spot that has a raw window recomputed from it on the
+/// host with the firmware's centroid, and what the windows' centroids found (quality, unusable
+/// windows).
+pub fn dataset_of_recording_windows(
+    recovered: &Recovered,
+    path: &Path,
+) -> Result<(SensorDataset, FrameCentroids), LoadError> {
+    dataset_with_spots(recovered, path, Windows::Everywhere)
+}
+
+/// Which positions get the centroid of their raw window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Windows {
+    /// Those recorded without a centroid.
+    WhereNoCentroid,
+    /// All that have one.
+    Everywhere,
+}
+
+fn dataset_with_spots(
+    recovered: &Recovered,
+    path: &Path,
+    use_windows: Windows,
+) -> Result<(SensorDataset, FrameCentroids), LoadError> {
+    let windows = raw_windows(recovered, path)?;
+    let mut found = FrameCentroids::default();
+    let mut spot_of = |p: &super::recording::PositionMessage, log_time_ns: u64| {
+        let recorded = &p.position.spot;
+        let wanted =
+            use_windows == Windows::Everywhere || !matches!(recorded, Spot::Centroid { .. });
+        match windows.get(&log_time_ns) {
+            Some((frame, u, v)) if wanted => {
+                let name = format!("{} #{} raw window", p.run.name(), p.id);
+                spot_of_frame(&name, frame, *u, *v, &mut found)
+            }
+            _ => recorded.clone(),
+        }
+    };
+    let position_times: Vec<u64> = recovered
+        .messages
+        .iter()
+        .filter(|m| m.topic == Topic::Position)
+        .map(|m| m.log_time_ns)
+        .collect();
+    let mut positions = recovered.positions.iter().zip(&position_times);
+    let (default_pose, default_time) = positions
+        .find(|(p, _)| p.run == RunKind::Default)
         .ok_or_else(|| LoadError::NoDefaultPose {
             path: path.to_owned(),
         })?;
     let plan = &recovered.plan;
-    let mut dataset = SensorDataset::new(
-        plan.sensor.clone(),
-        plan.accuracies,
-        default_pose.position.clone(),
-    );
+    let mut default_position = default_pose.position.clone();
+    default_position.spot = spot_of(default_pose, *default_time);
+    let mut dataset = SensorDataset::new(plan.sensor.clone(), plan.accuracies, default_position);
     dataset.source = Some(match recovered.instruments.get("station") {
         Some(station) => format!("tscal acquire ({station})"),
         None => "tscal acquire".to_owned(),
     });
-    for p in &recovered.positions {
+    for (p, &time) in recovered.positions.iter().zip(&position_times) {
         let run = match p.run {
             RunKind::Default => continue,
             RunKind::Imaging => &mut dataset.runs.imaging,
             RunKind::Inclinometer => &mut dataset.runs.inclinometer,
             RunKind::Verification => &mut dataset.runs.verification,
         };
-        run.push(p.position.clone());
+        let mut position = p.position.clone();
+        position.spot = spot_of(p, time);
+        run.push(position);
     }
     // The dataset crate validates on parsing; its JSON form is the one place the checks run.
     let json = tscal_dataset::to_pretty_json(&dataset);
-    Ok(tscal_dataset::parse_sensor_dataset(&json, path)?)
+    Ok((tscal_dataset::parse_sensor_dataset(&json, path)?, found))
+}
+
+/// Every raw window of the recording, decoded, with its origin on the sensor, by the log time
+/// of the position it belongs to (both are written with the same time).
+fn raw_windows(
+    recovered: &Recovered,
+    path: &Path,
+) -> Result<BTreeMap<u64, (GreyFrame, u32, u32)>, LoadError> {
+    use base64::Engine;
+    let mut windows = BTreeMap::new();
+    for (index, m) in recovered
+        .messages
+        .iter()
+        .filter(|m| m.topic == Topic::RawWindow)
+        .enumerate()
+    {
+        let bad = |why: String| LoadError::BadWindow {
+            path: path.to_owned(),
+            index,
+            why,
+        };
+        let message: RawImageMessage =
+            serde_json::from_slice(&m.data).map_err(|e| bad(e.to_string()))?;
+        if message.encoding != "mono8" || message.step != message.width {
+            return Err(bad(format!(
+                "encoding {} with step {} for width {}: only packed mono8 is written",
+                message.encoding, message.step, message.width
+            )));
+        }
+        let origin = message
+            .origin_px()
+            .ok_or_else(|| bad(format!("frame_id `{}` names no origin", message.frame_id)))?;
+        let pixels = base64::engine::general_purpose::STANDARD
+            .decode(&message.data)
+            .map_err(|e| bad(format!("data: {e}")))?;
+        let frame = GreyFrame::from_pixels(
+            message.width,
+            message.height,
+            8,
+            pixels.into_iter().map(u16::from).collect(),
+        )
+        .map_err(|e| bad(e.to_string()))?;
+        windows.insert(m.log_time_ns, (frame, origin.0, origin.1));
+    }
+    Ok(windows)
 }
 
 /// Reads a recording's dataset.

@@ -5,7 +5,9 @@
 //! - [`plan`]: the plan file (which positions, how many samples, the bench's design);
 //! - [`config`]: the instruments configuration (dialects, baud rates, timeouts, addresses);
 //! - the instruments: the traits of `tscal_drivers::instruments`, over real drivers or scripted;
-//! - [`sequencer`]: per position move, settle, re-lock, read, average, record;
+//! - [`sequencer`]: per position move, settle, re-lock, read (one face or two), average,
+//!   record;
+//! - [`log`]: the drivers' and the sequencer's `tracing` events, captured for the recording;
 //! - [`topics`], [`recording`]: the MCAP layout, the writer and the prefix reader;
 //! - [`dataset`]: a recording as a `tscal_dataset::SensorDataset`, and [`load_any`];
 //! - [`simulated`] (feature `simulated`): the virtual bench over ptys.
@@ -18,6 +20,7 @@
 
 pub mod config;
 pub mod dataset;
+pub mod log;
 pub mod plan;
 pub mod recording;
 pub mod samples;
@@ -49,7 +52,8 @@ pub struct Target<'a> {
 }
 
 /// Records a run: writes the header, the plan and the instruments' identities (`station`
-/// asked over GeoCOM; the others as `descriptions` gives them), copies a resumed recording's
+/// asked over GeoCOM, `table axes` as a Zaber table's start-up found them; the others as
+/// `descriptions` gives them), copies a resumed recording's
 /// positions, measures the remaining positions, and finishes the file — also when the run
 /// stops on an instrument fault or a stop request, so the file is always complete and valid
 /// (only a crash leaves it without its summary, readable up to the last position).
@@ -71,6 +75,9 @@ pub fn record(
         })?;
     let mut identities = descriptions.clone();
     identities.insert("station".into(), station);
+    if let Some(axes) = &instruments.table_axes {
+        identities.insert("table axes".into(), config::describe_axes(axes));
+    }
 
     let partial = partial_path(target.out);
     let mut writer = RecordingWriter::create(&partial, plan, &identities)?;

@@ -1,5 +1,7 @@
-//! Averaging repeated readings: the mean and the sample standard deviation (the spread the
-//! recording keeps), with the horizontal direction averaged across its 0/360° wrap.
+//! Averaging repeated readings: the mean, the count and the sample standard deviation (the
+//! spread the recording keeps), with the horizontal direction averaged across its 0/360° wrap.
+//! The standard deviation of the mean of n independent readings is σ/√n
+//! ([`Averaged::std_of_mean`]).
 
 use core::f64::consts::TAU;
 
@@ -10,6 +12,16 @@ pub struct Averaged {
     pub mean: f64,
     /// The sample standard deviation (n − 1 in the denominator); 0 for a single reading.
     pub std: f64,
+    /// How many readings were averaged (≥ 1).
+    pub n: usize,
+}
+
+impl Averaged {
+    /// The standard deviation of the mean, `std / √n`: what the spread of the readings says of
+    /// their mean when they are independent.
+    pub fn std_of_mean(&self) -> f64 {
+        self.std / (self.n as f64).sqrt()
+    }
 }
 
 /// The mean and spread of `values`, `None` when there are none.
@@ -30,6 +42,7 @@ pub fn average(values: &[f64]) -> Option<Averaged> {
     Some(Averaged {
         mean: first + mean_offset,
         std,
+        n: values.len(),
     })
 }
 
@@ -69,6 +82,8 @@ mod tests {
         let a = average(&[1.0, 2.0, 3.0, 4.0]).unwrap();
         assert!((a.mean - 2.5).abs() < 1e-15);
         assert!((a.std - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert_eq!(a.n, 4);
+        assert!((a.std_of_mean() - (5.0f64 / 12.0).sqrt()).abs() < 1e-15);
     }
 
     #[test]

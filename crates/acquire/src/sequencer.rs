@@ -1,28 +1,36 @@
-//! The run: for every planned position, move the table and wait until it settles, re-lock the
-//! station if it lost the prism, read station, inclinometer and sensor (several samples,
-//! averaged, spread kept), and write the position to the recording, flushed. Generic over the
-//! instrument traits, so it runs the same over serial ports, ptys or scripted test doubles.
+//! The run: at start-up the station is prepared (ATR, lock, tracking) and, for face I only,
+//! turned into face I; then for every planned position, move the table and wait until it
+//! settles, re-lock the station if it lost the prism, read station (in face I, or in both faces
+//! reduced to face I), inclinometer and sensor (several samples, averaged: mean, n, spread and
+//! the spread of the mean σ/√n kept), and write the position to the recording, flushed.
+//! Generic over the instrument traits, so it runs the same over serial ports, ptys or scripted
+//! test doubles.
 //!
 //! Faults: an exchange that failed transiently (timeout, corrupted reply) is retried up to the
 //! plan's `retries` times; then, or at once for a permanent failure (closed port, refused
 //! command), the run stops with [`AcquireError::Instrument`] naming the instrument, the
 //! position and the last reply. The positions already written stay in the recording. A stop
-//! request (Ctrl-C) is honoured between positions.
+//! request (Ctrl-C) is honoured between positions. Every retry, recovery, re-lock and stop is
+//! a `tracing` event (target `tscal_acquire::sequencer`), and every event the
+//! [`Instruments::log`] queue captured is written to the recording's `/log` channel before the
+//! position it happened at.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
-use tscal_core::link::RawWindow;
 use tscal_dataset::{InclinometerReading, Position, Spot, StationReading, TableAnglesDeg};
 
+use super::config::Faces;
+use super::log::{LogMessage, LogQueue};
 use super::plan::{Plan, PlannedPosition};
 use super::recording::{FoxgloveTime, PositionMessage, RecordingError, RecordingWriter, now_ns};
 use super::samples::{Averaged, average, average_direction};
-use super::topics::Topic;
+use super::topics::{RawImageMessage, Topic};
 use tscal_drivers::instruments::{
     ExchangeFailure, Inclinometer, RotaryTable, Sensor, SensorSample, Station, StationSample,
-    TiltStatus,
+    TiltStatus, TwoFaceSample,
 };
+use tscal_drivers::table::zaber::ZaberAxisInfo;
 
 const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / core::f64::consts::PI;
 
@@ -37,6 +45,14 @@ pub struct Instruments {
     pub inclinometer: Box<dyn Inclinometer>,
     /// The attitude sensor.
     pub sensor: Box<dyn Sensor>,
+    /// Which faces the station measures in.
+    pub faces: Faces,
+    /// What a Zaber table's start-up found (identity, scale, flags, homing), for the
+    /// recording; `None` for other tables.
+    pub table_axes: Option<[ZaberAxisInfo; 3]>,
+    /// The captured log the run writes to the recording's `/log` channel (a queue no layer
+    /// feeds stays empty, see [`crate::log`]).
+    pub log: LogQueue,
 }
 
 impl std::fmt::Debug for Instruments {
@@ -141,6 +157,48 @@ struct StationMessage {
     hz_std_arcsec: f64,
     v_std_arcsec: f64,
     slope_distance_std_mm: f64,
+    hz_std_of_mean_arcsec: f64,
+    v_std_of_mean_arcsec: f64,
+    slope_distance_std_of_mean_mm: f64,
+    faces: Faces,
+    /// Both faces of every sample (two-face measurement only).
+    two_faces: Option<Vec<FacePairMessage>>,
+}
+
+/// One two-face sample of the `/station` message.
+#[derive(Debug, Serialize)]
+struct FacePairMessage {
+    face_one: AnglesDeg,
+    face_two: AnglesDeg,
+    hz_half_difference_arcsec: f64,
+    index_error_arcsec: f64,
+}
+
+/// A raw circle reading, degrees.
+#[derive(Debug, Serialize)]
+struct AnglesDeg {
+    hz_deg: f64,
+    v_deg: f64,
+}
+
+impl AnglesDeg {
+    fn of(angles: tscal_core::station::StationAngles) -> Self {
+        Self {
+            hz_deg: angles.hz.to_degrees(),
+            v_deg: angles.v.to_degrees(),
+        }
+    }
+}
+
+impl FacePairMessage {
+    fn of(sample: &TwoFaceSample) -> Self {
+        Self {
+            face_one: AnglesDeg::of(sample.face_one),
+            face_two: AnglesDeg::of(sample.face_two),
+            hz_half_difference_arcsec: sample.hz_half_difference_rad * ARCSEC_PER_RAD,
+            index_error_arcsec: sample.index_error_rad * ARCSEC_PER_RAD,
+        }
+    }
 }
 
 /// The `/inclinometer` message.
@@ -154,6 +212,8 @@ struct InclinometerMessage {
     mu_deg: f64,
     eta_std_deg: f64,
     mu_std_deg: f64,
+    eta_std_of_mean_deg: f64,
+    mu_std_of_mean_deg: f64,
     out_of_range: bool,
 }
 
@@ -170,42 +230,13 @@ struct SensorMessage {
     v_px: Option<f64>,
     u_std_px: Option<f64>,
     v_std_px: Option<f64>,
+    u_std_of_mean_px: Option<f64>,
+    v_std_of_mean_px: Option<f64>,
     tilt_samples: usize,
     eta_deg: Option<f64>,
     mu_deg: Option<f64>,
     eta_std_deg: Option<f64>,
     mu_std_deg: Option<f64>,
-}
-
-/// The `/sensor/raw_window` message (`foxglove.RawImage`).
-#[derive(Debug, Serialize)]
-struct RawImageMessage {
-    timestamp: FoxgloveTime,
-    frame_id: String,
-    width: u32,
-    height: u32,
-    encoding: &'static str,
-    step: u32,
-    data: String,
-}
-
-impl RawImageMessage {
-    fn of(window: &RawWindow, timestamp: FoxgloveTime) -> Self {
-        use base64::Engine;
-        Self {
-            timestamp,
-            frame_id: format!(
-                "sensor window at u {} v {}",
-                window.origin_u(),
-                window.origin_v()
-            ),
-            width: u32::from(window.width()),
-            height: u32::from(window.height()),
-            encoding: "mono8",
-            step: u32::from(window.width()),
-            data: base64::engine::general_purpose::STANDARD.encode(window.pixels()),
-        }
-    }
 }
 
 /// Runs the positions of `plan` after the first `already_done`, writing each to `recording`.
@@ -221,18 +252,21 @@ pub fn run(
     let positions = plan.positions();
     progress.start(positions.len(), already_done.min(positions.len()));
     let mut sequencer = Sequencer { instruments, plan };
-    sequencer.retry("setup", |i| i.station.prepare())?;
-    sequencer.retry("setup", |i| i.sensor.ping())?;
-    let mut recorded = 0;
-    for position in positions.iter().skip(already_done) {
-        if stop.load(Ordering::SeqCst) {
-            return Ok(Outcome::Interrupted { recorded });
-        }
-        let summary = sequencer.measure(position, recording)?;
-        recorded += 1;
-        progress.position_done(&summary);
+    let outcome = sequencer.run(&positions, already_done, recording, stop, progress);
+    if let Err(e) = &outcome {
+        tracing::error!(error = %e, "the run stops");
     }
-    Ok(Outcome::Completed { recorded })
+    // The log up to the end (or the failure) goes into the file whatever happened.
+    write_log(&sequencer.instruments.log, recording)?;
+    outcome
+}
+
+/// Writes the captured log entries to the `/log` channel.
+fn write_log(log: &LogQueue, recording: &mut RecordingWriter) -> Result<(), RecordingError> {
+    for entry in log.drain() {
+        recording.write_json(Topic::Log, entry.time_ns, &LogMessage::of(&entry))?;
+    }
+    Ok(())
 }
 
 struct Sequencer<'a> {
@@ -254,6 +288,36 @@ pub fn label(position: &PlannedPosition) -> String {
 }
 
 impl Sequencer<'_> {
+    /// Start-up, then every position after `already_done`.
+    fn run(
+        &mut self,
+        positions: &[PlannedPosition],
+        already_done: usize,
+        recording: &mut RecordingWriter,
+        stop: &AtomicBool,
+        progress: &mut dyn Progress,
+    ) -> Result<Outcome, AcquireError> {
+        self.retry("setup", |i| i.station.prepare())?;
+        if self.instruments.faces == Faces::FaceOne {
+            // ATR is on since `prepare`: the turn ends on the prism.
+            if self.retry("setup", |i| i.station.ensure_face_one())? {
+                tracing::info!("the station was in face II; turned it to face I");
+            }
+        }
+        self.retry("setup", |i| i.sensor.ping())?;
+        let mut recorded = 0;
+        for position in positions.iter().skip(already_done) {
+            if stop.load(Ordering::SeqCst) {
+                tracing::info!(recorded, "stopped on request");
+                return Ok(Outcome::Interrupted { recorded });
+            }
+            let summary = self.measure(position, recording)?;
+            recorded += 1;
+            progress.position_done(&summary);
+        }
+        Ok(Outcome::Completed { recorded })
+    }
+
     /// Runs `exchange`, retrying a transient failure up to the plan's `retries` times.
     fn retry<R>(
         &mut self,
@@ -264,8 +328,15 @@ impl Sequencer<'_> {
         loop {
             attempts += 1;
             match exchange(self.instruments) {
-                Ok(value) => return Ok(value),
-                Err(failure) if failure.transient && attempts <= self.plan.retries => {}
+                Ok(value) => {
+                    if attempts > 1 {
+                        tracing::info!(position, attempts, "recovered");
+                    }
+                    return Ok(value);
+                }
+                Err(failure) if failure.transient && attempts <= self.plan.retries => {
+                    tracing::warn!(position, attempt = attempts, %failure, "retrying");
+                }
                 Err(failure) => {
                     return Err(AcquireError::Instrument {
                         position: position.to_owned(),
@@ -311,6 +382,8 @@ impl Sequencer<'_> {
             None
         };
 
+        // What happened while measuring this position goes into the file before its record.
+        write_log(&self.instruments.log, recording)?;
         let t = now_ns();
         let timestamp = FoxgloveTime::from_ns(t);
         let run = position.run.name();
@@ -327,7 +400,7 @@ impl Sequencer<'_> {
                 read,
             },
         )?;
-        let station_record = average_station(&station);
+        let station_record = average_station(&station.samples);
         recording.write_json(
             Topic::Station,
             t,
@@ -335,7 +408,7 @@ impl Sequencer<'_> {
                 timestamp,
                 run,
                 id,
-                samples: station.len(),
+                samples: station.samples.len(),
                 relocks,
                 hz_deg: station_record.hz.mean.to_degrees(),
                 v_deg: station_record.v.mean.to_degrees(),
@@ -343,6 +416,14 @@ impl Sequencer<'_> {
                 hz_std_arcsec: station_record.hz.std * ARCSEC_PER_RAD,
                 v_std_arcsec: station_record.v.std * ARCSEC_PER_RAD,
                 slope_distance_std_mm: station_record.distance.std * 1e3,
+                hz_std_of_mean_arcsec: station_record.hz.std_of_mean() * ARCSEC_PER_RAD,
+                v_std_of_mean_arcsec: station_record.v.std_of_mean() * ARCSEC_PER_RAD,
+                slope_distance_std_of_mean_mm: station_record.distance.std_of_mean() * 1e3,
+                faces: self.instruments.faces,
+                two_faces: station
+                    .two_faces
+                    .as_ref()
+                    .map(|pairs| pairs.iter().map(FacePairMessage::of).collect()),
             },
         )?;
         let inclinometer = average_tilts(&tilts, self.plan.accuracies.inclinometer_range_deg);
@@ -356,8 +437,10 @@ impl Sequencer<'_> {
                 samples: tilts.len(),
                 eta_deg: inclinometer.reading.eta_deg,
                 mu_deg: inclinometer.reading.mu_deg,
-                eta_std_deg: inclinometer.eta_std_deg,
-                mu_std_deg: inclinometer.mu_std_deg,
+                eta_std_deg: inclinometer.eta.std,
+                mu_std_deg: inclinometer.mu.std,
+                eta_std_of_mean_deg: inclinometer.eta.std_of_mean(),
+                mu_std_of_mean_deg: inclinometer.mu.std_of_mean(),
                 out_of_range: inclinometer.reading.out_of_range,
             },
         )?;
@@ -379,6 +462,8 @@ impl Sequencer<'_> {
                 v_px: spot.v.map(|a| a.mean),
                 u_std_px: spot.u.map(|a| a.std),
                 v_std_px: spot.v.map(|a| a.std),
+                u_std_of_mean_px: spot.u.map(|a| a.std_of_mean()),
+                v_std_of_mean_px: spot.v.map(|a| a.std_of_mean()),
                 tilt_samples: own_tilts.len(),
                 eta_deg: own_eta.map(|a| a.mean),
                 mu_deg: own_mu.map(|a| a.mean),
@@ -424,28 +509,44 @@ impl Sequencer<'_> {
             label,
             hz_std_arcsec: station_record.hz.std * ARCSEC_PER_RAD,
             spot_std_px: spot.u.zip(spot.v).map(|(u, v)| u.std.max(v.std)),
-            tilt_std_deg: inclinometer.eta_std_deg.max(inclinometer.mu_std_deg),
+            tilt_std_deg: inclinometer.eta.std.max(inclinometer.mu.std),
             relocks,
         })
     }
 
-    /// `samples` station measurements locked on the prism, re-locking whenever the station
-    /// reports it lost the prism (at most `retries + 1` re-locks per position).
+    /// `samples` station measurements locked on the prism (each in face I, or in both faces
+    /// reduced to face I), re-locking whenever the station reports it lost the prism (at most
+    /// `retries + 1` re-locks per position).
     fn read_station(
         &mut self,
         label: &str,
         samples: u32,
-    ) -> Result<(Vec<StationSample>, u32), AcquireError> {
+    ) -> Result<(StationSamples, u32), AcquireError> {
         let mut relocks = 0;
         if !self.retry(label, |i| i.station.is_locked())? {
+            tracing::info!(position = label, "the station lost the prism; re-locking");
             self.retry(label, |i| i.station.lock_on())?;
             relocks += 1;
         }
-        let mut taken = Vec::new();
-        while taken.len() < samples as usize {
-            match self.retry(label, |i| i.station.measure())? {
-                Some(sample) => taken.push(sample),
+        let two_faces = self.instruments.faces == Faces::TwoFaces;
+        let mut taken = StationSamples {
+            samples: Vec::new(),
+            two_faces: two_faces.then(Vec::new),
+        };
+        while taken.samples.len() < samples as usize {
+            let sample = if two_faces {
+                self.retry(label, |i| i.station.measure_two_faces())?
+                    .map(|pair| {
+                        taken.two_faces.get_or_insert_with(Vec::new).push(pair);
+                        pair.mean
+                    })
+            } else {
+                self.retry(label, |i| i.station.measure())?
+            };
+            match sample {
+                Some(sample) => taken.samples.push(sample),
                 None if relocks <= self.plan.retries => {
+                    tracing::info!(position = label, "the station lost the prism; re-locking");
                     self.retry(label, |i| i.station.lock_on())?;
                     relocks += 1;
                 }
@@ -468,6 +569,13 @@ impl Sequencer<'_> {
     }
 }
 
+/// A position's station readings: each sample (the reduced mean for two faces), and the
+/// two-face pairs they came from.
+struct StationSamples {
+    samples: Vec<StationSample>,
+    two_faces: Option<Vec<TwoFaceSample>>,
+}
+
 struct StationAverage {
     hz: Averaged,
     v: Averaged,
@@ -481,6 +589,7 @@ fn average_station(samples: &[StationSample]) -> StationAverage {
     let none = Averaged {
         mean: f64::NAN,
         std: f64::NAN,
+        n: 0,
     };
     // `measure` takes at least one sample of each instrument: `none` is never used.
     StationAverage {
@@ -492,8 +601,10 @@ fn average_station(samples: &[StationSample]) -> StationAverage {
 
 struct TiltAverage {
     reading: InclinometerReading,
-    eta_std_deg: f64,
-    mu_std_deg: f64,
+    /// η, degrees (the mean unsaturated).
+    eta: Averaged,
+    /// μ, degrees.
+    mu: Averaged,
 }
 
 /// The mean tilt; flagged when any sample was flagged, the flagged mean saturating at the
@@ -508,6 +619,7 @@ fn average_tilts(
     let none = Averaged {
         mean: 0.0,
         std: 0.0,
+        n: 0,
     };
     let (eta, mu) = (average(&eta).unwrap_or(none), average(&mu).unwrap_or(none));
     let saturate = |x: f64| {
@@ -523,8 +635,8 @@ fn average_tilts(
             mu_deg: saturate(mu.mean),
             out_of_range,
         },
-        eta_std_deg: eta.std,
-        mu_std_deg: mu.std,
+        eta,
+        mu,
     }
 }
 

@@ -11,6 +11,74 @@
 //! | `/sensor` | `tscal.SensorReading` | the sensor's centroid and its own inclinometer's η, μ (mean, standard deviation), sample counts |
 //! | `/sensor/raw_window` | `foxglove.RawImage` | the pixels around the spot (`mono8`), when the sensor sends them |
 //! | `/position` | `tscal.Position` | the dataset record of the position (`docs/dataset.md`), written last |
+//! | `/log` | `foxglove.Log` | every retry, repeat, fault, time-out, homing and recovery ([`crate::log`]), written before each position's record |
+
+use serde::{Deserialize, Serialize};
+use tscal_core::link::RawWindow;
+
+use super::recording::FoxgloveTime;
+
+/// The `/sensor/raw_window` message (`foxglove.RawImage`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RawImageMessage {
+    /// When the window was read.
+    pub timestamp: FoxgloveTime,
+    /// `sensor window at u <col> v <row>`: the window's first pixel on the sensor.
+    pub frame_id: String,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Always `mono8`.
+    pub encoding: String,
+    /// Bytes per row (the width).
+    pub step: u32,
+    /// The pixels, row-major, base64.
+    pub data: String,
+}
+
+impl RawImageMessage {
+    /// The message of a window the sensor sent.
+    pub fn of(window: &RawWindow, timestamp: FoxgloveTime) -> Self {
+        Self::mono8(
+            (window.origin_u(), window.origin_v()),
+            u32::from(window.width()),
+            u32::from(window.height()),
+            window.pixels(),
+            timestamp,
+        )
+    }
+
+    /// The message of a `width` × `height` 8-bit window whose first pixel is at `origin_px`
+    /// (column, row) of the sensor.
+    pub fn mono8(
+        origin_px: (impl std::fmt::Display, impl std::fmt::Display),
+        width: u32,
+        height: u32,
+        pixels: &[u8],
+        timestamp: FoxgloveTime,
+    ) -> Self {
+        use base64::Engine;
+        Self {
+            timestamp,
+            frame_id: format!("sensor window at u {} v {}", origin_px.0, origin_px.1),
+            width,
+            height,
+            encoding: "mono8".into(),
+            step: width,
+            data: base64::engine::general_purpose::STANDARD.encode(pixels),
+        }
+    }
+
+    /// The window's first pixel on the sensor (column, row), from `frame_id`.
+    pub fn origin_px(&self) -> Option<(u32, u32)> {
+        let (u, v) = self
+            .frame_id
+            .strip_prefix("sensor window at u ")?
+            .split_once(" v ")?;
+        Some((u.parse().ok()?, v.parse().ok()?))
+    }
+}
 
 /// A channel of the recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -27,17 +95,20 @@ pub enum Topic {
     RawWindow,
     /// The complete record of a position; its presence marks the position as done.
     Position,
+    /// The run's log.
+    Log,
 }
 
 impl Topic {
     /// Every topic, in the order their channels are created.
-    pub const ALL: [Topic; 6] = [
+    pub const ALL: [Topic; 7] = [
         Topic::Table,
         Topic::Station,
         Topic::Inclinometer,
         Topic::Sensor,
         Topic::RawWindow,
         Topic::Position,
+        Topic::Log,
     ];
 
     /// The MCAP topic name.
@@ -49,6 +120,7 @@ impl Topic {
             Topic::Sensor => "/sensor",
             Topic::RawWindow => "/sensor/raw_window",
             Topic::Position => "/position",
+            Topic::Log => "/log",
         }
     }
 
@@ -66,6 +138,7 @@ impl Topic {
             Topic::Sensor => "tscal.SensorReading",
             Topic::RawWindow => "foxglove.RawImage",
             Topic::Position => "tscal.Position",
+            Topic::Log => "foxglove.Log",
         }
     }
 
@@ -76,12 +149,20 @@ impl Topic {
             Topic::Station => vec![
                 ("samples", INTEGER),
                 ("relocks", INTEGER),
+                (
+                    "faces",
+                    r#"{"type":"string","enum":["face_one","two_faces"]}"#,
+                ),
                 ("hz_deg", NUMBER),
                 ("v_deg", NUMBER),
                 ("slope_distance_m", NUMBER),
                 ("hz_std_arcsec", NUMBER),
                 ("v_std_arcsec", NUMBER),
                 ("slope_distance_std_mm", NUMBER),
+                ("hz_std_of_mean_arcsec", NUMBER),
+                ("v_std_of_mean_arcsec", NUMBER),
+                ("slope_distance_std_of_mean_mm", NUMBER),
+                ("two_faces", FACE_PAIRS),
             ],
             Topic::Inclinometer => vec![
                 ("samples", INTEGER),
@@ -89,6 +170,8 @@ impl Topic {
                 ("mu_deg", NUMBER),
                 ("eta_std_deg", NUMBER),
                 ("mu_std_deg", NUMBER),
+                ("eta_std_of_mean_deg", NUMBER),
+                ("mu_std_of_mean_deg", NUMBER),
                 ("out_of_range", BOOLEAN),
             ],
             Topic::Sensor => vec![
@@ -98,6 +181,8 @@ impl Topic {
                 ("v_px", NULLABLE_NUMBER),
                 ("u_std_px", NULLABLE_NUMBER),
                 ("v_std_px", NULLABLE_NUMBER),
+                ("u_std_of_mean_px", NULLABLE_NUMBER),
+                ("v_std_of_mean_px", NULLABLE_NUMBER),
                 ("tilt_samples", INTEGER),
                 ("eta_deg", NULLABLE_NUMBER),
                 ("mu_deg", NULLABLE_NUMBER),
@@ -107,6 +192,11 @@ impl Topic {
             Topic::RawWindow => {
                 return format!(
                     r#"{{"title":"foxglove.RawImage","type":"object","properties":{{"timestamp":{TIME},"frame_id":{STRING},"width":{INTEGER},"height":{INTEGER},"encoding":{STRING},"step":{INTEGER},"data":{{"type":"string","contentEncoding":"base64"}}}}}}"#
+                );
+            }
+            Topic::Log => {
+                return format!(
+                    r#"{{"title":"foxglove.Log","type":"object","properties":{{"timestamp":{TIME},"level":{{"type":"integer","description":"1 debug, 2 info, 3 warning, 4 error, 5 fatal"}},"message":{STRING},"name":{STRING},"file":{STRING},"line":{INTEGER}}}}}"#
                 );
             }
             Topic::Position => vec![(
@@ -139,6 +229,9 @@ const BOOLEAN: &str = r#"{"type":"boolean"}"#;
 const STRING: &str = r#"{"type":"string"}"#;
 const TIME: &str =
     r#"{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}}"#;
+/// Each sample's raw face I and face II readings and their half differences (two-face
+/// measurement only; `null` in face I).
+const FACE_PAIRS: &str = r#"{"type":["array","null"],"items":{"type":"object","properties":{"face_one":{"type":"object","properties":{"hz_deg":{"type":"number"},"v_deg":{"type":"number"}}},"face_two":{"type":"object","properties":{"hz_deg":{"type":"number"},"v_deg":{"type":"number"}}},"hz_half_difference_arcsec":{"type":"number"},"index_error_arcsec":{"type":"number"}}}}"#;
 const ANGLES: &str = r#"{"type":"object","properties":{"alpha_deg":{"type":"number"},"beta_deg":{"type":"number"},"gamma_deg":{"type":"number"}}}"#;
 
 #[cfg(test)]

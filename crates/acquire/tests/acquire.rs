@@ -16,7 +16,7 @@ use tscal_acquire::config::{InclinometerProtocol, PortNames};
 use tscal_acquire::plan::Plan;
 use tscal_acquire::recording::parse_recording;
 use tscal_acquire::sequencer::{AcquireError, Outcome, PositionSummary, Progress};
-use tscal_acquire::simulated::{self, SimulatedBench};
+use tscal_acquire::simulated::{self, Quirks, SimulatedBench};
 use tscal_acquire::topics::Topic;
 use tscal_acquire::{InstrumentsConfig, Target, load_any, read_recording, record};
 use tscal_calibration::calibrate::{CalibrationOptions, calibrate};
@@ -26,6 +26,8 @@ use tscal_calibration::verify::verify_variants;
 use tscal_dataset::{Position, SensorDataset};
 use tscal_drivers::inclinometer::bwsensing::BwConfig;
 use tscal_sim::SimConfig;
+use tscal_sim::instruments::table::VirtualStage;
+use tscal_sim::instruments::ts15::Ts15Quirks;
 
 const SEED: u64 = 7;
 /// Per-exchange timeout. A healthy reply that timed out would be retried and draw new noise, so
@@ -84,12 +86,26 @@ fn run(
     stop: &AtomicBool,
     at: impl FnMut(usize, &SimulatedBench),
 ) -> Result<Outcome, AcquireError> {
+    let config = simulated::instruments_config(&SimConfig::default(), TIMEOUT);
+    run_with(&config, &Quirks::none(), plan, out, resume, stop, at)
+}
+
+/// [`run`] with an instruments configuration and the virtual instruments' quirks.
+fn run_with(
+    config: &InstrumentsConfig,
+    quirks: &Quirks,
+    plan: &Plan,
+    out: &Path,
+    resume: bool,
+    stop: &AtomicBool,
+    at: impl FnMut(usize, &SimulatedBench),
+) -> Result<Outcome, AcquireError> {
     let recovered = resume.then(|| read_recording(out).unwrap());
     let plan = recovered.as_ref().map_or(plan, |r| &r.plan).clone();
     let first_position = recovered.as_ref().map_or(0, |r| r.positions.len() as u64);
     let sim = SimConfig::default();
-    let config = simulated::instruments_config(&sim, TIMEOUT);
-    let (bench, mut instruments) = simulated::start(&sim, &config, SEED, first_position).unwrap();
+    let (bench, mut instruments) =
+        simulated::start(&sim, config, quirks, SEED, first_position).unwrap();
     let mut hook = Hook {
         bench: &bench,
         done: 0,
@@ -199,7 +215,7 @@ fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
         .unwrap()
         .expect("a finished file has a summary");
     let stats = summary.stats.unwrap();
-    assert_eq!(stats.channel_count, 6);
+    assert_eq!(stats.channel_count, 7);
     assert_eq!(stats.metadata_count, 2);
     let recovered = read_recording(&out).unwrap();
     assert_eq!(recovered.damage, None);
@@ -592,6 +608,7 @@ fn ctrl_c_stops_after_the_position_and_a_cut_off_file_resumes_to_the_uninterrupt
 fn bwsensing_config() -> InstrumentsConfig {
     let sim = SimConfig::default();
     let mut config = simulated::instruments_config(&sim, TIMEOUT);
+    config.inclinometer.serial = tscal_drivers::serial::SerialSettings::bwsensing();
     config.inclinometer.protocol = InclinometerProtocol::Bwsensing(BwConfig {
         instrument: "virtual BWSENSING inclinometer".into(),
         address: 0,
@@ -605,9 +622,9 @@ fn bwsensing_config() -> InstrumentsConfig {
 fn a_configured_bench_opened_by_port_names_records_a_run() {
     let sim = SimConfig::default();
     let config = bwsensing_config();
-    let mut bench = simulated::spawn(&sim, &config, SEED, 0).unwrap();
+    let mut bench = simulated::spawn(&sim, &config, &Quirks::none(), SEED, 0).unwrap();
     // The host ends stay open here; the drivers open the same ptys again by name.
-    let ports = bench.take_ports().unwrap();
+    let ports = bench.take_ports(&config).unwrap().unwrap();
     let name = |port: &serialport::TTYPort| serialport::SerialPort::name(port).unwrap();
     let names = PortNames {
         station: name(&ports.station),
@@ -642,9 +659,373 @@ fn a_configured_bench_opened_by_port_names_records_a_run() {
     let recovered = read_recording(&out).unwrap();
     let inclinometer = &recovered.instruments["inclinometer"];
     assert!(
-        inclinometer.starts_with("BWSENSING on /dev/") && inclinometer.ends_with("at 9600 baud"),
+        inclinometer.starts_with("BWSENSING on /dev/") && inclinometer.ends_with("at 9600 8N1"),
         "{inclinometer}"
     );
     assert_matches_simulation(&load_any(&out).unwrap(), &plan);
     drop(ports);
+}
+
+/// The plan of the quirk tests: every 16th position of each run (17 positions).
+fn quirk_plan() -> Plan {
+    reduced_plan(16)
+}
+
+/// The simulated bench's configuration.
+fn sim_config() -> InstrumentsConfig {
+    simulated::instruments_config(&SimConfig::default(), TIMEOUT)
+}
+
+/// Records `plan` on a bench with `quirks` through `config`, with the run's log captured as
+/// `tscal acquire` captures it, and reads the recording back.
+fn record_quirky(
+    name: &str,
+    config: &InstrumentsConfig,
+    quirks: &Quirks,
+    plan: &Plan,
+) -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    tscal_acquire::Recovered,
+) {
+    use tracing_subscriber::layer::SubscriberExt;
+    let dir = scratch();
+    let out = dir.path().join(format!("{name}.mcap"));
+    let log = tscal_acquire::log::LogQueue::default();
+    let subscriber = tracing_subscriber::registry().with(log.layer(tracing::Level::INFO));
+    let outcome = tracing::subscriber::with_default(subscriber, || {
+        let sim = SimConfig::default();
+        let (_bench, mut instruments) = simulated::start(&sim, config, quirks, SEED, 0).unwrap();
+        instruments.log = log.clone();
+        let target = Target {
+            out: &out,
+            resume: None,
+        };
+        record(
+            &mut instruments,
+            plan,
+            &target,
+            &descriptions(),
+            &never(),
+            &mut tscal_acquire::sequencer::NoProgress,
+        )
+    });
+    assert_eq!(
+        outcome.unwrap(),
+        Outcome::Completed {
+            recorded: plan.positions().len()
+        }
+    );
+    let recovered = read_recording(&out).unwrap();
+    (dir, out, recovered)
+}
+
+/// The messages of the recording's `/log` channel.
+fn log_lines(recovered: &tscal_acquire::Recovered) -> Vec<String> {
+    recovered
+        .messages
+        .iter()
+        .filter(|m| m.topic == Topic::Log)
+        .map(|m| {
+            let message: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            message["message"].as_str().unwrap().to_owned()
+        })
+        .collect()
+}
+
+fn station_quirks(quirks: Ts15Quirks) -> Quirks {
+    Quirks {
+        station: quirks,
+        ..Quirks::none()
+    }
+}
+
+#[test]
+fn a_station_that_sends_decimals_is_read() {
+    let quirks = station_quirks(Ts15Quirks {
+        decimals: true,
+        ..Ts15Quirks::default()
+    });
+    let plan = quirk_plan();
+    let (_dir, out, _) = record_quirky("decimals", &sim_config(), &quirks, &plan);
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+}
+
+#[test]
+fn repeat_codes_are_repeated_and_logged_into_the_recording() {
+    let quirks = station_quirks(Ts15Quirks {
+        repeat_rate: 0.2,
+        seed: SEED,
+        ..Ts15Quirks::default()
+    });
+    let plan = quirk_plan();
+    let (_dir, out, recovered) = record_quirky("repeats", &sim_config(), &quirks, &plan);
+    let lines = log_lines(&recovered);
+    let repeats = lines
+        .iter()
+        .filter(|l| l.contains("asks to repeat the measurement"))
+        .count();
+    // 17 positions × 3 measurements (and the lock checks' angle reads) at 20 %: about 10.
+    assert!(repeats >= 3, "{lines:#?}");
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("TMC_BUSY") || l.contains("1293")),
+        "{lines:#?}"
+    );
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+}
+
+#[test]
+fn a_station_in_face_two_is_turned_to_face_one_before_the_first_position() {
+    let quirks = station_quirks(Ts15Quirks {
+        start_face: tscal_drivers::geocom::rpc::Face::Two,
+        ..Ts15Quirks::default()
+    });
+    let plan = quirk_plan();
+    let (_dir, out, recovered) = record_quirky("face-two", &sim_config(), &quirks, &plan);
+    let lines = log_lines(&recovered);
+    assert!(
+        lines.iter().any(|l| l.contains("turned it to face I")),
+        "{lines:#?}"
+    );
+    // V in face I (≈ 90°, not ≈ 270°) at every position, as the simulation's.
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+}
+
+#[test]
+fn an_unreferenced_table_of_another_resolution_is_homed_and_read_at_its_own_scale() {
+    let quirks = Quirks {
+        stage: VirtualStage {
+            resolution: 128,
+            referenced_at_power_up: false,
+            ..VirtualStage::default()
+        },
+        ..Quirks::none()
+    };
+    let plan = quirk_plan();
+    let (_dir, out, recovered) = record_quirky("stage", &sim_config(), &quirks, &plan);
+    let axes = &recovered.instruments["table axes"];
+    // 128 microsteps a step: twice the factory 64's native units per turn.
+    assert_eq!(axes.matches(", homed").count(), 3, "{axes}");
+    assert_eq!(axes.matches("128 microsteps/step").count(), 3, "{axes}");
+    let scales: Vec<f64> = axes
+        .split(" units/rad")
+        .filter_map(|before| before.rsplit("= ").next()?.parse().ok())
+        .collect();
+    assert_eq!(scales.len(), 3, "{axes}");
+    for scale in scales {
+        assert!((scale / 2e12 - 1.0).abs() < 1e-12, "{axes}");
+    }
+    assert!(
+        log_lines(&recovered)
+            .iter()
+            .any(|l| l.contains("homing an unreferenced axis")),
+        "the homing is in the recording's log"
+    );
+    assert_matches_simulation(&load_any(&out).unwrap(), &plan);
+}
+
+#[test]
+fn with_homing_refused_an_unreferenced_table_stops_the_start_naming_the_axis() {
+    let mut config = sim_config();
+    config.table.homing = tscal_drivers::table::zaber::HomingPolicy::Refuse;
+    let quirks = Quirks {
+        stage: VirtualStage::default(),
+        ..Quirks::none()
+    };
+    let e = simulated::start(&SimConfig::default(), &config, &quirks, SEED, 0).unwrap_err();
+    let message = e.to_string();
+    assert!(
+        message.contains("axis 1 of device 1 is not referenced (WR"),
+        "{message}"
+    );
+}
+
+#[test]
+fn the_inclinometer_line_is_set_up_8e1() {
+    let config = sim_config();
+    let names = PortNames {
+        station: "s".into(),
+        table: "t".into(),
+        inclinometer: "i".into(),
+        sensor: "x".into(),
+    };
+    let descriptions = config.descriptions(&names);
+    assert_eq!(descriptions["inclinometer"], "Modbus RTU on i at 19200 8E1");
+    // A pty cannot enforce parity (tscal_drivers::serial): the settings are applied as to a
+    // real port and the run goes through.
+    let plan = reduced_plan(64);
+    record_quirky("8e1", &config, &Quirks::none(), &plan);
+}
+
+/// What a recording calibrates to: the calibrated verification's mean |deviation| (yaw,
+/// pitch, roll), degrees, and the largest parameter error against the simulation's truth in
+/// units of its own σ.
+#[derive(Debug, Clone, Copy)]
+struct Figures {
+    mean_abs_deg: [f64; 3],
+    worst_error_in_sigma: f64,
+}
+
+fn figures(recording: &Path) -> Figures {
+    let loaded = run_from_dataset(&load_any(recording).unwrap(), recording).unwrap();
+    let calibration = calibrate(&loaded.run, &CalibrationOptions::default()).unwrap();
+    let file = calibration_file(&calibration, &recording.display().to_string(), 0);
+    let verification = verify_variants(&file, &loaded.run).unwrap();
+    let v = &verification.variants[0];
+    let truth = tscal_sim::simulate(&SimConfig::default(), SEED)
+        .unwrap()
+        .truth;
+    let worst_error_in_sigma = tscal_calibration::truth::parameter_errors(&calibration, &truth)
+        .iter()
+        .map(|line| line.error_in_sigma.abs())
+        .fold(0.0, f64::max);
+    Figures {
+        mean_abs_deg: [
+            v.yaw.mean_abs_deg,
+            v.pitch.mean_abs_deg,
+            v.roll.mean_abs_deg,
+        ],
+        worst_error_in_sigma,
+    }
+}
+
+/// A clean run of the calibratable plan, recorded once for the comparisons below.
+fn clean_figures() -> Figures {
+    static CLEAN: OnceLock<Figures> = OnceLock::new();
+    *CLEAN.get_or_init(|| {
+        let (_dir, out, _) = record_quirky(
+            "clean",
+            &sim_config(),
+            &Quirks::none(),
+            &calibratable_plan(),
+        );
+        figures(&out)
+    })
+}
+
+/// Whether `quirky` calibrates as well as `clean`: every mean |deviation| within the scatter
+/// of a mean over 7 verification positions (≈ 29 % of it, see [`assert_calibrates`]: 3σ ≈
+/// 0.9 × the clean figure, and at least 0.001° where the clean figure is tiny) of the clean
+/// one, and no parameter further from the truth than 4 of its σ.
+fn as_well_as(quirky: Figures, clean: Figures) -> bool {
+    quirky
+        .mean_abs_deg
+        .iter()
+        .zip(clean.mean_abs_deg)
+        .all(|(q, c)| (q - c).abs() <= (0.9 * c).max(0.001))
+        && quirky.worst_error_in_sigma <= 4.0
+}
+
+#[test]
+fn every_quirk_at_once_records_a_run_that_calibrates_as_a_clean_one() {
+    let plan = calibratable_plan();
+    let (_dir, out, recovered) =
+        record_quirky("every-quirk", &sim_config(), &Quirks::every(SEED), &plan);
+    assert!(recovered.instruments["table axes"].contains("homed"));
+    assert_calibrates(&out);
+    let (quirky, clean) = (figures(&out), clean_figures());
+    eprintln!("every quirk: {quirky:?}; clean: {clean:?}");
+    assert!(as_well_as(quirky, clean), "{quirky:?} vs {clean:?}");
+}
+
+/// The mean of recorded minus true station readings (Hz, V) over every position, arcsec.
+fn station_bias_arcsec(recording: &Path) -> [f64; 2] {
+    let dataset = load_any(recording).unwrap();
+    let simulation = tscal_sim::simulate(&SimConfig::default(), SEED).unwrap();
+    let (sim, truth) = (&simulation.dataset, &simulation.truth);
+    use std::slice::from_ref;
+    let runs = [
+        (
+            from_ref(&dataset.default_pose),
+            from_ref(&sim.default_pose),
+            from_ref(&truth.default_pose),
+        ),
+        (
+            &dataset.runs.imaging[..],
+            &sim.runs.imaging[..],
+            &truth.runs.imaging[..],
+        ),
+        (
+            &dataset.runs.inclinometer[..],
+            &sim.runs.inclinometer[..],
+            &truth.runs.inclinometer[..],
+        ),
+        (
+            &dataset.runs.verification[..],
+            &sim.runs.verification[..],
+            &truth.runs.verification[..],
+        ),
+    ];
+    let (mut sums, mut count) = ([0.0; 2], 0.0);
+    for (recorded, simulated, truths) in runs {
+        for p in recorded {
+            let index = simulated
+                .iter()
+                .position(|s| s.commanded == p.commanded)
+                .expect("the simulator measured this position");
+            let t = &truths[index];
+            let dhz = (p.station.hz_deg - t.station.hz_deg + 180.0).rem_euclid(360.0) - 180.0;
+            sums[0] += dhz * 3600.0;
+            sums[1] += (p.station.v_deg - t.station.v_deg) * 3600.0;
+            count += 1.0;
+        }
+    }
+    sums.map(|s| s / count)
+}
+
+/// Two-face measurement on a station with 10″ collimation and 10″ index error records the
+/// readings of a perfect station and calibrates as well as one; in face I alone the readings
+/// carry the errors (Hz + c / sin V, V + i). On this bench the calibration absorbs most of
+/// them (the offsets are nearly constant over the ±15° sweeps: the constant parts go into Hz₀
+/// and the camera's mounting), so face I alone calibrates nearly as well; seed 7, every 4th
+/// position: verification mean |dev| (yaw, pitch, roll) 0.00218°, 0.00161°, 0.00107° for the
+/// perfect station, 0.00218°, 0.00164°, 0.00107° for two faces, 0.00231°, 0.00161°, 0.00107°
+/// for face I alone.
+#[test]
+fn two_faces_cancel_collimation_and_index_errors_and_face_one_alone_does_not() {
+    let plan = calibratable_plan();
+    let errors = station_quirks(Ts15Quirks {
+        collimation_rad: (10.0f64 / 3600.0).to_radians(),
+        index_rad: (10.0f64 / 3600.0).to_radians(),
+        ..Ts15Quirks::default()
+    });
+    let mut two_faces = sim_config();
+    two_faces.station.faces = tscal_acquire::config::Faces::TwoFaces;
+    let (_d1, out, recovered) = record_quirky("two-faces", &two_faces, &errors, &plan);
+    let two = figures(&out);
+    // Both faces are recorded, and their half differences are the station's errors (within
+    // the 1″ reading noise: 0.7″ on a half difference, so 3″ is > 4σ).
+    let station: serde_json::Value = recovered
+        .messages
+        .iter()
+        .find(|m| m.topic == Topic::Station)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .unwrap();
+    let pair = &station["two_faces"][0];
+    assert!(
+        (pair["index_error_arcsec"].as_f64().unwrap() - 10.0).abs() < 3.0,
+        "{station}"
+    );
+    assert!(
+        pair["face_two"]["v_deg"].as_f64().unwrap() > 180.0,
+        "{station}"
+    );
+    let (_d2, out, _) = record_quirky("face-one-errors", &sim_config(), &errors, &plan);
+    let one = figures(&out);
+    let one_bias = station_bias_arcsec(&out);
+    let clean = clean_figures();
+    eprintln!(
+        "perfect station: {clean:?}\ntwo faces, 10″ + 10″: {two:?}\nface I, 10″ + 10″: {one:?}"
+    );
+    assert!(as_well_as(two, clean), "{two:?} vs {clean:?}");
+    assert!(as_well_as(one, clean), "{one:?} vs {clean:?}");
+    // The readings' bias: 1″ noise per reading, 3 readings, 66 positions: ±0.1″ on a mean.
+    let two_bias = station_bias_arcsec(&_d1.path().join("two-faces.mcap"));
+    eprintln!("mean reading − truth (Hz, V): two faces {two_bias:?}″, face I {one_bias:?}″");
+    assert!(two_bias.iter().all(|b| b.abs() < 1.0), "{two_bias:?}");
+    assert!((one_bias[1] - 10.0).abs() < 1.0, "{one_bias:?}");
+    // Hz carries c / sin V with V within 90° ± 3° here.
+    assert!((one_bias[0] - 10.0).abs() < 1.0, "{one_bias:?}");
 }

@@ -9,6 +9,7 @@
 //! - [`inclinometer`]: `i_from_r` from the inclinometer sweep ([G] Eqs. 15–20);
 //! - [`calibrate`]: the whole calibration and its verdict ([G] §3, Eq. 21);
 //! - [`dataset`]: a `tscal-dataset` file to a run;
+//! - [`frames`]: spots given as frames or windows turned into the firmware's centroids;
 //! - [`file`]: the calibration file and its conversion to the core's flash record;
 //! - [`problem_file`]: the imaging problem written out for external solvers (bench/);
 //! - [`verify`]: attitude against the table ([G] §4, DESIGN §5);
@@ -22,6 +23,7 @@ pub mod beam;
 pub mod calibrate;
 pub mod dataset;
 pub mod file;
+pub mod frames;
 pub mod imaging;
 pub mod imaging_problem;
 pub mod inclinometer;

@@ -7,6 +7,7 @@
 use std::time::{Duration, Instant};
 
 use crate::error::{DriverError, Transient};
+use crate::geocom::rpc::Face;
 use crate::geocom::rpc::{
     DoMeasure, FineAdjust, GetFullMeas, GetInstrumentName, GetInstrumentNo, GetSwVersion, IncMode,
     LockIn, LockStatus, MeasurePrg, ReadLockStatus, SetUserAtrState, SetUserLockState,
@@ -82,6 +83,22 @@ pub struct StationSample {
     pub slope_distance_m: f64,
 }
 
+/// One sight measured in both faces (`tscal_drivers::geocom::faces`): the raw readings of
+/// each face and their reduction to face I.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoFaceSample {
+    /// The mean of face I and face II reduced to face I, with the mean slope distance.
+    pub mean: StationSample,
+    /// The raw face I reading.
+    pub face_one: StationAngles,
+    /// The raw face II reading (V near 2π − V_I).
+    pub face_two: StationAngles,
+    /// Half the face difference in Hz, `c / sin V` (the collimation error's effect), rad.
+    pub hz_half_difference_rad: f64,
+    /// The vertical index error, `(V_I + V_II − 2π) / 2`, rad.
+    pub index_error_rad: f64,
+}
+
 /// A total station that tracks the prism.
 pub trait Station {
     /// The instrument's identity (model, serial number, firmware), for the recording.
@@ -95,6 +112,12 @@ pub trait Station {
     /// One measurement; `Ok(None)` when the station answered with angles only (lost the
     /// prism), which calls for a re-lock.
     fn measure(&mut self) -> Result<Option<StationSample>, ExchangeFailure>;
+    /// Makes sure the telescope is in face I, turning it onto the prism (`AUT_ChangeFace`
+    /// with ATR, which [`Station::prepare`] switched on) if not; returns whether it turned.
+    fn ensure_face_one(&mut self) -> Result<bool, ExchangeFailure>;
+    /// One measurement in both faces, the station left in the second; `Ok(None)` when either
+    /// face answered with angles only (lost the prism), which calls for a re-lock.
+    fn measure_two_faces(&mut self) -> Result<Option<TwoFaceSample>, ExchangeFailure>;
 }
 
 impl<P: Port> Station for GeoComClient<P> {
@@ -153,6 +176,41 @@ impl<P: Port> Station for GeoComClient<P> {
             .map(|slope_distance_m| StationSample {
                 angles: reply.value.angles,
                 slope_distance_m,
+            }))
+    }
+
+    fn ensure_face_one(&mut self) -> Result<bool, ExchangeFailure> {
+        self.ensure_face(Face::One, true)
+            .map_err(|e| ExchangeFailure::from(&e))
+    }
+
+    fn measure_two_faces(&mut self) -> Result<Option<TwoFaceSample>, ExchangeFailure> {
+        let faces = GeoComClient::measure_two_faces(
+            self,
+            &GetFullMeas {
+                wait_ms: DISTANCE_WAIT_MS,
+                inc_mode: IncMode::Auto,
+            },
+            true,
+        )
+        .map_err(|e| ExchangeFailure::from(&e))?;
+        let (Some(_), Some(_)) = (
+            faces.face_one.slope_distance_m,
+            faces.face_two.slope_distance_m,
+        ) else {
+            return Ok(None);
+        };
+        Ok(faces
+            .slope_distance_m
+            .map(|slope_distance_m| TwoFaceSample {
+                mean: StationSample {
+                    angles: faces.mean,
+                    slope_distance_m,
+                },
+                face_one: faces.face_one.angles,
+                face_two: faces.face_two.angles,
+                hz_half_difference_rad: faces.hz_half_difference_rad,
+                index_error_rad: faces.index_error_rad,
             }))
     }
 }

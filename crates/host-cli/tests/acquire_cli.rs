@@ -24,6 +24,7 @@ fn bwsensing_config() -> InstrumentsConfig {
     let timeout = Duration::from_secs(3);
     let sim = SimConfig::default();
     let mut config = simulated::instruments_config(&sim, timeout);
+    config.inclinometer.serial = tscal_drivers::serial::SerialSettings::bwsensing();
     config.inclinometer.protocol = InclinometerProtocol::Bwsensing(BwConfig {
         instrument: "virtual BWSENSING inclinometer".into(),
         address: 0,

@@ -21,6 +21,7 @@ fn simulate_calibrate_measure_round_trip() {
         blunder_deg: None,
         blunder_target: 0,
         blunder_station: 0,
+        json: false,
     })
     .unwrap();
     let system_path = dir.join("system.json");

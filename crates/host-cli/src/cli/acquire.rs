@@ -4,25 +4,39 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use tracing_subscriber::layer::SubscriberExt;
 
-use tscal_acquire::config::PortNames;
+use tscal_acquire::config::{Faces, PortNames};
+use tscal_acquire::log::LogQueue;
 use tscal_acquire::sequencer::{Outcome, PositionSummary, Progress};
+use tscal_acquire::simulated::Quirks;
 use tscal_acquire::{
     InstrumentsConfig, Plan, Recovered, Target, VersionedFile, read_recording, record, simulated,
 };
+use tscal_drivers::table::zaber::{HomingPolicy, ZaberAxisInfo};
+
+use super::LogLevel;
 
 /// `tscal acquire` options.
 #[derive(Debug, Args)]
 #[command(
     after_help = "Progress: positions done of the plan, time elapsed and estimated time \
-left, and the last position's sample spread — the 1σ of its station Hz, spot centroid and \
-inclinometer samples about their own mean (the readings' residuals; no model is fitted during \
-the run), with the station's re-locks. Ctrl-C stops after the position in progress."
+left, and on the line below the last position's sample spread — the 1σ of its station Hz, \
+spot centroid and inclinometer samples about their own mean (the readings' residuals; no model \
+is fitted during the run), with the station's re-locks. Ctrl-C stops after the position in \
+progress.
+
+Start-up: the station is turned into face I (or, with --faces two-faces, every position is \
+measured in both faces and reduced to face I, which cancels collimation and index errors); a \
+Zaber table reports its identity and scale, and unreferenced axes are homed (--no-home: refused). \
+Every retry, repeat code, time-out, homing and recovery goes to stderr at --log-level and, from \
+info up, into the recording's /log channel (foxglove.Log)."
 )]
 pub struct AcquireArgs {
     /// The plan file (`tscal-acquire-plan`); default: the paper's 208 + 25 + 27 positions.
@@ -43,6 +57,24 @@ pub struct AcquireArgs {
     /// Use the simulator's virtual instruments over pty pairs instead of serial ports.
     #[arg(long)]
     pub simulated: bool,
+    /// With --simulated: make the virtual instruments behave as real ones do, all at once — a
+    /// station that prints decimals, answers 5 % of its measurements with a repeat code
+    /// (1292/1293), starts in face II and has 10″ collimation and index errors; a table that
+    /// powers up unreferenced at another resolution than configured (the inclinometer line is
+    /// 8E1 in any case).
+    #[arg(long, requires = "simulated")]
+    pub every_quirk: bool,
+    /// Which faces to measure every position in (overrides the configuration's `faces`):
+    /// face-one, or two-faces (face I and face II reduced to face I and averaged).
+    #[arg(long, value_enum)]
+    pub faces: Option<FacesArg>,
+    /// Refuse to start when a Zaber axis is not referenced (flag WR or WH) instead of homing
+    /// it — e.g. when homing would sweep the mounted sensor through its cables.
+    #[arg(long)]
+    pub no_home: bool,
+    /// Print a JSON summary of the run on stdout instead of the human one.
+    #[arg(long)]
+    pub json: bool,
     /// The simulator's seed (with --simulated).
     #[arg(long, default_value_t = 0, requires = "simulated")]
     pub seed: u64,
@@ -60,6 +92,40 @@ pub struct AcquireArgs {
     pub sensor: Option<String>,
 }
 
+/// `--faces`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FacesArg {
+    /// Face I only.
+    FaceOne,
+    /// Both faces at every position.
+    TwoFaces,
+}
+
+impl From<FacesArg> for Faces {
+    fn from(faces: FacesArg) -> Self {
+        match faces {
+            FacesArg::FaceOne => Faces::FaceOne,
+            FacesArg::TwoFaces => Faces::TwoFaces,
+        }
+    }
+}
+
+/// The `--json` summary.
+#[derive(Debug, Serialize)]
+struct Summary<'a> {
+    recording: String,
+    /// `completed` or `interrupted`.
+    outcome: &'static str,
+    recorded_in_this_run: usize,
+    planned_positions: usize,
+    elapsed_s: f64,
+    faces: Faces,
+    /// What a Zaber table's start-up found.
+    table_axes: Option<&'a [ZaberAxisInfo; 3]>,
+    /// Warnings and errors logged during the run (each is on the recording's /log channel).
+    warnings: usize,
+}
+
 /// Reply timeout of the simulated instruments without --config.
 const SIMULATED_TIMEOUT: Duration = Duration::from_secs(2);
 
@@ -67,19 +133,48 @@ const SIMULATED_TIMEOUT: Duration = Duration::from_secs(2);
 /// the last position's sample spread (its readings' residuals about their own mean).
 struct Bar(ProgressBar);
 
-/// The bar's template.
-const BAR_TEMPLATE: &str =
-    "{bar:30} {pos}/{len} positions, {elapsed} elapsed, {eta} left  {wide_msg}";
+/// The bar's template: the bar on one line, the last position's spread on the next, each
+/// within 80 columns.
+const BAR_TEMPLATE: &str = "{bar:30} {pos}/{len} positions, {elapsed} elapsed, {eta} left\n{msg}";
 
-/// The bar's message after a position: the spread (1 σ) of its samples of each instrument.
+/// The bar's message after a position: the spread (1 σ) of its samples of each instrument,
+/// within 80 columns.
 fn position_message(summary: &PositionSummary) -> String {
     let spot = summary
         .spot_std_px
         .map_or("no spot".to_owned(), |s| format!("spot σ {s:.3} px"));
-    format!(
-        "last: {}: Hz σ {:.2}″, {spot}, tilt σ {:.4}°, {} re-lock(s)",
-        summary.label, summary.hz_std_arcsec, summary.tilt_std_deg, summary.relocks
-    )
+    // The label without its angles (`imaging #17`): the angles are the plan's.
+    let name = summary
+        .label
+        .split_once(" (")
+        .map_or(summary.label.as_str(), |(name, _)| name);
+    let message = format!(
+        "{name}: Hz σ {:.2}″, {spot}, tilt σ {:.4}°, re-locks {}",
+        summary.hz_std_arcsec, summary.tilt_std_deg, summary.relocks
+    );
+    message.chars().take(80).collect()
+}
+
+/// Writes log lines above the progress bar (suspending it), so neither garbles the other.
+#[derive(Debug, Clone)]
+struct AboveBar(ProgressBar);
+
+impl std::io::Write for AboveBar {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.suspend(|| std::io::stderr().write_all(buf))?;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        std::io::stderr().flush()
+    }
+}
+
+impl<'a> tracing_subscriber::fmt::MakeWriter<'a> for AboveBar {
+    type Writer = AboveBar;
+    fn make_writer(&'a self) -> Self::Writer {
+        self.clone()
+    }
 }
 
 impl Progress for Bar {
@@ -95,8 +190,8 @@ impl Progress for Bar {
     }
 }
 
-/// Runs `tscal acquire`.
-pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
+/// Runs `tscal acquire`, logging to stderr at `log_level`.
+pub fn run(args: &AcquireArgs, log_level: LogLevel) -> anyhow::Result<()> {
     let recovered: Option<Recovered> = match &args.resume {
         Some(path) => Some(read_recording(path)?),
         None => None,
@@ -129,6 +224,13 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
     let bar = ProgressBar::new(0);
     bar.set_style(ProgressStyle::with_template(BAR_TEMPLATE).context("progress template")?);
     let mut progress = Bar(bar.clone());
+    // The run's log: stderr at --log-level (above the bar), and from info up into the
+    // recording; counted for the summary.
+    let log = LogQueue::default();
+    let subscriber = tracing_subscriber::registry()
+        .with(super::stderr_log(log_level, AboveBar(bar.clone())))
+        .with(log.layer(tracing::Level::INFO));
+    let _log_guard = tracing::subscriber::set_default(subscriber);
     if let Some(r) = &recovered
         && let Some(damage) = &r.damage
     {
@@ -142,11 +244,28 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
         resume: recovered.as_ref(),
     };
     let sim = tscal_sim::SimConfig::default();
+    let adjust = |mut config: InstrumentsConfig| {
+        if let Some(faces) = args.faces {
+            config.station.faces = faces.into();
+        }
+        if args.no_home {
+            config.table.homing = HomingPolicy::Refuse;
+        }
+        config
+    };
+    let started = Instant::now();
     let (_bench, mut instruments, descriptions) = if args.simulated {
         let done = recovered.as_ref().map_or(0, |r| r.positions.len());
-        let config =
-            config.unwrap_or_else(|| simulated::instruments_config(&sim, SIMULATED_TIMEOUT));
-        let (bench, instruments) = simulated::start(&sim, &config, args.seed, done as u64)?;
+        let config = adjust(
+            config.unwrap_or_else(|| simulated::instruments_config(&sim, SIMULATED_TIMEOUT)),
+        );
+        let quirks = if args.every_quirk {
+            Quirks::every(args.seed)
+        } else {
+            Quirks::none()
+        };
+        let (bench, instruments) =
+            simulated::start(&sim, &config, &quirks, args.seed, done as u64)?;
         let names = PortNames {
             station: "a pty".into(),
             table: "a pty".into(),
@@ -159,7 +278,15 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
         }
         descriptions.insert(
             "simulation".to_owned(),
-            format!("tscal-sim default bench, seed {}", args.seed),
+            format!(
+                "tscal-sim default bench, seed {}{}",
+                args.seed,
+                if args.every_quirk {
+                    ", every real-instrument quirk"
+                } else {
+                    ""
+                }
+            ),
         );
         (Some(bench), instruments, descriptions)
     } else {
@@ -176,9 +303,11 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
             inclinometer: inclinometer.clone(),
             sensor: sensor.clone(),
         };
-        let config = config.unwrap_or_else(InstrumentsConfig::serial_default);
+        let config = adjust(config.unwrap_or_else(InstrumentsConfig::serial_default));
         (None, config.open(&names)?, config.descriptions(&names))
     };
+    // Whatever start-up logged (homing, flags, scales) goes into the recording.
+    instruments.log = log.clone();
     let outcome = record(
         &mut instruments,
         &plan,
@@ -187,17 +316,43 @@ pub fn run(args: &AcquireArgs) -> anyhow::Result<()> {
         &stop,
         &mut progress,
     );
-    bar.finish();
-    match outcome? {
-        Outcome::Completed { recorded } => {
+    // The bar goes: the summary starts on its own line.
+    bar.finish_and_clear();
+    let outcome = outcome?;
+    let recorded = match outcome {
+        Outcome::Completed { recorded } | Outcome::Interrupted { recorded } => recorded,
+    };
+    if args.json {
+        return super::print_json(&Summary {
+            recording: out.display().to_string(),
+            outcome: match outcome {
+                Outcome::Completed { .. } => "completed",
+                Outcome::Interrupted { .. } => "interrupted",
+            },
+            recorded_in_this_run: recorded,
+            planned_positions: plan.positions().len(),
+            elapsed_s: started.elapsed().as_secs_f64(),
+            faces: instruments.faces,
+            table_axes: instruments.table_axes.as_ref(),
+            warnings: log.warnings(),
+        });
+    }
+    let warnings = match log.warnings() {
+        0 => String::new(),
+        n => format!(", {n} warning(s) logged (on its /log channel)"),
+    };
+    match outcome {
+        Outcome::Completed { .. } => {
             println!(
-                "{}: complete, {recorded} position(s) recorded in this run",
-                out.display()
+                "{}: complete, {recorded} position(s) recorded in this run in {:.0} s{warnings}",
+                out.display(),
+                started.elapsed().as_secs_f64()
             );
         }
-        Outcome::Interrupted { recorded } => {
+        Outcome::Interrupted { .. } => {
             println!(
-                "{}: stopped on request after {recorded} position(s); continue with `tscal acquire --resume {}`",
+                "{}: stopped on request after {recorded} position(s){warnings}; continue with \
+                 `tscal acquire --resume {}`",
                 out.display(),
                 out.display()
             );
@@ -221,7 +376,7 @@ mod tests {
         };
         assert_eq!(
             position_message(&summary),
-            "last: imaging #17 (α 5°, β -12°, γ 0°): Hz σ 0.61″, spot σ 0.123 px, tilt σ 0.0025°, 1 re-lock(s)"
+            "imaging #17: Hz σ 0.61″, spot σ 0.123 px, tilt σ 0.0025°, re-locks 1"
         );
         let summary = PositionSummary {
             spot_std_px: None,
@@ -229,5 +384,31 @@ mod tests {
         };
         assert!(position_message(&summary).contains("no spot"));
         assert!(ProgressStyle::with_template(BAR_TEMPLATE).is_ok());
+    }
+
+    #[test]
+    fn the_progress_lines_fit_80_columns_at_their_widest() {
+        let widest = PositionSummary {
+            label: "verification #26 (α -179.99°, β -19.99°, γ -19.99°)".into(),
+            hz_std_arcsec: 1234.56,
+            spot_std_px: Some(1234.567),
+            tilt_std_deg: 12.3456,
+            relocks: 12,
+        };
+        let message = position_message(&widest);
+        assert!(message.chars().count() <= 80, "{message}");
+        // The bar's line: 30 columns of bar, 3 + 3 digits of positions, indicatif's
+        // `{elapsed}` and `{eta}` (at most "59m 59s" each below an hour, "1h 2m" above).
+        let bar_line = format!(
+            "{} {}/{} positions, {} elapsed, {} left",
+            "#".repeat(30),
+            999,
+            999,
+            "59m 59s",
+            "59m 59s"
+        );
+        assert!(bar_line.chars().count() <= 80, "{bar_line}");
+        let (first, second) = BAR_TEMPLATE.split_once('\n').unwrap();
+        assert!(first.starts_with("{bar:30} {pos}/{len} positions") && second == "{msg}");
     }
 }

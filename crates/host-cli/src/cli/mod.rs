@@ -9,6 +9,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 use tscal_calibration::dataset::{LoadedRun, run_from_dataset};
+use tscal_calibration::frames::FrameCentroids;
 
 pub mod acquire;
 pub mod calibrate_sensor;
@@ -30,6 +31,53 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// What the drivers and the acquisition log to stderr: every retry, repeat code, time-out,
+    /// fault, homing and recovery is a warning or an info line.
+    #[arg(long, global = true, value_enum, default_value_t = LogLevel::Warn)]
+    pub log_level: LogLevel,
+}
+
+/// `--log-level`: the least severe events printed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogLevel {
+    /// Nothing.
+    Off,
+    /// Failures that stop a run.
+    Error,
+    /// Also retries, repeat codes, time-outs and instrument warnings.
+    Warn,
+    /// Also start-up (identities, scales, homing, face changes), re-locks and recoveries.
+    Info,
+    /// Also every request's details.
+    Debug,
+    /// Everything.
+    Trace,
+}
+
+impl LogLevel {
+    fn filter(self) -> tracing_subscriber::filter::LevelFilter {
+        use tracing_subscriber::filter::LevelFilter;
+        match self {
+            LogLevel::Off => LevelFilter::OFF,
+            LogLevel::Error => LevelFilter::ERROR,
+            LogLevel::Warn => LevelFilter::WARN,
+            LogLevel::Info => LevelFilter::INFO,
+            LogLevel::Debug => LevelFilter::DEBUG,
+            LogLevel::Trace => LevelFilter::TRACE,
+        }
+    }
+}
+
+/// The stderr log layer: events at `level` and more severe, written by `writer`.
+pub(crate) fn stderr_log<S, W>(level: LogLevel, writer: W) -> impl tracing_subscriber::Layer<S>
+where
+    S: tracing::Subscriber + for<'a> tracing_subscriber::registry::LookupSpan<'a>,
+    W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + 'static,
+{
+    use tracing_subscriber::Layer;
+    tracing_subscriber::fmt::layer()
+        .with_writer(writer)
+        .with_filter(level.filter())
 }
 
 /// The top-level commands.
@@ -95,8 +143,13 @@ pub enum ReportCommand {
     Sensor(report::ReportSensorArgs),
 }
 
-/// Runs a parsed command line.
+/// Runs a parsed command line, logging to stderr at its `--log-level`.
 pub fn run(cli: &Cli) -> anyhow::Result<()> {
+    use tracing_subscriber::layer::SubscriberExt;
+    // A second run in one process (tests) keeps the first subscriber: same stderr.
+    let _ = tracing::subscriber::set_global_default(
+        tracing_subscriber::registry().with(stderr_log(cli.log_level, std::io::stderr)),
+    );
     match &cli.command {
         Command::Simulate(SimulateCommand::Sensor(args)) => simulate_sensor::run(args),
         Command::Calibrate(CalibrateCommand::Sensor(args)) => calibrate_sensor::run(args),
@@ -106,16 +159,34 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(args),
         Command::Ntheo(cmd) => ntheo::run(cmd),
         Command::Simulate(SimulateCommand::Ntheo(args)) => ntheo::run_simulate(args),
-        Command::Acquire(args) => acquire::run(args),
+        Command::Acquire(args) => acquire::run(args, cli.log_level),
     }
 }
 
 /// Loads and converts a sensor dataset or an acquisition recording (MCAP), naming the file in
-/// every error.
+/// every error; spots given as frames are centroided on the host (`load_run_and_frames`).
 pub(crate) fn load_run(path: &Path) -> anyhow::Result<LoadedRun> {
-    let dataset = tscal_acquire::load_any(path)?;
-    run_from_dataset(&dataset, path)
-        .with_context(|| format!("{}: cannot calibrate", path.display()))
+    load_run_and_frames(path).map(|(run, _)| run)
+}
+
+/// [`load_run`], with what the frames' centroids found (per-frame quality, unusable frames)
+/// when the dataset's spots are frames; a line on stderr says how many were unusable.
+pub(crate) fn load_run_and_frames(path: &Path) -> anyhow::Result<(LoadedRun, FrameCentroids)> {
+    let mut dataset = tscal_acquire::load_any(path)?;
+    let frames = tscal_calibration::frames::centroids_from_frames(&mut dataset, path)?;
+    if !frames.unusable.is_empty() {
+        eprintln!(
+            "{}: {} of {} frame(s) unusable (skipped): first {}: {}",
+            path.display(),
+            frames.unusable.len(),
+            frames.unusable.len() + frames.measured.len(),
+            frames.unusable[0].frame,
+            frames.unusable[0].reason
+        );
+    }
+    let run = run_from_dataset(&dataset, path)
+        .with_context(|| format!("{}: cannot calibrate", path.display()))?;
+    Ok((run, frames))
 }
 
 /// Prints `value` as pretty JSON on stdout.

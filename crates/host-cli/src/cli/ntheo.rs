@@ -134,6 +134,10 @@ pub struct SimulateNtheoArgs {
     /// The station (0 = left) whose aim gets the blunder.
     #[arg(long, default_value_t = 0)]
     pub blunder_station: usize,
+    /// Print a JSON summary (`{out_dir, files, stations, calibration_targets,
+    /// validation_targets}`) instead of the human one.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Runs an N-theodolite command.
@@ -741,6 +745,24 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
         &args.out_dir.join("truth.json"),
         &serde_json::to_string_pretty(&truth)?,
     )?;
+    if args.json {
+        let mut files: Vec<String> = names.iter().map(|n| format!("{n}.json")).collect();
+        files.extend(
+            [
+                "calibration-aims.json",
+                "validation-aims.json",
+                "truth.json",
+            ]
+            .map(String::from),
+        );
+        return super::print_json(&serde_json::json!({
+            "out_dir": args.out_dir.display().to_string(),
+            "files": files,
+            "stations": run.stations.len(),
+            "calibration_targets": run.calibration.targets.len(),
+            "validation_targets": run.validation.targets.len(),
+        }));
+    }
     println!(
         "wrote {} stations, {} calibration and {} validation targets to {}",
         run.stations.len(),

@@ -83,8 +83,9 @@ pub struct ZaberAxis {
     /// Axis number on the device (1…9).
     pub axis: u8,
     /// Only the sign is used: it fixes the direction of the table angle against the axis's
-    /// native direction. The scale is the device's own (`limit.cycle.dist` / 2π, read at
-    /// [`ZaberTable::connect`]); a configured magnitude that differs from it by more than
+    /// native direction (write `1` or `-1` to give the direction alone). The scale is the
+    /// device's own (`limit.cycle.dist` / 2π, read at [`ZaberTable::connect`]); any other
+    /// configured magnitude that differs from it by more than
     /// [`SCALE_TOLERANCE`] is logged as a warning and recorded in
     /// [`ZaberAxisInfo::configured_units_per_rad`]. (A 1/64-microstep stage with 0.000234375°
     /// per microstep turns 1 536 000 units a revolution, 244 461.99 units per radian.)
@@ -281,9 +282,11 @@ impl<P: Port> ZaberTable<P> {
         // u64 → f64 is exact below 2^53; no stage turns that many units a revolution.
         let device_units_per_rad = units_per_turn as f64 / core::f64::consts::TAU;
         let configured = axis.units_per_rad.abs();
+        // A magnitude of exactly 1 states the direction only: nothing to compare.
+        let direction_only = configured == 1.0;
         let agrees =
             (configured - device_units_per_rad).abs() <= SCALE_TOLERANCE * device_units_per_rad;
-        if !agrees {
+        if !agrees && !direction_only {
             tracing::warn!(
                 instrument = %self.config.instrument,
                 device = axis.device,
