@@ -604,7 +604,10 @@ mod tests {
     fn the_documented_default_is_the_default() {
         let json = InstrumentsConfig::serial_default().to_json();
         let docs = include_str!("../../../docs/acquisition.md");
-        assert!(docs.contains(&format!("```json\n{json}\n```")), "{json}");
+        assert!(
+            docs.contains(&format!("```json\n{}\n```", json.trim_end())),
+            "{json}"
+        );
     }
 
     #[test]

@@ -493,7 +493,23 @@ impl Sequencer<'_> {
                 _ => Spot::NoSpot,
             },
             inclinometer: inclinometer.reading,
-            samples: 1,
+            // The fewest readings any instrument's value averages (the spot's exposures that saw
+            // it may be fewer than the samples taken; without a spot it counts for nothing):
+            // the stated σ of every value is at most the per-reading σ / √samples.
+            samples: [
+                station.samples.len(),
+                tilts.len(),
+                if spot.u.is_some() {
+                    spot.count
+                } else {
+                    usize::MAX
+                },
+            ]
+            .into_iter()
+            .min()
+            .and_then(|n| u32::try_from(n).ok())
+            .unwrap_or(1)
+            .max(1),
         };
         recording.write_json(
             Topic::Position,

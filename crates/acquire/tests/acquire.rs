@@ -227,6 +227,31 @@ fn a_simulated_run_records_the_simulators_run_and_reads_back_as_its_dataset() {
     );
     let dataset = load_any(&out).unwrap();
     assert_matches_simulation(&dataset, &plan);
+    // Each position averages 3 readings, and says so; the stated σ of each mean is the
+    // spread / √3.
+    let runs = &dataset.runs;
+    assert!(
+        std::iter::once(&dataset.default_pose)
+            .chain(&runs.imaging)
+            .chain(&runs.inclinometer)
+            .chain(&runs.verification)
+            .all(|p| p.samples == 3)
+    );
+    for m in recovered
+        .messages
+        .iter()
+        .filter(|m| m.topic == Topic::Station)
+    {
+        let station: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let (std, of_mean) = (
+            station["hz_std_arcsec"].as_f64().unwrap(),
+            station["hz_std_of_mean_arcsec"].as_f64().unwrap(),
+        );
+        assert!(
+            (of_mean - std / 3f64.sqrt()).abs() <= 1e-12 * std,
+            "{station}"
+        );
+    }
 
     // The sensor's own inclinometer is on /sensor: it reads the tilt the bench's inclinometer
     // reads (the simulator mounts both alike), within their noise (0.0025° each, 3 samples).
@@ -666,7 +691,7 @@ fn a_configured_bench_opened_by_port_names_records_a_run() {
     drop(ports);
 }
 
-/// The plan of the quirk tests: every 16th position of each run (17 positions).
+/// The plan of the quirk tests: every 16th position of each run.
 fn quirk_plan() -> Plan {
     reduced_plan(16)
 }
@@ -765,7 +790,7 @@ fn repeat_codes_are_repeated_and_logged_into_the_recording() {
         .iter()
         .filter(|l| l.contains("asks to repeat the measurement"))
         .count();
-    // 17 positions × 3 measurements (and the lock checks' angle reads) at 20 %: about 10.
+    // About 18 positions × 3 measurements at 20 %: about 10.
     assert!(repeats >= 3, "{lines:#?}");
     assert!(
         lines

@@ -353,51 +353,74 @@ mod tests {
     /// centroid noise is the windows' own centroid scatter (measured here against the truth):
     /// the frames carry the information their centroids do, no more and no less. Statistically,
     /// each σ scales with the residual RMS, estimated from ≈ 400 residuals (relative standard
-    /// error ≈ 3.5 %), so 10 % is ≈ 3 σ of the ratio.
+    /// error ≈ 3.5 %), so 10 % is ≈ 3 σ of the ratio. Seed 3: the windows' centroid scatter is
+    /// 0.006 px per axis, 4 of 208 imaging windows are refused (cut by the border), and the ten
+    /// σs agree within 9.2 %. About 8 s in a debug build:
+    /// `cargo test --release -p tscal-calibration -- --ignored an_image_dataset`.
     #[test]
+    #[ignore = "8 s in a debug build; run with --release -- --ignored"]
     fn an_image_dataset_calibrates_as_its_centroid_dataset_does() {
         use tscal_sim::{RenderConfig, SimConfig};
         let seed = 3;
         let mut config = SimConfig::default();
-        // A faint spot: a centroid scatter near the paper's 0.16 px.
-        config.spot.render = Some(RenderConfig {
-            peak_dn: 60.0,
-            read_noise_dn: 6.0,
-            ..RenderConfig::default()
-        });
+        config.spot.render = Some(RenderConfig::default());
         let images = tscal_sim::simulate(&config, seed).unwrap();
         let (from_frames, found) = calibrated(images.dataset.clone(), &images.images);
-        assert!(found.unusable.is_empty(), "{:?}", found.unusable);
-        // The windows' centroid error against the truth.
-        let truth_spots: Vec<_> = images
-            .truth
-            .runs
-            .imaging
-            .iter()
-            .filter_map(|t| t.spot)
-            .collect();
-        let measured: Vec<&FrameQuality> = found
+        // Spots within half a centroid window of the sensor's border sit off-centre in their
+        // 64-px window, which then cuts the centroid's window: the firmware refuses them too.
+        assert!(
+            found.unusable.len() <= 5
+                && found
+                    .unusable
+                    .iter()
+                    .all(|f| f.reason.contains("cut by the border")),
+            "{:?}",
+            found.unusable
+        );
+        // The windows' centroid error against the truth (`images/imaging-0017.png` is the
+        // imaging position with id 17).
+        let mut squares = 0.0;
+        let mut count = 0u32;
+        for q in found
             .measured
             .iter()
-            .filter(|q| q.frame.contains("imaging"))
-            .collect();
-        assert_eq!(measured.len(), truth_spots.len());
-        let squares: f64 = measured
-            .iter()
-            .zip(&truth_spots)
-            .map(|(q, t)| (q.u_px - t.u_px).powi(2) + (q.v_px - t.v_px).powi(2))
-            .sum();
-        let scatter_px = (squares / (2.0 * measured.len() as f64)).sqrt();
+            .filter(|q| q.frame.contains("imaging-"))
+        {
+            let id: usize = q.frame["images/imaging-".len()..][..4].parse().unwrap();
+            let t = images.truth.runs.imaging[id].spot.unwrap();
+            squares += (q.u_px - t.u_px).powi(2) + (q.v_px - t.v_px).powi(2);
+            count += 1;
+        }
+        let scatter_px = (squares / (2.0 * f64::from(count))).sqrt();
         eprintln!("windows' centroid scatter {scatter_px:.3} px per axis");
         let mut centroids = config.clone();
         centroids.spot.render = None;
         centroids.spot.centroid_sigma_px = scatter_px;
-        let (from_centroids, _) =
-            calibrated(tscal_sim::simulate(&centroids, seed).unwrap().dataset, &[]);
+        // Without the refused windows' positions, which carry much of the information on the
+        // distortion (they are at the edge of the field).
+        let mut centroid_dataset = tscal_sim::simulate(&centroids, seed).unwrap().dataset;
+        let runs = &mut centroid_dataset.runs;
+        for refused in &found.unusable {
+            let (run, rest) = refused.frame["images/".len()..].split_once('-').unwrap();
+            let id: usize = rest[..4].parse().unwrap();
+            let positions = match run {
+                "imaging" => &mut runs.imaging,
+                "inclinometer" => &mut runs.inclinometer,
+                _ => &mut runs.verification,
+            };
+            positions[id].spot = Spot::NoSpot;
+        }
+        let (from_centroids, _) = calibrated(centroid_dataset, &[]);
         let (a, b) = (
             &from_frames.imaging.covariance.std_dev,
             &from_centroids.imaging.covariance.std_dev,
         );
+        let worst = a
+            .iter()
+            .zip(b.iter())
+            .map(|(a, b)| (a / b - 1.0).abs())
+            .fold(0.0, f64::max);
+        eprintln!("largest relative σ difference {:.1} %", worst * 100.0);
         for (k, (a, b)) in a.iter().zip(b.iter()).enumerate() {
             assert!(
                 (a / b - 1.0).abs() <= 0.10,

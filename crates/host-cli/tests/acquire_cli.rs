@@ -64,6 +64,7 @@ fn tscal_acquire_reads_the_instruments_configuration_file() {
         tscal(&[
             "acquire",
             "--simulated",
+            "--every-quirk",
             "--seed",
             "7",
             "--config",
@@ -72,20 +73,31 @@ fn tscal_acquire_reads_the_instruments_configuration_file() {
             plan,
             "--out",
             out,
+            "--json",
+            "--log-level",
+            "info",
         ])
     };
     let run = acquire();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
     let recovered = read_recording(Path::new(out)).unwrap();
     assert!(
         recovered.instruments["inclinometer"].contains("BWSENSING"),
         "{:?}",
         recovered.instruments
     );
+    // The JSON summary, and the start-up's log on stderr: the quirky station turned to face I,
+    // the unreferenced stage homed.
+    let summary: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(summary["outcome"], "completed", "{summary}");
+    assert_eq!(
+        summary["recorded_in_this_run"], summary["planned_positions"],
+        "{summary}"
+    );
+    assert_eq!(summary["table_axes"][2]["homed"], true, "{summary}");
+    assert!(stderr.contains("turned it to face I"), "{stderr}");
+    assert!(stderr.contains("homing an unreferenced axis"), "{stderr}");
 
     // A mistyped field is refused before anything starts, naming the field.
     let text = bwsensing_config()

@@ -1,12 +1,19 @@
 //! A virtual TS15 on a pseudo-terminal, for third-party GeoCOM clients (`bench/geocompy`):
 //! prints the terminal's path on the first line of stdout and serves until stdin closes.
+//! With `--inclinometer` or `--table` it serves the rig's other instrument instead, for
+//! third-party Modbus and Zaber clients (`bench/instruments`).
 //!
 //! ```text
 //! cargo run -p tscal-sim --example virtual_ts15 -- [--decimals] [--face-two]
 //!     [--repeat-rate 0.05] [--errors-arcsec 10]
+//! cargo run -p tscal-sim --example virtual_ts15 -- --inclinometer | --table
 //! ```
 //!
-//! The station looks at the prism of the noise-free paper-like bench (`SimplePhysics`).
+//! The station looks at the prism of the noise-free paper-like bench (`SimplePhysics`). The
+//! inclinometer is the rig's (`RigConfig`): Modbus RTU, slave 1, η and μ as int32 µdeg (high
+//! word first) in holding registers 0–3, status in 4. The table is the rig's with every quirk:
+//! Zaber ASCII, α on device 1 axis 1, β on 1/2, γ on 2/1, powering up unreferenced at 128
+//! microsteps a step.
 
 #[cfg(unix)]
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -16,10 +23,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     use serialport::SerialPort;
 
     use tscal_drivers::geocom::rpc::Face;
+    use tscal_sim::instruments::inclinometer::VirtualInclinometer;
+    use tscal_sim::instruments::rig::RigConfig;
+    use tscal_sim::instruments::table::VirtualTable;
     use tscal_sim::instruments::ts15::{Ts15, Ts15Identity, Ts15Quirks};
     use tscal_sim::instruments::{SharedPhysics, SimplePhysics, VirtualInstrument};
 
     let mut quirks = Ts15Quirks::default();
+    let mut instrument = "station";
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         let mut number = |name: &str| -> Result<f64, String> {
@@ -28,6 +39,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .ok_or_else(|| format!("{name} needs a number"))
         };
         match arg.as_str() {
+            "--inclinometer" => instrument = "inclinometer",
+            "--table" => instrument = "table",
             "--decimals" => quirks.decimals = true,
             "--face-two" => quirks.start_face = Face::Two,
             "--repeat-rate" => quirks.repeat_rate = number("--repeat-rate")?,
@@ -40,8 +53,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let physics: SharedPhysics = Arc::new(Mutex::new(SimplePhysics::paper_like()));
-    let station = Ts15::with_quirks(Ts15Identity::default(), quirks);
-    let mut device = VirtualInstrument::spawn("TS15", station, physics)?;
+    let rig = RigConfig::with_every_quirk(0);
+    let mut device = match instrument {
+        "inclinometer" => VirtualInstrument::spawn(
+            "inclinometer",
+            VirtualInclinometer::Modbus(rig.inclinometer_map.clone()),
+            physics,
+        )?,
+        "table" => VirtualInstrument::spawn(
+            "rotary table",
+            VirtualTable::with_stage(rig.table.clone(), rig.stage.clone()),
+            physics,
+        )?,
+        _ => VirtualInstrument::spawn(
+            "TS15",
+            Ts15::with_quirks(Ts15Identity::default(), quirks),
+            physics,
+        )?,
+    };
     let mut host_end = device.take_port().ok_or("no host end")?;
     // The client opens the terminal by its path; this end stays open (so the device keeps
     // serving) but must not hold it exclusively.
