@@ -622,7 +622,12 @@ mod tests {
         let TableDialect::Zaber(zaber) = &config.table.dialect else {
             panic!("the default table is a Zaber table");
         };
-        assert!(zaber.axes.iter().all(|a| a.units_per_rad == 1.0));
+        assert!(
+            zaber
+                .axes
+                .iter()
+                .all(|a| (a.units_per_rad - 1.0).abs() < f64::EPSILON)
+        );
         // The optional fields may be left out.
         let json = config.to_json();
         let value: serde_json::Value = serde_json::from_str(&json).unwrap();

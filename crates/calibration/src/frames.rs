@@ -200,7 +200,7 @@ pub fn centroids_from_frames(
     dataset_path: &Path,
 ) -> Result<FrameCentroids, FramesError> {
     let dir = dataset_path.parent().unwrap_or(Path::new("."));
-    centroids_of_frames(dataset, dir, |path, image| read_frame(path, image))
+    centroids_of_frames(dataset, dir, read_frame)
 }
 
 /// [`centroids_from_frames`] with the frames from `frame_of` (given each frame's path under

@@ -282,8 +282,9 @@ impl<P: Port> ZaberTable<P> {
         // u64 → f64 is exact below 2^53; no stage turns that many units a revolution.
         let device_units_per_rad = units_per_turn as f64 / core::f64::consts::TAU;
         let configured = axis.units_per_rad.abs();
-        // A magnitude of exactly 1 states the direction only: nothing to compare.
-        let direction_only = configured == 1.0;
+        // A magnitude of 1 states the direction only: nothing to compare (no stage turns one
+        // unit a radian).
+        let direction_only = (configured - 1.0).abs() < f64::EPSILON;
         let agrees =
             (configured - device_units_per_rad).abs() <= SCALE_TOLERANCE * device_units_per_rad;
         if !agrees && !direction_only {
