@@ -5,7 +5,9 @@
 //! - [`plan`]: the plan file (which positions, how many samples, the bench's design);
 //! - [`config`]: the instruments configuration (dialects, baud rates, timeouts, addresses);
 //! - the instruments: the traits of `tscal_drivers::instruments`, over real drivers or scripted;
-//! - [`sequencer`]: per position move, settle, re-lock, read, average, record;
+//! - [`sequencer`]: per position move, settle, re-lock, read (one face or two), average,
+//!   record;
+//! - [`log`]: the drivers' and the sequencer's `tracing` events, captured for the recording;
 //! - [`topics`], [`recording`]: the MCAP layout, the writer and the prefix reader;
 //! - [`dataset`]: a recording as a `tscal_dataset::SensorDataset`, and [`load_any`];
 //! - [`simulated`] (feature `simulated`): the virtual bench over ptys.
@@ -20,6 +22,7 @@ pub mod config;
 pub mod dataset;
 #[doc(hidden)]
 pub mod fuzzing;
+pub mod log;
 pub mod plan;
 pub mod recording;
 pub mod samples;
@@ -91,11 +94,12 @@ pub fn bench_differences(recovered: &Recovered, now: &BTreeMap<String, String>) 
 }
 
 /// Records a run: writes the header, the plan and the instruments' identities (`station`
-/// asked over GeoCOM; the others as `descriptions` gives them), copies a resumed recording's
-/// positions (after checking it was made on the same bench, [`bench_differences`]), measures
-/// the remaining positions, and finishes the file — also when the run stops on an instrument
-/// fault or a stop request, so the file is always complete and valid (only a crash leaves it
-/// without its summary, readable up to the last position).
+/// asked over GeoCOM, `table axes` as a Zaber table's start-up found them; the others as
+/// `descriptions` gives them), copies a resumed recording's positions (after checking it was
+/// made on the same bench, [`bench_differences`]), measures the remaining positions, and
+/// finishes the file — also when the run stops on an instrument fault or a stop request, so the
+/// file is always complete and valid (only a crash leaves it without its summary, readable up
+/// to the last position).
 pub fn record(
     instruments: &mut Instruments,
     plan: &Plan,
@@ -113,9 +117,13 @@ pub fn record(
             attempts: 1,
         })?;
     let mut identities = descriptions.clone();
-    identities.insert("station".into(), station.clone());
     let mut bench = target.bench.clone();
+    identities.insert("station".into(), station.clone());
     bench.insert("station".into(), station);
+    if let Some(axes) = &instruments.table_axes {
+        identities.insert("table axes".into(), config::describe_axes(axes));
+        bench.insert("table axes".into(), config::describe_axes(axes));
+    }
     if let Some(recovered) = target.resume {
         let differences = bench_differences(recovered, &bench);
         if !differences.is_empty() {

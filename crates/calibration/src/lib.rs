@@ -13,6 +13,7 @@
 //!   the stated noise, and the verification's judgement;
 //! - [`provenance`]: who wrote a calibration file, when, from which data (SHA-256);
 //! - [`dataset`]: a `tscal-dataset` file to a run;
+//! - [`frames`]: spots given as frames or windows turned into the firmware's centroids;
 //! - [`file`]: the calibration file and its conversion to the core's flash record;
 //! - [`problem_file`]: the imaging problem written out for external solvers (bench/);
 //! - [`verify`]: attitude against the table ([G] §4, DESIGN §5);
@@ -28,6 +29,7 @@ pub mod calibrate;
 pub mod chi_square;
 pub mod dataset;
 pub mod file;
+pub mod frames;
 pub mod imaging;
 pub mod imaging_problem;
 pub mod inclinometer;

@@ -23,6 +23,7 @@ fn simulate_calibrate_measure_round_trip() {
         blunder_target: 0,
         blunder_station: 0,
         force: false,
+        json: false,
     })
     .unwrap();
     let system_path = dir.join("system.json");
