@@ -58,6 +58,6 @@ grep -q "figure missing did not load" "$out/broken.log" && grep -q "console erro
     exit 1
 }
 
-"$tscal" demo --report "$out/demo" >"$out/demo.log"
+"$tscal" demo --report "$out/demo" --force >"$out/demo.log"
 python3 .ci/report_browser_check.py "$chromium" "$out/demo/report.html" "$out/report.png" 1280
 log "passed in $(($(date +%s) - started_s)) s"

@@ -651,7 +651,7 @@ fn an_existing_output_is_replaced_only_with_force() {
 
 /// `tscal calibrate sensor … --force` killed with SIGKILL at random points while it replaces a
 /// good calibration: the file in place is always a complete calibration (the old one or the
-/// new, which are the same bytes here), never a partial one. 20 kills by default, 200 with
+/// new, which are the same bytes here but for the time of writing), never a partial one. 20 kills by default, 200 with
 /// TSCAL_FULL_TESTS=1.
 #[cfg(unix)]
 #[test]
@@ -664,7 +664,16 @@ fn a_write_killed_at_any_point_never_leaves_a_partial_file() {
     let started = std::time::Instant::now();
     tscal_ok(&args);
     let run_time = started.elapsed();
-    let good = std::fs::read(&cal).expect("written");
+    // The calibration without the line that dates it (`"written_utc": …`).
+    let undated = |bytes: Vec<u8>| -> Vec<String> {
+        String::from_utf8(bytes)
+            .expect("UTF-8")
+            .lines()
+            .filter(|line| !line.contains("\"written_utc\""))
+            .map(str::to_owned)
+            .collect()
+    };
+    let good = undated(std::fs::read(&cal).expect("written"));
     let mut killed_running = 0;
     for kill in 0..kills {
         let mut child = Command::new(env!("CARGO_BIN_EXE_tscal"))
@@ -684,7 +693,7 @@ fn a_write_killed_at_any_point_never_leaves_a_partial_file() {
         let _ = child.kill();
         let _ = child.wait();
         assert_eq!(
-            std::fs::read(&cal).expect("the calibration is still there"),
+            undated(std::fs::read(&cal).expect("the calibration is still there")),
             good,
             "kill {kill} at {at:?}"
         );
