@@ -164,6 +164,9 @@ const PARAM_STEPS: [f64; PARAM_COUNT] = [
 const SPOT_STEP_PX: f64 = 1e-4;
 const ANGLE_STEP_RAD: f64 = 1e-8;
 
+/// A change of one reading of an observation by a step.
+pub(crate) type Perturbation<T> = fn(&mut T, f64);
+
 /// One position's linearisation: `d ≈ A δθ + noise` with the noise's covariance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Linearised {
@@ -190,7 +193,7 @@ pub fn linearise(
         d_dev_d_param.set_column(k, &((plus - minus) / (2.0 * step)));
     }
     let divisor = sigma_divisor(obs.samples);
-    let readings: [(f64, f64, fn(&mut VerificationObservation, f64)); 9] = [
+    let readings: [(f64, f64, Perturbation<VerificationObservation>); 9] = [
         (SPOT_STEP_PX, accuracy.spot_sigma_px, |o, h| o.spot.u += h),
         (SPOT_STEP_PX, accuracy.spot_sigma_px, |o, h| o.spot.v += h),
         (ANGLE_STEP_RAD, accuracy.tilt_sigma_rad, |o, h| {
@@ -305,7 +308,7 @@ pub fn working_range(
 /// ten draws).
 const DRAWS: usize = 20_000;
 /// Seed of the draws: the judgement is deterministic.
-const DRAW_SEED: u64 = 0x5EED_0F_7E57;
+const DRAW_SEED: u64 = 0x005E_ED0F_7E57;
 
 /// One angle's verdict in a verification: the measured statistics beside the limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

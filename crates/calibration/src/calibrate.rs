@@ -492,7 +492,7 @@ fn imaging_chi_square(
         .max(NOISE_FREE_SPOT_SIGMA_PX)
         .powi(2);
     let hz0 = run.station_at_default.hz;
-    let readings: [(f64, fn(&mut ImagingObservation, f64)); 4] = [
+    let readings: [(f64, accuracy::Perturbation<ImagingObservation>); 4] = [
         (run.accuracy.table_sigma_rad, |o, h| o.table.alpha += h),
         (run.accuracy.table_sigma_rad, |o, h| o.table.beta += h),
         (run.accuracy.station_sigma_rad, |o, h| o.station.hz += h),

@@ -60,8 +60,8 @@ impl ChiSquareTest {
         } else {
             (0.0, chi_square_quantile(nu, 1.0 - level))
         };
-        let outcome = if !(statistic <= upper) {
-            // NaN included: a statistic that is not a number explains nothing.
+        // A NaN statistic explains nothing: it counts as above.
+        let outcome = if statistic > upper || statistic.is_nan() {
             ChiSquareOutcome::AboveNoise
         } else if statistic < lower {
             ChiSquareOutcome::BelowNoise

@@ -140,13 +140,13 @@ fn false_alarm_rates_on_the_paper_bench() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1000);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
-    let all: Vec<Alarms> = std::thread::scope(|scope| {
+    let mut all: Vec<(u64, Alarms)> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
             .map(|t| {
                 scope.spawn(move || {
                     (1 + t..=seeds)
                         .step_by(threads as usize)
-                        .map(alarms)
+                        .map(|seed| (seed, alarms(seed)))
                         .collect::<Vec<_>>()
                 })
             })
@@ -156,6 +156,14 @@ fn false_alarm_rates_on_the_paper_bench() {
             .flat_map(|w| w.join().expect("a seed panicked"))
             .collect()
     });
+    all.sort_by_key(|(seed, _)| *seed);
+    let alarming: Vec<u64> = all
+        .iter()
+        .filter(|(_, a)| a.bad_fit || a.verify_fail.iter().any(|f| *f) || a.refused)
+        .map(|(seed, _)| *seed)
+        .collect();
+    println!("seeds with a BAD FIT or a verify FAIL: {alarming:?}");
+    let all: Vec<Alarms> = all.into_iter().map(|(_, a)| a).collect();
     let n = all.len();
     let count = |f: &dyn Fn(&Alarms) -> bool| all.iter().filter(|a| f(a)).count();
     let rows: [(&str, f64, usize); 10] = [
