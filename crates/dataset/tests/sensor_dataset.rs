@@ -328,3 +328,90 @@ proptest! {
         prop_assert_eq!(again.runs.imaging[0].read.alpha_deg.to_bits(), x.to_bits());
     }
 }
+
+/// The size of each version [`write_versions_until_killed`] writes: large enough that a plain
+/// write takes milliseconds, so that most kills land inside one.
+const VERSION_BYTES: usize = 2 << 20;
+/// The environment variable naming the file the child process writes.
+const WRITER_VAR: &str = "TSCAL_ATOMIC_WRITER_FILE";
+
+/// The child side of `a_killed_atomic_write_leaves_a_complete_file`: writes versions of
+/// [`VERSION_BYTES`] equal bytes (0, 1, 2, …) to the file `WRITER_VAR` names until it is
+/// killed. Run only by that test (`--ignored --exact`); without the variable it has nothing to
+/// write to and fails.
+#[test]
+#[ignore = "the child process of a_killed_atomic_write_leaves_a_complete_file"]
+fn write_versions_until_killed() {
+    let path = std::env::var_os(WRITER_VAR).expect("run by a_killed_atomic_write_…");
+    for version in 0u8.. {
+        tscal_dataset::write_atomic(
+            Path::new(&path),
+            &vec![version; VERSION_BYTES],
+            tscal_dataset::Replace::Existing,
+        )
+        .expect("writable");
+    }
+}
+
+/// A process replacing a file through `write_atomic` is killed with SIGKILL at spread points:
+/// the file in place is always one complete version, never a truncated or mixed one (a plain
+/// `std::fs::write` fails this at the first or second kill). 10 kills by default, 200 with
+/// TSCAL_FULL_TESTS=1.
+#[cfg(unix)]
+#[test]
+fn a_killed_atomic_write_leaves_a_complete_file() {
+    let kills = if tscal_testkit::full() { 200 } else { 10 };
+    let dir = tempfile_dir("atomic-kill");
+    let path = dir.join("big.bin");
+    tscal_dataset::write_atomic(
+        &path,
+        &vec![7; VERSION_BYTES],
+        tscal_dataset::Replace::Never,
+    )
+    .expect("writable");
+    for kill in 0..kills {
+        let mut child = std::process::Command::new(std::env::current_exe().expect("test binary"))
+            .args([
+                "--ignored",
+                "--exact",
+                "write_versions_until_killed",
+                "--nocapture",
+            ])
+            .env(WRITER_VAR, &path)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("the test binary runs");
+        // 10–60 ms: past the child's start, through several writes.
+        let fraction = (f64::from(kill) * 0.618_033_988_749_895).fract();
+        std::thread::sleep(std::time::Duration::from_secs_f64(0.01 + 0.05 * fraction));
+        assert!(
+            child.try_wait().expect("waitable").is_none(),
+            "the writer runs"
+        );
+        child.kill().expect("killable");
+        child.wait().expect("waitable");
+        let bytes = std::fs::read(&path).expect("the file is still there");
+        assert_eq!(bytes.len(), VERSION_BYTES, "kill {kill}: a partial file");
+        assert!(
+            bytes.iter().all(|&b| b == bytes[0]),
+            "kill {kill}: versions mixed"
+        );
+        // The killed writer's temporary file, if it left one.
+        for entry in std::fs::read_dir(&dir).expect("readable") {
+            let entry = entry.expect("readable");
+            if entry.file_name().to_string_lossy().ends_with(".tmp") {
+                std::fs::remove_file(entry.path()).expect("removable");
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).expect("removable");
+}
+
+/// A fresh directory for one test.
+fn tempfile_dir(test: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("tscal-dataset-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir is writable");
+    dir
+}
