@@ -1,6 +1,8 @@
 """Reads tscal's virtual Modbus RTU inclinometer with two independent Modbus clients, pymodbus
-and minimalmodbus, over 8E1 at 19200 baud (Modbus RTU's default), and checks that both decode
-the same η, μ and status: int32 µdeg, high word first, in holding registers 0–3, status in 4.
+and minimalmodbus, at 19200 baud, and checks that both decode the same η, μ and status: int32
+µdeg, high word first, in holding registers 0–3, status in 4. The line is a pseudo-terminal,
+which carries no parity bit (pyserial's request for even parity fails on it with EINVAL): the
+clients use 8N1 here; on the instrument's real 8E1 line they would pass parity "E".
 
     python drive_inclinometer.py /dev/pts/N   (started by run.sh)
 """
@@ -18,7 +20,7 @@ def int32(high, low):
 
 def main():
     path = sys.argv[1]
-    client = ModbusSerialClient(path, baudrate=19200, bytesize=8, parity="E", stopbits=1,
+    client = ModbusSerialClient(path, baudrate=19200, bytesize=8, parity="N", stopbits=1,
                                 timeout=2, retries=1)
     if not client.connect():
         sys.exit(f"pymodbus cannot open {path}")
@@ -32,7 +34,7 @@ def main():
 
     instrument = minimalmodbus.Instrument(path, 1)
     instrument.serial.baudrate = 19200
-    instrument.serial.parity = serial.PARITY_EVEN
+    instrument.serial.parity = serial.PARITY_NONE
     instrument.serial.timeout = 2
     words2 = instrument.read_registers(0, 5, functioncode=3)
     print(f"minimalmodbus  registers {words2}")

@@ -2,7 +2,8 @@
 # tscal's virtual instruments against independent third-party implementations, in one go:
 #   1. the virtual TS15 driven by GeoComPy 1.0 (bench/geocompy/run.sh: a perfect station and one
 #      with every quirk);
-#   2. the virtual Modbus RTU inclinometer read by pymodbus 3.16 and minimalmodbus 2.1 at 8E1;
+#   2. the virtual Modbus RTU inclinometer read by pymodbus 3.16 and minimalmodbus 2.1 (8N1: a
+#      pseudo-terminal carries no parity bit);
 #   3. the virtual Zaber table (unreferenced at power-up) detected, homed, moved and read by
 #      Zaber's own zaber-motion 10.3.
 # Installs them in bench/.venv-instruments on first use (PyPI); exits non-zero on the first

@@ -71,18 +71,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             physics,
         )?,
     };
-    let mut host_end = device.take_port().ok_or("no host end")?;
-    // The client opens the terminal by its path; this end stays open (so the device keeps
-    // serving) but must not hold it exclusively.
-    host_end.set_exclusive(false)?;
+    let host_end = device.take_port().ok_or("no host end")?;
     let path = host_end.name().ok_or("the terminal has no name")?;
+    // The client opens the terminal by its path, possibly with an exclusive lock (pymodbus
+    // does): the terminal stays open through a plain handle that holds no lock (so the device
+    // keeps serving), and the port's own handle, which holds one, is closed.
+    let holder = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&path)?;
+    drop(host_end);
     let mut stdout = std::io::stdout();
     writeln!(stdout, "{path}")?;
     stdout.flush()?;
     // Serve until whoever started us closes our stdin.
     let mut sink = Vec::new();
     std::io::stdin().read_to_end(&mut sink)?;
-    drop(host_end);
+    drop(holder);
     Ok(())
 }
 
