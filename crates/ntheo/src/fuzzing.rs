@@ -13,7 +13,8 @@ use crate::files::{
 
 /// Every N-theodolite file parser on `bytes` (files are read as UTF-8): CMM data, station,
 /// aims and system files. A station or system file read must write as one that reads back to
-/// the same record; every refusal must format.
+/// the same record, to within a few units in the last place (each read normalises the axis
+/// directions again, which moves their last digit); every refusal must format.
 pub fn ntheo_files(bytes: &[u8]) {
     let Ok(text) = std::str::from_utf8(bytes) else {
         return;
@@ -31,7 +32,7 @@ pub fn ntheo_files(bytes: &[u8]) {
             let again = parse_station(&written, path).unwrap_or_else(|e| {
                 panic!("a written station file does not parse: {e}\n{written}")
             });
-            assert_eq!(write_station(&again), written, "station file not stable");
+            assert_same_numbers(&write_station(&again), &written, "station");
         }
         Err(e) => {
             let _ = e.to_string();
@@ -42,10 +43,39 @@ pub fn ntheo_files(bytes: &[u8]) {
             let written = write_system(&system);
             let again = parse_system(&written, path)
                 .unwrap_or_else(|e| panic!("a written system file does not parse: {e}\n{written}"));
-            assert_eq!(write_system(&again), written, "system file not stable");
+            assert_same_numbers(&write_system(&again), &written, "system");
         }
         Err(e) => {
             let _ = e.to_string();
         }
     }
+}
+
+/// Two JSON texts with the same structure, strings and booleans, and numbers equal to within
+/// 1e-15 relative (about 4.5 units in the last place of an `f64`).
+fn assert_same_numbers(a: &str, b: &str, what: &str) {
+    fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+        use serde_json::Value;
+        match (a, b) {
+            (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+                (Some(x), Some(y)) => (x - y).abs() <= 1e-15 * x.abs().max(y.abs()),
+                _ => x == y,
+            },
+            (Value::Array(x), Value::Array(y)) => {
+                x.len() == y.len() && x.iter().zip(y).all(|(x, y)| same(x, y))
+            }
+            (Value::Object(x), Value::Object(y)) => {
+                x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same(v, w)))
+            }
+            _ => a == b,
+        }
+    }
+    let parse = |text: &str| {
+        serde_json::from_str::<serde_json::Value>(text)
+            .unwrap_or_else(|e| panic!("a written {what} file is not JSON: {e}"))
+    };
+    assert!(
+        same(&parse(a), &parse(b)),
+        "{what} file changed through writing:\n{a}\n{b}"
+    );
 }
