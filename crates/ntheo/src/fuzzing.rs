@@ -13,8 +13,9 @@ use crate::files::{
 
 /// Every N-theodolite file parser on `bytes` (files are read as UTF-8): CMM data, station,
 /// aims and system files. A station or system file read must write as one that reads back to
-/// the same record, to within a few units in the last place (each read normalises the axis
-/// directions again, which moves their last digit); every refusal must format.
+/// the same record, to within a few units in the last place of 1 (each read normalises the
+/// axis directions and re-orthonormalises the rotations, which moves their last digits); every
+/// refusal must format.
 pub fn ntheo_files(bytes: &[u8]) {
     let Ok(text) = std::str::from_utf8(bytes) else {
         return;
@@ -52,13 +53,14 @@ pub fn ntheo_files(bytes: &[u8]) {
 }
 
 /// Two JSON texts with the same structure, strings and booleans, and numbers equal to within
-/// 1e-15 relative (about 4.5 units in the last place of an `f64`).
+/// 1e-15 of the larger of their magnitude and 1 (about 4.5 units in the last place of 1: the
+/// unit directions and rotation entries are bounded by 1).
 fn assert_same_numbers(a: &str, b: &str, what: &str) {
     fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
         use serde_json::Value;
         match (a, b) {
             (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
-                (Some(x), Some(y)) => (x - y).abs() <= 1e-15 * x.abs().max(y.abs()),
+                (Some(x), Some(y)) => (x - y).abs() <= 1e-15 * x.abs().max(y.abs()).max(1.0),
                 _ => x == y,
             },
             (Value::Array(x), Value::Array(y)) => {
