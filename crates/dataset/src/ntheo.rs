@@ -177,6 +177,24 @@ pub struct BarRecord {
     pub reference_mm: Option<f64>,
 }
 
+/// A reading of an aims file that differs from its source (a misprint in a published table, a
+/// typing slip found later): the file holds the value used, this record the value as printed and
+/// why it was changed, so that a report can name every correction it relies on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CorrectionRecord {
+    /// The target's name.
+    pub target: String,
+    /// The station's name (one of the file's `stations`).
+    pub station: String,
+    /// `"horizontal_deg"` or `"vertical_deg"`.
+    pub field: String,
+    /// The value as the source printed it, degrees.
+    pub printed: f64,
+    /// Why the file's value is used instead.
+    pub why: String,
+}
+
 /// `tscal-ntheo-aims` v1: targets with each station's readings, and bars between them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -195,6 +213,9 @@ pub struct AimsFile {
     /// Bars (calibration) or lengths to report (measurement).
     #[serde(default)]
     pub bars: Vec<BarRecord>,
+    /// Readings changed from their source, with the printed value and the reason.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub corrections: Vec<CorrectionRecord>,
 }
 
 /// A station of a system file.
@@ -225,6 +246,13 @@ pub struct SystemFile {
     pub angle_sigma_deg: f64,
     /// The stations; the first defines the frame (its rotation is the identity).
     pub stations: Vec<SystemStationRecord>,
+    /// Optional joint covariance of the poses of stations 1, 2, … (the first station's pose is
+    /// the frame and has none), 6(N − 1) rows of 6(N − 1), each station's tangent
+    /// `[δω (rad), δT (mm)]` in turn. The poses are estimated together, so with three or more
+    /// stations their errors are correlated; the off-diagonal blocks hold that. When given, a
+    /// station's own `pose_covariance` must be absent or equal to its diagonal block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_pose_covariance: Option<Vec<Vec<f64>>>,
 }
 
 /// A true pose in a truth file.

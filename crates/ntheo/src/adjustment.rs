@@ -215,6 +215,20 @@ impl Adjustment {
         })
     }
 
+    /// Solves the adjustment without the covariance (to compare starts): the solution and its
+    /// cost `½ ‖r‖²`.
+    pub fn solve_without_covariance(
+        &self,
+        options: &Options,
+    ) -> Result<(State, f64), CalibrateError> {
+        let options = options.clone().with_covariance(false);
+        let solution = lm::solve(self, self.start.clone(), &options)?;
+        if !solution.termination.converged() {
+            return Err(CalibrateError::NoConvergence(solution.termination));
+        }
+        Ok((solution.params, solution.cost))
+    }
+
     fn pose_column(&self, station: usize) -> Option<usize> {
         (station > 0).then(|| 6 * (station - 1))
     }

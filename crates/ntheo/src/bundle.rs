@@ -20,10 +20,10 @@ use faer::Mat;
 use nalgebra::{Matrix2, Matrix3, Matrix6, SymmetricEigen, Vector3};
 
 use super::adjustment::{Adjusted, Adjustment, State};
-use super::aims::AimSet;
+use super::aims::{AimSet, Bar, Target};
 use super::line::Line;
 use super::pose::Pose;
-use super::relative::{RelativeError, initial_pose, station_centre};
+use super::relative::{MIN_COMMON_TARGETS, RelativeError, candidate_poses, station_centre};
 use super::station::Station;
 use super::triangulate::triangulate;
 use tscal_lm::{self as lm, Options, Problem};
@@ -49,6 +49,10 @@ pub struct BundleOptions {
     /// the residual covariance), is beyond this many σ (the χ² of a two-dimensional residual is
     /// compared with the quantile of the same tail probability).
     pub reject_aim_sigma: f64,
+    /// A final variance factor (χ²/dof of the whitened residuals) above this is a bad fit, an
+    /// error rather than a result: the aims do not fit the stations' model at the stated angle
+    /// σ (wrong intrinsics or conventions, a σ far too small, or gross errors left).
+    pub max_variance_factor: f64,
     /// The solver's options. The default solves each step by the normal equations
     /// ([`lm::StepSolver::NormalEquations`]): the whitened, column-scaled bundle Jacobian is well
     /// conditioned (κ ≈ 7e3 on [W]'s setup, so the step keeps ~8 digits), and the SVD per
@@ -58,6 +62,12 @@ pub struct BundleOptions {
     pub lm: Options,
 }
 
+/// The default [`BundleOptions::max_variance_factor`]: residuals √10 ≈ 3.2 times the stated
+/// angle σ on average. With the few degrees of freedom of a calibration (6 for [W]'s four bars)
+/// a correct fit exceeds it with probability below 1e-10; the false minima of a bad start have
+/// factors of 1e3–1e7.
+pub const DEFAULT_MAX_VARIANCE_FACTOR: f64 = 10.0;
+
 impl Default for BundleOptions {
     fn default() -> Self {
         Self {
@@ -66,6 +76,7 @@ impl Default for BundleOptions {
             reject_mm: None,
             min_bars: 1,
             reject_aim_sigma: 4.0,
+            max_variance_factor: DEFAULT_MAX_VARIANCE_FACTOR,
             lm: Options::default()
                 .with_step_solver(lm::StepSolver::NormalEquations)
                 .with_conditioning(false),
@@ -110,6 +121,14 @@ impl BundleOptions {
     #[must_use]
     pub fn with_reject_aim_sigma(mut self, reject_aim_sigma: f64) -> Self {
         self.reject_aim_sigma = reject_aim_sigma;
+        self
+    }
+
+    /// Sets [`max_variance_factor`](Self::max_variance_factor): the largest final variance
+    /// factor that is still a result.
+    #[must_use]
+    pub fn with_max_variance_factor(mut self, max_variance_factor: f64) -> Self {
+        self.max_variance_factor = max_variance_factor;
         self
     }
 
@@ -188,6 +207,26 @@ pub enum CalibrateError {
     /// The covariance at the solution is not available.
     #[error("covariance: {0}")]
     Covariance(#[from] lm::CovarianceError),
+    /// The adjustment converged, but its residuals are far larger than the angle σ says they
+    /// should be: the aims do not fit the stations (wrong intrinsics or reading conventions,
+    /// swapped station files, a σ far too small, gross errors the screens did not catch).
+    #[error(
+        "BAD FIT: variance factor {variance_factor:.3e} (limit {limit}; {dof} degrees of \
+         freedom), rms angle correction {rms_angle_deg:.4}° against a stated σ of \
+         {sigma_deg:.4}°: the aims do not fit the stations' model"
+    )]
+    BadFit {
+        /// The final variance factor (χ²/dof).
+        variance_factor: f64,
+        /// [`BundleOptions::max_variance_factor`].
+        limit: f64,
+        /// The adjustment's degrees of freedom.
+        dof: usize,
+        /// RMS of the angle corrections, degrees.
+        rms_angle_deg: f64,
+        /// The stated angle σ, degrees.
+        sigma_deg: f64,
+    },
 }
 
 /// One bar's outcome.
@@ -254,8 +293,11 @@ pub struct Calibration {
     /// `first_from_station` for every station (the first is the identity).
     pub poses: Vec<Pose>,
     /// The a-priori 6×6 covariance of each pose in its tangent `[δω (rad), δT (mm)]` (zero for
-    /// the first).
+    /// the first): the diagonal blocks of `joint_pose_covariance`.
     pub pose_covariances: Vec<Matrix6<f64>>,
+    /// The joint a-priori covariance of the poses of stations 1, 2, … (6(N − 1) square): the
+    /// poses are estimated together, so with three or more stations they are correlated.
+    pub joint_pose_covariance: Mat<f64>,
     /// Every target's adjusted point, in [`AimSet::targets`] order.
     pub targets: Vec<TargetReport>,
     /// Every bar's adjusted length against its certified one, in [`AimSet::bars`] order.
@@ -351,7 +393,7 @@ fn first_adjustment_of(
     lines: &SightLines,
     options: &BundleOptions,
 ) -> Result<Adjustment, CalibrateError> {
-    let start = initial_state(stations, aims, lines)?;
+    let start = initial_state(stations, aims, lines, options)?;
     let all: Vec<usize> = (0..aims.bars.len()).collect();
     Adjustment::new(stations, aims, lines, &all, start, options.angle_sigma_rad)
 }
@@ -401,6 +443,27 @@ pub fn calibrate(
     check_bar_count(aims.bars.len(), kept.len(), options)?;
     if kept.len() != screened.len() {
         (adjustment, adjusted) = adjust(stations, aims, &lines, &kept, &adjusted.state, options)?;
+    }
+    let variance_factor = adjusted.covariance.s2;
+    if !(variance_factor <= options.max_variance_factor) {
+        let calibration = report(
+            stations,
+            aims,
+            &checked_lines(stations, aims, options)?,
+            &kept,
+            &screening,
+            rejected_aims,
+            &adjustment,
+            adjusted,
+            options.angle_sigma_rad,
+        );
+        return Err(CalibrateError::BadFit {
+            variance_factor,
+            limit: options.max_variance_factor,
+            dof: adjustment.residual_count() - adjustment.tangent_dim(),
+            rms_angle_deg: calibration.rms_angle_rad.to_degrees(),
+            sigma_deg: options.angle_sigma_rad.to_degrees(),
+        });
     }
     Ok(report(
         stations,
@@ -562,40 +625,49 @@ fn screen_bars(
     Ok(screening)
 }
 
-/// The closed-form start: each station against the first, then the targets triangulated.
+/// The start: the stations placed one at a time, each against a station placed before it with
+/// which it shares the most targets (at least [`MIN_COMMON_TARGETS`]; any connected set of
+/// stations works), from the best of several closed-form candidates ([`candidate_poses`]): the
+/// two stations' bundle adjustment is solved from each and the lowest cost kept. Then the targets
+/// are triangulated.
 fn initial_state(
     stations: &[Station],
     aims: &AimSet,
     lines: &SightLines,
+    options: &BundleOptions,
 ) -> Result<State, CalibrateError> {
-    let c0 = station_centre(&stations[0]);
-    let mut poses = Vec::with_capacity(stations.len() - 1);
-    for (k, station) in stations.iter().enumerate().skip(1) {
-        let common: Vec<usize> = (0..lines.len())
-            .filter(|&t| lines[t][0].is_some() && lines[t][k].is_some())
-            .collect();
-        let pairs: Vec<(Line, Line)> = common
-            .iter()
-            .filter_map(|&t| Some((lines[t][0]?, lines[t][k]?)))
-            .collect();
-        let bars: Vec<(usize, usize, f64)> = aims
-            .bars
-            .iter()
-            .filter_map(|b| {
-                let a = common.iter().position(|&t| t == b.ends[0])?;
-                let c = common.iter().position(|&t| t == b.ends[1])?;
-                Some((a, c, b.length_mm))
-            })
-            .collect();
-        poses.push(initial_pose(
-            k,
-            (c0, station_centre(station)),
-            &pairs,
-            &bars,
-        )?);
+    let n = stations.len();
+    let mut placed: Vec<Option<Pose>> = vec![None; n];
+    placed[0] = Some(Pose::identity());
+    while let Some(unplaced) = placed.iter().position(Option::is_none) {
+        // The best (placed j, unplaced k) pair: the most common targets.
+        let mut best: Option<(usize, usize, Vec<usize>)> = None;
+        for k in (0..n).filter(|&k| placed[k].is_none()) {
+            for j in (0..n).filter(|&j| placed[j].is_some()) {
+                let common: Vec<usize> = (0..lines.len())
+                    .filter(|&t| lines[t][j].is_some() && lines[t][k].is_some())
+                    .collect();
+                if best.as_ref().is_none_or(|b| common.len() > b.2.len()) {
+                    best = Some((j, k, common));
+                }
+            }
+        }
+        // `unplaced` exists and station 0 is placed, so some pair was considered.
+        let (j, k, common) = best.unwrap_or((0, unplaced, Vec::new()));
+        if common.len() < MIN_COMMON_TARGETS {
+            return Err(CalibrateError::Start(RelativeError::TooFewCommonTargets {
+                station: k,
+                found: common.len(),
+            }));
+        }
+        let known = known_points(lines, &placed);
+        let relative = best_relative_pose(stations, aims, lines, (j, k), &common, &known, options)?;
+        let pose_j = placed[j].unwrap_or_else(Pose::identity);
+        placed[k] = Some(pose_j.compose(&relative));
     }
-    let all_poses: Vec<Pose> = std::iter::once(Pose::identity())
-        .chain(poses.iter().copied())
+    let all_poses: Vec<Pose> = placed
+        .iter()
+        .map(|p| p.unwrap_or_else(Pose::identity))
         .collect();
     let points_mm = aims
         .targets
@@ -609,8 +681,145 @@ fn initial_state(
                 })
         })
         .collect::<Result<_, _>>()?;
-    Ok(State { poses, points_mm })
+    Ok(State {
+        poses: all_poses[1..].to_vec(),
+        points_mm,
+    })
 }
+
+/// The targets seen by two or more of the placed stations, triangulated in the first frame.
+fn known_points(lines: &SightLines, placed: &[Option<Pose>]) -> Vec<Option<Vector3<f64>>> {
+    lines
+        .iter()
+        .map(|row| {
+            let present: Vec<Line> = row
+                .iter()
+                .zip(placed)
+                .filter_map(|(l, p)| Some(p.as_ref()?.line_to_first(l.as_ref()?)))
+                .collect();
+            (present.len() >= 2)
+                .then(|| triangulate(&present).ok().map(|h| h.point_mm))
+                .flatten()
+        })
+        .collect()
+}
+
+/// The pose `j_from_k` of station k relative to the placed station j from their common
+/// targets: the two stations' adjustment (common targets, the bars between them or, when none
+/// is, the distances between targets the placed stations already fix) solved from every
+/// candidate of [`candidate_poses`]; the lowest cost wins.
+fn best_relative_pose(
+    stations: &[Station],
+    aims: &AimSet,
+    lines: &SightLines,
+    (j, k): (usize, usize),
+    common: &[usize],
+    known: &[Option<Vector3<f64>>],
+    options: &BundleOptions,
+) -> Result<Pose, CalibrateError> {
+    let position = |t: usize| common.iter().position(|&c| c == t);
+    let mut bars: Vec<Bar> = aims
+        .bars
+        .iter()
+        .filter_map(|b| {
+            Some(Bar {
+                ends: [position(b.ends[0])?, position(b.ends[1])?],
+                ..*b
+            })
+        })
+        .collect();
+    if bars.is_empty() {
+        // Distances between targets already placed fix the scale as bars would.
+        let fixed: Vec<(usize, Vector3<f64>)> = common
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &t)| Some((i, known[t]?)))
+            .collect();
+        bars = fixed
+            .windows(2)
+            .map(|w| Bar {
+                ends: [w[0].0, w[1].0],
+                length_mm: (w[0].1 - w[1].1).norm(),
+                sigma_mm: DEFAULT_PLACED_SIGMA_MM,
+            })
+            .collect();
+    }
+    let pairs: Vec<(Line, Line)> = common
+        .iter()
+        .filter_map(|&t| Some((lines[t][j]?, lines[t][k]?)))
+        .collect();
+    let scales: Vec<(usize, usize, f64)> = bars
+        .iter()
+        .map(|b| (b.ends[0], b.ends[1], b.length_mm))
+        .collect();
+    let candidates = candidate_poses(
+        k,
+        (station_centre(&stations[j]), station_centre(&stations[k])),
+        &pairs,
+        &scales,
+    )?;
+    let pair_stations = [stations[j], stations[k]];
+    let pair_aims = AimSet {
+        station_count: 2,
+        targets: common
+            .iter()
+            .map(|&t| Target {
+                name: aims.targets[t].name.clone(),
+                aims: vec![aims.targets[t].aims[j], aims.targets[t].aims[k]],
+            })
+            .collect(),
+        bars,
+    };
+    let pair_lines: SightLines = pairs
+        .iter()
+        .map(|(a, b)| vec![Some(*a), Some(*b)])
+        .collect();
+    let all: Vec<usize> = (0..pair_aims.bars.len()).collect();
+    let mut best: Option<(f64, Pose)> = None;
+    let mut last_error = None;
+    for candidate in candidates {
+        let poses = [Pose::identity(), candidate];
+        let points_mm = pair_lines
+            .iter()
+            .map(|row| {
+                triangulate(&lines_in_first(row, &poses))
+                    .map(|h| h.point_mm)
+                    .unwrap_or_default()
+            })
+            .collect();
+        let start = State {
+            poses: vec![candidate],
+            points_mm,
+        };
+        let adjustment = Adjustment::new(
+            &pair_stations,
+            &pair_aims,
+            &pair_lines,
+            &all,
+            start,
+            options.angle_sigma_rad,
+        )?;
+        match adjustment.solve_without_covariance(&options.lm) {
+            Ok((state, cost)) => {
+                if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                    best = Some((cost, state.poses[0]));
+                }
+            }
+            Err(e) => last_error = Some(e),
+        }
+    }
+    match (best, last_error) {
+        (Some((_, pose)), _) => Ok(pose),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(CalibrateError::Start(RelativeError::Degenerate {
+            station: k,
+        })),
+    }
+}
+
+/// The 1σ given to a distance between two targets already placed when it stands in for a bar
+/// in a start, mm (only the start uses it; the final adjustment uses the real bars).
+const DEFAULT_PLACED_SIGMA_MM: f64 = 0.01;
 
 /// A target's sight lines that are present, in the first station's frame.
 fn lines_in_first(row: &[Option<Line>], poses: &[Pose]) -> Vec<Line> {
@@ -639,6 +848,8 @@ fn report(
     for k in 0..stations.len() - 1 {
         pose_covariances.push(Matrix6::from_fn(|i, j| cov[(6 * k + i, 6 * k + j)]));
     }
+    let n = 6 * (stations.len() - 1);
+    let joint_pose_covariance = Mat::from_fn(n, n, |i, j| cov[(i, j)]);
     let targets = all_lines
         .iter()
         .enumerate()
@@ -689,6 +900,7 @@ fn report(
     Calibration {
         poses,
         pose_covariances,
+        joint_pose_covariance,
         targets,
         bars,
         rejected_aims,

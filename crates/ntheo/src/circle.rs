@@ -20,7 +20,8 @@ pub enum CircleCriterion {
     LeastSquares,
     /// Minimum zone: the smallest maximum geometric distance (Chebyshev), [W]'s choice; reached
     /// by minimising ‖d‖_p for p = 4 … 256 in turn (Lawson's continuation), each from the last.
-    /// Its σ are those of the least-squares fit at the same points.
+    /// It reports no σ ([`CircleFit::covariance`] is `None`): the least-squares σ understate its
+    /// scatter by 1.3–2 times.
     MinimumZone,
 }
 
@@ -35,10 +36,19 @@ pub struct CircleFit {
     pub rms_mm: f64,
     /// Largest of `distances_mm` (half the zone width), mm.
     pub max_mm: f64,
+    /// The fit's uncertainty: the least-squares covariance; `None` for the minimum-zone fit,
+    /// whose estimates scatter 1.3–2 times more than the least-squares σ say (χ²/dof 1.9–4.1
+    /// against them), so that no σ is reported rather than a wrong one.
+    pub covariance: Option<CircleCovariance>,
+}
+
+/// The covariance of a least-squares circle fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleCovariance {
     /// Covariance of the centre, mm².
-    pub centre_covariance_mm2: Matrix3<f64>,
+    pub centre_mm2: Matrix3<f64>,
     /// Covariance of the unit normal (rank 2: nothing along the normal itself).
-    pub normal_covariance: Matrix3<f64>,
+    pub normal: Matrix3<f64>,
     /// 1σ of the radius, mm.
     pub radius_sigma_mm: f64,
 }
@@ -232,13 +242,16 @@ pub fn fit_circle(
     let (a, b) = tangent_basis(&ls.params.normal);
     let basis = nalgebra::Matrix3x2::from_columns(&[a, b]);
     let tangent = nalgebra::Matrix2::new(m[(3, 3)], m[(3, 4)], m[(4, 3)], m[(4, 4)]);
+    let covariance = (criterion == CircleCriterion::LeastSquares).then(|| CircleCovariance {
+        centre_mm2: Matrix3::from_fn(|i, j| m[(i, j)]),
+        normal: basis * tangent * basis.transpose(),
+        radius_sigma_mm: m[(5, 5)].max(0.0).sqrt(),
+    });
     Ok(CircleFit {
         rms_mm: (distances_mm.iter().map(|d| d * d).sum::<f64>() / n).sqrt(),
         max_mm: distances_mm.iter().copied().fold(0.0, f64::max),
         distances_mm,
-        centre_covariance_mm2: Matrix3::from_fn(|i, j| m[(i, j)]),
-        normal_covariance: basis * tangent * basis.transpose(),
-        radius_sigma_mm: m[(5, 5)].max(0.0).sqrt(),
+        covariance,
         circle,
     })
 }

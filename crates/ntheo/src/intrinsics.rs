@@ -57,33 +57,38 @@ pub fn calibrate_intrinsics(
         horizontal: horizontal.circle.axis(),
         sight: sight.line,
     };
-    let mut covariance = IntrinsicsCovariance::zeros();
-    for (k, (point, direction)) in [
-        (vertical.centre_covariance_mm2, vertical.normal_covariance),
-        (
-            horizontal.centre_covariance_mm2,
-            horizontal.normal_covariance,
-        ),
-        (
-            sight.covariance.fixed_view::<3, 3>(0, 0).into_owned(),
-            sight.covariance.fixed_view::<3, 3>(3, 3).into_owned(),
-        ),
-    ]
-    .iter()
-    .enumerate()
-    {
-        covariance
-            .fixed_view_mut::<3, 3>(6 * k, 6 * k)
-            .copy_from(point);
-        covariance
-            .fixed_view_mut::<3, 3>(6 * k + 3, 6 * k + 3)
-            .copy_from(direction);
-    }
+    // Block diagonal: the three fits use separate data. None if a fit gives no σ (the
+    // minimum-zone circles).
+    let covariance = match (vertical.covariance, horizontal.covariance) {
+        (Some(v), Some(h)) => {
+            let mut covariance = IntrinsicsCovariance::zeros();
+            for (k, (point, direction)) in [
+                (v.centre_mm2, v.normal),
+                (h.centre_mm2, h.normal),
+                (
+                    sight.covariance.fixed_view::<3, 3>(0, 0).into_owned(),
+                    sight.covariance.fixed_view::<3, 3>(3, 3).into_owned(),
+                ),
+            ]
+            .iter()
+            .enumerate()
+            {
+                covariance
+                    .fixed_view_mut::<3, 3>(6 * k, 6 * k)
+                    .copy_from(point);
+                covariance
+                    .fixed_view_mut::<3, 3>(6 * k + 3, 6 * k + 3)
+                    .copy_from(direction);
+            }
+            Some(covariance)
+        }
+        _ => None,
+    };
     Ok((
         StationData {
             name: cmm.station.clone(),
             station,
-            covariance: Some(covariance),
+            covariance,
             readings: ReadingConvention::default(),
         },
         IntrinsicsReport {

@@ -12,6 +12,28 @@ use crate::station::Station;
 /// [W]'s rotary-table accuracy, 0.005°, in rad.
 pub const PAPER_ANGLE_SIGMA_RAD: f64 = 0.005 * std::f64::consts::PI / 180.0;
 
+/// The angle noise consistent with [W] Table II, 0.7″ in rad: at the stated 0.005° the aims
+/// alone would give several times Table II's errors, while the 5–95 % band of single simulated
+/// calibrations at 0.7″ holds its RMS 0.094 mm (docs/ntheo.md, "Table II at its real noise";
+/// 0.6–0.9″ are all consistent, 0.7″ is the middle).
+pub const TABLE2_ANGLE_SIGMA_RAD: f64 = 0.7 / 3600.0 * std::f64::consts::PI / 180.0;
+
+/// The measuring volume of [W] §V A, 6700 × 4100 × 4000 mm: a box centred on the bounding box of
+/// Table II's true points (whose extents in x and y are those two sides), in the first station's
+/// frame, as (lowest corner, highest corner), mm.
+pub fn measuring_volume_mm() -> (Vector3<f64>, Vector3<f64>) {
+    let mut low = Vector3::repeat(f64::INFINITY);
+    let mut high = Vector3::repeat(f64::NEG_INFINITY);
+    for p in &TABLE2_TRUTH_MM {
+        let p = Vector3::from(*p);
+        low = low.inf(&p);
+        high = high.sup(&p);
+    }
+    let centre = (low + high) / 2.0;
+    let half = Vector3::new(6700.0, 4100.0, 4000.0) / 2.0;
+    (centre - half, centre + half)
+}
+
 /// A line from Table I's printed numbers (the directions are unit to the printed four decimals
 /// and non-zero, so normalising them is safe).
 fn line(p: [f64; 3], d: [f64; 3]) -> Line {
@@ -74,3 +96,87 @@ pub const TABLE2_TRUTH_MM: [[f64; 3]; 18] = [
     [3378.804, -79.464, 2905.110],
     [4263.811, -194.11, 3021.812],
 ];
+
+#[cfg(test)]
+mod tests {
+    use std::path::{Path, PathBuf};
+
+    use super::*;
+    use crate::files::{parse_aims, parse_station, parse_system};
+
+    fn fixture(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/ntheo")
+            .join(name)
+    }
+
+    fn read(name: &str) -> String {
+        std::fs::read_to_string(fixture(name)).unwrap()
+    }
+
+    /// Table IV's seven lengths reproduce to 0.01 mm in the authors' frame (TCS =
+    /// Rx(+90°)·(WCS − V), θ about CMM z through V) with the printed R, T and the one misprint
+    /// corrected. The lines miss by 50–70 mm, which the paper's R, T imply: no miss is asserted.
+    #[test]
+    fn table_4_lengths_reproduce_in_the_authors_frame() {
+        let aims = parse_aims(&read("table4-angles.json"), &fixture("table4-angles.json")).unwrap();
+        let system = parse_system(
+            &read("system-authors.json"),
+            &fixture("system-authors.json"),
+        )
+        .unwrap();
+        assert_eq!(aims.corrections.len(), 1);
+        let pairs: Vec<[usize; 2]> = aims.bars.iter().map(|b| b.ends).collect();
+        let m = system
+            .system
+            .measure(&aims.to_targets(&system.readings), &pairs)
+            .unwrap();
+        assert_eq!(m.lengths.len(), 7);
+        for (l, bar) in m.lengths.iter().zip(&aims.bars) {
+            let paper = bar.reference_mm.unwrap();
+            assert!(
+                (l.length_mm - paper).abs() <= 0.01,
+                "{:.4} mm vs the paper's {paper}",
+                l.length_mm
+            );
+        }
+    }
+
+    /// The authors'-frame system is Table III turned into each station's TCS, with the vertical
+    /// axis replaced by the TCS's −y (CMM z) through V, and the printed R, T.
+    #[test]
+    fn the_authors_frame_system_is_table_3_in_the_tcs() {
+        let system = parse_system(
+            &read("system-authors.json"),
+            &fixture("system-authors.json"),
+        )
+        .unwrap();
+        let q = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0);
+        for (s, name) in system
+            .system
+            .stations
+            .iter()
+            .zip(["table3-left.json", "table3-right.json"])
+        {
+            let cmm = parse_station(&read(name), &fixture(name)).unwrap().station;
+            let v = cmm.vertical.point_mm;
+            assert!(s.station.vertical.point_mm.norm() < 1e-12);
+            assert!((s.station.vertical.direction.into_inner() + Vector3::y()).norm() < 1e-12);
+            for (tcs, wcs) in [
+                (s.station.horizontal, cmm.horizontal),
+                (s.station.sight, cmm.sight),
+            ] {
+                assert!((tcs.point_mm - q * (wcs.point_mm - v)).norm() < 1e-9);
+                assert!(
+                    (tcs.direction.into_inner() - q * wcs.direction.into_inner()).norm() < 1e-9
+                );
+            }
+        }
+        let printed: serde_json::Value =
+            serde_json::from_str(&read("paper-extrinsics-tcs.json")).unwrap();
+        let t = system.system.stations[1].pose.translation_mm;
+        for i in 0..3 {
+            assert_eq!(t[i], printed["T_mm"][i].as_f64().unwrap());
+        }
+    }
+}

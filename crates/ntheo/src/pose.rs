@@ -42,6 +42,15 @@ impl Pose {
         )
     }
 
+    /// The pose of a station given relative to this one: `first_from_other = first_from_this ·
+    /// this_from_other` (this pose being `first_from_this`).
+    pub fn compose(&self, this_from_other: &Pose) -> Self {
+        Self {
+            first_from_station: self.first_from_station * this_from_other.first_from_station,
+            translation_mm: self.point_to_first(&this_from_other.translation_mm),
+        }
+    }
+
     /// The pose moved by a tangent step `[δω (rad), δT (mm)]`: `R ← Exp(δω) R`, `T ← T + δT`
     /// (a left, i.e. first-frame, rotation increment: geodesic on SO(3)).
     pub fn retracted(&self, delta: &[f64; 6]) -> Self {

@@ -1,11 +1,19 @@
-//! A closed-form starting pose of one station relative to the first, from targets both aimed
-//! at: the coplanarity condition of [W] Eq. 11 (the two sight lines of a target meet), solved
-//! linearly for the essential matrix with each station approximated by a central camera at its
-//! axes' crossing point, then scaled by the bars. It is only a start: the offsets of the beams
-//! from that point (a few hundred mm, [W] Table I) make it off by degrees, and the bundle
-//! adjustment (module `bundle`) removes that.
+//! Starting poses of one station relative to another, from targets both aimed at: the
+//! coplanarity condition of [W] Eq. 11 (the two sight lines of a target meet).
+//!
+//! - The closed form: solved linearly for the essential matrix with each station approximated by
+//!   a central camera at its axes' crossing point, then scaled by the bars. The offsets of the
+//!   beams from that point (a few hundred mm, [W] Table I) make it off by degrees, and with the
+//!   minimal eight targets the linear system has no redundancy: for some 5 % of bar placements
+//!   it is tens of degrees off, and a bundle adjustment started there ends in a false minimum.
+//! - So [`candidate_poses`] adds a search: for every rotation of a fixed grid over SO(3) the
+//!   baseline direction that best satisfies the coplanarity of the central approximation (the
+//!   smallest eigenvector of `Σ aᵢ aᵢᵀ`, `aᵢ = bᵢ × R cᵢ`, its eigenvalue the residual): the
+//!   best few distinct rotations, with the baseline's sign that puts the targets in front and
+//!   the exact lines closest, scaled by the bars, join the closed form. The bundle adjustment
+//!   (module `bundle`) is run from each, and the lowest cost wins.
 
-use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Rotation3, SMatrix, SymmetricEigen, Unit, Vector3};
 
 use super::line::Line;
 use super::pose::Pose;
@@ -19,11 +27,13 @@ pub const MIN_COMMON_TARGETS: usize = 8;
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum RelativeError {
-    /// Too few targets were aimed at by both stations: fewer than eight intersections leave the
-    /// linear coplanarity system without a unique solution.
+    /// Too few targets were aimed at by the station and any station placed before it: fewer
+    /// than eight intersections leave the linear coplanarity system without a unique solution.
+    /// The stations must form a connected set, each sharing eight targets with one before it.
     #[error(
-        "station {station}: {found} targets aimed at by it and the first station, \
-         at least {MIN_COMMON_TARGETS} needed"
+        "station {station}: at most {found} targets aimed at by it and one station placed \
+         before it, at least {MIN_COMMON_TARGETS} needed (the stations must be connected by \
+         shared targets)"
     )]
     TooFewCommonTargets {
         /// The station's index (≥ 1; 0 is the reference station).
@@ -38,8 +48,11 @@ pub enum RelativeError {
         /// The station.
         station: usize,
     },
-    /// No bar has both ends aimed at by both stations, so nothing fixes the scale.
-    #[error("station {station}: no bar has both ends aimed at by it and the first station")]
+    /// No bar has both ends aimed at by both stations (nor two targets already placed by the
+    /// stations placed before), so nothing fixes the scale.
+    #[error(
+        "station {station}: no bar has both ends aimed at by it and a station placed before it"
+    )]
     NoScale {
         /// The station.
         station: usize,
@@ -54,15 +67,18 @@ pub fn station_centre(station: &Station) -> Vector3<f64> {
         .map_or(station.vertical.point_mm, |hit| hit.point_mm)
 }
 
-/// The starting `first_from_station` pose of a station from pairs of sight lines of common
-/// targets (`(line in first, line in station)`, each in its own station's frame) and bars
-/// (`(pair index a, pair index b, length mm)`), by [W] Eq. 11 linearised as an essential matrix.
-pub fn initial_pose(
+/// Closed-form candidates for the pose `other_from_station` of a station relative to another
+/// (`other`, already placed) from pairs of sight lines of common targets (`(line in other, line
+/// in station)`, each in its own station's frame) and scale constraints (`(pair index a, pair
+/// index b, length mm)`): the closed form ([W] Eq. 11 as an essential matrix) first, if it
+/// exists, then the best [`GRID_CANDIDATES`] rotations of the grid search (module docs).
+/// `station` is the station's index, for the errors.
+pub fn candidate_poses(
     station: usize,
     centres: (Vector3<f64>, Vector3<f64>),
     pairs: &[(Line, Line)],
     bars: &[(usize, usize, f64)],
-) -> Result<Pose, RelativeError> {
+) -> Result<Vec<Pose>, RelativeError> {
     if pairs.len() < MIN_COMMON_TARGETS {
         return Err(RelativeError::TooFewCommonTargets {
             station,
@@ -72,14 +88,136 @@ pub fn initial_pose(
     if bars.is_empty() {
         return Err(RelativeError::NoScale { station });
     }
-    let (c0, ck) = centres;
     let bearings: Vec<(Vector3<f64>, Vector3<f64>)> = pairs
         .iter()
         .map(|(a, b)| (a.direction.into_inner(), b.direction.into_inner()))
         .collect();
-    let essential = essential_matrix(&bearings).ok_or(RelativeError::Degenerate { station })?;
-    let (rotation, baseline) =
-        decompose(&essential, &bearings).ok_or(RelativeError::Degenerate { station })?;
+    let mut out = Vec::new();
+    if let Some((rotation, baseline)) =
+        essential_matrix(&bearings).and_then(|e| decompose(&e, &bearings))
+    {
+        out.extend(scaled_pose(rotation, baseline, centres, pairs, bars));
+    }
+    // Rank the grid by the central approximation's coplanarity residual (cheap: no
+    // triangulation), then place the best distinct rotations with the sign of the baseline
+    // that puts the targets in front and the exact lines closest.
+    let mut scored: Vec<(f64, Rotation3<f64>, Vector3<f64>)> = rotation_grid()
+        .into_iter()
+        .map(|rotation| {
+            let mut normal = Matrix3::zeros();
+            for (b0, bk) in &bearings {
+                if let Some(a) = b0.cross(&(rotation * bk)).try_normalize(1e-9) {
+                    normal += a * a.transpose();
+                }
+            }
+            let eigen = SymmetricEigen::new(normal);
+            let (k_min, lambda) = eigen.eigenvalues.argmin();
+            (
+                lambda,
+                rotation,
+                eigen.eigenvectors.column(k_min).into_owned(),
+            )
+        })
+        .collect();
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut picked = 0;
+    for (_, rotation, baseline) in scored {
+        if picked == GRID_CANDIDATES {
+            break;
+        }
+        let start = Pose {
+            first_from_station: rotation,
+            translation_mm: Vector3::zeros(),
+        };
+        if !out
+            .iter()
+            .all(|p: &Pose| rotation_angle(p, &start) > DISTINCT_ROTATION_RAD)
+        {
+            continue;
+        }
+        let best = [1.0, -1.0]
+            .iter()
+            .filter_map(|sign| scaled_pose(rotation, baseline * *sign, centres, pairs, bars))
+            .map(|pose| (start_cost(&pose, pairs), pose))
+            .min_by(|(a, _), (b, _)| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        if let Some((_, pose)) = best {
+            out.push(pose);
+            picked += 1;
+        }
+    }
+    if out.is_empty() {
+        return Err(RelativeError::Degenerate { station });
+    }
+    Ok(out)
+}
+
+/// How many rotations of the grid search join the closed form as starts.
+pub const GRID_CANDIDATES: usize = 3;
+
+/// Grid candidates closer than this to an earlier candidate are the same start, rad (20°).
+const DISTINCT_ROTATION_RAD: f64 = 0.35;
+
+/// The angle between the rotations of two poses, rad.
+fn rotation_angle(a: &Pose, b: &Pose) -> f64 {
+    (a.first_from_station.inverse() * b.first_from_station).angle()
+}
+
+/// A grid over SO(3): the identity and rotations by 30°, 60°, …, 180° about 50 axes spread over
+/// the sphere (a Fibonacci lattice), 301 rotations, none farther than about 25° from another.
+fn rotation_grid() -> Vec<Rotation3<f64>> {
+    const AXES: usize = 50;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let mut out = vec![Rotation3::identity()];
+    for k in 0..AXES {
+        let z = 1.0 - (2 * k + 1) as f64 / AXES as f64;
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        let t = golden * k as f64;
+        let axis = Unit::new_normalize(Vector3::new(r * t.cos(), r * t.sin(), z));
+        for step in 1..=6 {
+            out.push(Rotation3::from_axis_angle(
+                &axis,
+                f64::from(step) * 30f64.to_radians(),
+            ));
+        }
+    }
+    out
+}
+
+/// A start's score: the targets behind either station, and the sum of the squared miss
+/// distances of the exact lines over their ranges (rad²).
+fn start_cost(pose: &Pose, pairs: &[(Line, Line)]) -> (usize, f64) {
+    let mut behind = 0;
+    let mut cost = 0.0;
+    for (a, b) in pairs {
+        let b_first = pose.line_to_first(b);
+        match triangulate(&[*a, b_first]) {
+            Ok(hit) => {
+                let (ra, rb) = (
+                    a.station_of(&hit.point_mm),
+                    b_first.station_of(&hit.point_mm),
+                );
+                if ra <= 0.0 || rb <= 0.0 {
+                    behind += 1;
+                }
+                cost += (hit.miss_mm / ra.abs().min(rb.abs()).max(1.0)).powi(2);
+            }
+            Err(_) => behind += 1,
+        }
+    }
+    (behind, cost)
+}
+
+/// The pose with `rotation` and the baseline along `baseline` (between the stations' centres),
+/// its length fixed by the bars (the median ratio of certified to triangulated lengths,
+/// iterated since the offsets of the beams make the lengths not quite proportional).
+fn scaled_pose(
+    rotation: Rotation3<f64>,
+    baseline: Vector3<f64>,
+    centres: (Vector3<f64>, Vector3<f64>),
+    pairs: &[(Line, Line)],
+    bars: &[(usize, usize, f64)],
+) -> Option<Pose> {
+    let (c0, ck) = centres;
     // x_first = R (x_station − c_k) + s t + c_0  ⇒  T = s t + c_0 − R c_k.
     let pose_at = |scale: f64| Pose {
         first_from_station: rotation,
@@ -101,12 +239,15 @@ pub fn initial_pose(
             })
             .collect();
         if ratios.is_empty() {
-            return Err(RelativeError::Degenerate { station });
+            return None;
         }
         ratios.sort_by(f64::total_cmp);
         scale *= ratios[ratios.len() / 2];
+        if !scale.is_finite() {
+            return None;
+        }
     }
-    Ok(pose_at(scale))
+    Some(pose_at(scale))
 }
 
 /// The essential matrix `E` with `b_firstᵀ E b_station = 0` for every pair, by the linear

@@ -1,7 +1,7 @@
 //! One N-theodolite: its three axes (the 18 intrinsic parameters of [W] §III A) and its kinetic
 //! model ([W] §III B, Eqs. 1–4), with the inverse (the angles that aim the beam at a point).
 
-use nalgebra::{Quaternion, Rotation3, SMatrix, Unit, Vector3};
+use nalgebra::{Matrix3, Quaternion, Rotation3, SMatrix, Unit, Vector3};
 
 use super::line::{Line, LineError};
 
@@ -119,6 +119,52 @@ impl Station {
             direction_dphi: h.cross(&d),
         };
         (line, rates)
+    }
+
+    /// The derivative of the sight line at `angles` (point, direction; station frame) with
+    /// respect to the 18 intrinsics in the order of [`Station::to_params`], exact. A direction
+    /// read from a file is renormalised ([`Station::from_params`]), so its derivative is taken
+    /// along the unit sphere (`I − a aᵀ`). With `p' = c_h + R_h (p_s − c_h)`, `d' = R_h d_s`,
+    /// `p = c_v + R_v (p' − c_v)`, `d = R_v d'` ([W] Eqs. 1–4): `∂p/∂c_v = I − R_v`,
+    /// `∂p/∂c_h = R_v (I − R_h)`, `∂p/∂p_s = R_v R_h`, `∂d/∂d_s = R_v R_h (I − d_s d_sᵀ)`, and
+    /// the axis directions through [`rotation_axis_derivative`].
+    pub fn sight_line_intrinsics_jacobian(
+        &self,
+        angles: Angles,
+    ) -> SMatrix<f64, 6, INTRINSIC_COUNT> {
+        let (v, h) = (&self.vertical, &self.horizontal);
+        let r_h = Rotation3::from_axis_angle(&h.direction, angles.phi_rad).into_inner();
+        let r_v = Rotation3::from_axis_angle(&v.direction, angles.theta_rad).into_inner();
+        let p_s = self.sight.point_mm;
+        let d_s = self.sight.direction.into_inner();
+        let p_mid = h.point_mm + r_h * (p_s - h.point_mm);
+        let d_mid = r_h * d_s;
+        let eye = Matrix3::identity();
+        let mut out = SMatrix::<f64, 6, INTRINSIC_COUNT>::zeros();
+        let mut put = |row: usize, column: usize, block: Matrix3<f64>| {
+            out.fixed_view_mut::<3, 3>(row, column).copy_from(&block);
+        };
+        put(0, 0, eye - r_v);
+        put(
+            0,
+            3,
+            rotation_axis_derivative(v, angles.theta_rad, &(p_mid - v.point_mm)),
+        );
+        put(3, 3, rotation_axis_derivative(v, angles.theta_rad, &d_mid));
+        put(0, 6, r_v * (eye - r_h));
+        put(
+            0,
+            9,
+            r_v * rotation_axis_derivative(h, angles.phi_rad, &(p_s - h.point_mm)),
+        );
+        put(
+            3,
+            9,
+            r_v * rotation_axis_derivative(h, angles.phi_rad, &d_s),
+        );
+        put(0, 12, r_v * r_h);
+        put(3, 15, r_v * r_h * (eye - d_s * d_s.transpose()));
+        out
     }
 
     /// The angles that put the beam through `target_mm` (station frame) with the target ahead of
@@ -246,6 +292,18 @@ impl Station {
             sight: line(2)?,
         })
     }
+}
+
+/// `∂(R x)/∂a` for `R` the rotation by `angle_rad` about the unit direction `a` of `axis`,
+/// along the unit sphere (a change of `a`'s length is renormalised away): from Rodrigues'
+/// `R x = x cos t + (a × x) sin t + a (a·x)(1 − cos t)`,
+/// `(−[x]× sin t + (1 − cos t)(a xᵀ + (a·x) I)) (I − a aᵀ)`.
+fn rotation_axis_derivative(axis: &Line, angle_rad: f64, x: &Vector3<f64>) -> Matrix3<f64> {
+    let a = axis.direction.into_inner();
+    let (s, c) = angle_rad.sin_cos();
+    let raw =
+        -x.cross_matrix() * s + (a * x.transpose() + Matrix3::identity() * a.dot(x)) * (1.0 - c);
+    raw * (Matrix3::identity() - a * a.transpose())
 }
 
 /// Bisection of a sign change of `f` on `[lo, hi]` (`f_lo = f(lo)`) to the resolution of f64.
@@ -399,6 +457,31 @@ pub(crate) mod tests {
             let aimed = station.sight_line(angles);
             prop_assert!(aimed.distance_to(&target) < 1e-9, "miss {}", aimed.distance_to(&target));
             prop_assert!(aimed.station_of(&target) > 0.0);
+        }
+
+        #[test]
+        fn the_intrinsics_jacobian_matches_central_differences(
+            station in skewed_station(), theta in -3.0..3.0f64, phi in -3.0..3.0f64,
+        ) {
+            let angles = Angles { theta_rad: theta, phi_rad: phi };
+            let analytic = station.sight_line_intrinsics_jacobian(angles);
+            let x = station.to_params();
+            for k in 0..INTRINSIC_COUNT {
+                let h = if k % 6 < 3 { 1e-4 } else { 1e-7 };
+                let at = |sign: f64| {
+                    let mut p = x;
+                    p[k] += sign * h;
+                    let line = Station::from_params(&p).unwrap().sight_line(angles);
+                    (line.point_mm, line.direction.into_inner())
+                };
+                let ((pp, dp), (pm, dm)) = (at(1.0), at(-1.0));
+                let num_p = (pp - pm) / (2.0 * h);
+                let num_d = (dp - dm) / (2.0 * h);
+                let col = analytic.column(k);
+                let scale = 1.0 + num_p.norm();
+                prop_assert!((col.fixed_rows::<3>(0) - num_p).norm() < 1e-5 * scale, "point, parameter {k}");
+                prop_assert!((col.fixed_rows::<3>(3) - num_d).norm() < 1e-6, "direction, parameter {k}");
+            }
         }
 
         #[test]

@@ -1,10 +1,14 @@
 //! The scale-bar bundle ([W] §IV, Eqs. 10–14) on the simulated scene of [W] §V A.
 
+use tscal_ntheo::adjustment::{Adjustment, State};
 use tscal_ntheo::aims::AimSet;
 use tscal_ntheo::bundle::*;
+use tscal_ntheo::line::Line;
 use tscal_ntheo::pose::Pose;
 use tscal_ntheo::relative::RelativeError;
-use tscal_sim::ntheo::{AngleBlunder, GrossError, SimConfig, SimRun, simulate};
+use tscal_sim::ntheo::{
+    AngleBlunder, GrossError, Scene, SimConfig, SimRun, random_bars_mm, simulate,
+};
 
 fn noise_free(three_stations: bool) -> SimRun {
     simulate(&SimConfig {
@@ -205,4 +209,97 @@ fn bad_inputs_are_clear_errors() {
         calibrate(&run.stations[..1], &run.calibration, &options),
         Err(CalibrateError::StationCount { aims: 2, given: 1 })
     ));
+}
+
+/// Whether the calibration of [W] §V A's setup with four bars placed at random (`placement`
+/// seeds the placement and the noise) reaches the minimum that the same adjustment started at
+/// the truth reaches, and `calibrate` returns a result. `None`: a bar end no station can aim
+/// at (the placement is not a session anyone could record).
+fn reaches_the_global_minimum(placement: u64) -> Option<Result<(), String>> {
+    let config = SimConfig {
+        calibration_bars_mm: random_bars_mm(placement),
+        seed: placement,
+        ..SimConfig::default()
+    };
+    let scene = Scene::new(&config).ok()?;
+    let run = scene.run(placement);
+    let options = BundleOptions::default().with_angle_sigma_rad(config.angle_sigma_rad);
+    let lines: Vec<Vec<Option<Line>>> = run
+        .calibration
+        .targets
+        .iter()
+        .map(|t| {
+            t.aims
+                .iter()
+                .zip(&run.stations)
+                .map(|(a, s)| a.map(|a| s.sight_line(a)))
+                .collect()
+        })
+        .collect();
+    let bars: Vec<usize> = (0..run.calibration.bars.len()).collect();
+    let truth = State {
+        poses: run.truth_poses[1..].to_vec(),
+        points_mm: run.calibration_truth_mm.clone(),
+    };
+    let sigma = config.angle_sigma_rad;
+    let outcome = (|| {
+        let reference =
+            Adjustment::new(&run.stations, &run.calibration, &lines, &bars, truth, sigma)
+                .and_then(|a| a.solve_without_covariance(&options.lm))
+                .map_err(|e| format!("from the truth: {e}"))?;
+        let ours = first_adjustment(&run.stations, &run.calibration, &options)
+            .and_then(|a| a.solve_without_covariance(&options.lm))
+            .map_err(|e| format!("from the closed-form start: {e}"))?;
+        let (a, b) = (&reference.0.poses[0], &ours.0.poses[0]);
+        let dr = rotation_error_rad(a, b);
+        let dt = (a.translation_mm - b.translation_mm).norm();
+        if dr > 1e-6 || dt > 1e-2 {
+            return Err(format!(
+                "another minimum: {dr:.2e} rad, {dt:.3} mm from the truth's (cost {:.3e} vs {:.3e})",
+                ours.1, reference.1
+            ));
+        }
+        calibrate(&run.stations, &run.calibration, &options)
+            .map(|_| ())
+            .map_err(|e| format!("calibrate: {e}"))
+    })();
+    Some(outcome)
+}
+
+/// Runs `placements` and returns (reachable placements, failures).
+fn global_minimum_over(placements: std::ops::RangeInclusive<u64>) -> (usize, Vec<(u64, String)>) {
+    let mut reachable = 0;
+    let mut failures = Vec::new();
+    for p in placements {
+        match reaches_the_global_minimum(p) {
+            None => {}
+            Some(outcome) => {
+                reachable += 1;
+                if let Err(why) = outcome {
+                    failures.push((p, why));
+                }
+            }
+        }
+    }
+    (reachable, failures)
+}
+
+#[test]
+fn random_placements_reach_the_global_minimum() {
+    // The cheap run of the 1000-placement check below.
+    let (reachable, failures) = global_minimum_over(1..=8);
+    assert!(reachable >= 6, "{reachable}");
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+#[test]
+#[ignore = "1000 placements: a few minutes in a release build; cargo test --release -p tscal-ntheo --test bundle -- --ignored --nocapture"]
+fn a_thousand_random_placements_reach_the_global_minimum() {
+    let (reachable, failures) = global_minimum_over(1..=1000);
+    println!(
+        "{} of {reachable} reachable placements reach the global minimum; failures: {failures:?}",
+        reachable - failures.len()
+    );
+    assert!(reachable >= 900);
+    assert!(failures.len() * 1000 <= reachable, "{failures:?}");
 }

@@ -1,22 +1,25 @@
 //! The acceptance check of the N-theodolite system on [W] §V A's simulated setup: calibrate
 //! with 4 bars (8 points), measure Table II's 18 validation points, and check that the reported
 //! uncertainty is honest (the errors against the truth are distributed as the reported joint
-//! covariance says), that the paper's Table II is below the stated noise, and that a third
-//! station beats two on the same targets.
+//! covariance says), that the paper's Table II is what the simulator's 0.7″ gives, and that a
+//! third station beats two on the same targets.
 //!
 //! - `the_reported_covariance_is_honest_on_the_paper_setup` (default suite, a few seeds): each
-//!   seed gives a χ² of the 18 points' 54 errors against their joint covariance and a χ² of each
-//!   pose's 6 errors; pooled over the seeds they must lie in the χ² distribution's 99.9 % band.
-//! - `fifty_seeds_against_table_2` (`--ignored`, the figures of BENCHMARKS.md "N-theodolite"):
-//!   50 seeds, RMS and max errors beside Table II, reported vs empirical spread within 25 %.
-//!   `cargo test -p tscal-ntheo --test paper_sim -- --ignored --nocapture`
+//!   seed gives a χ² of the 18 points' 54 errors against their joint covariance and a χ² of the
+//!   poses' errors against their joint covariance; pooled over the seeds they must lie in the χ²
+//!   distribution's 99.9 % band.
+//! - `hundred_seeds_against_table_2` (`--ignored`, the figures of docs/ntheo.md "Table II at
+//!   its real noise"): 100 calibrations at 0.7″, RMS and max errors, the noise floor and the
+//!   per-calibration band beside Table II, reported vs empirical spread within 25 %.
+//!   `cargo test --release -p tscal-ntheo --test paper_sim -- --ignored --nocapture`
 
 use faer::Mat;
 use faer::prelude::*;
-use nalgebra::{Matrix6, Vector3, Vector6};
-use tscal_ntheo::bundle::{BundleOptions, calibrate};
+use nalgebra::Vector3;
+use tscal_ntheo::bundle::{BundleOptions, Calibration, calibrate};
 use tscal_ntheo::paper::TABLE2_TRUTH_MM;
-use tscal_ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
+use tscal_ntheo::pose::Pose;
+use tscal_ntheo::system::{MeasuringSystem, SystemStation};
 use tscal_sim::ntheo::{Scene, SimConfig};
 
 /// [W] Table II's measured coordinates (the deviations column is their distance from the truth).
@@ -59,6 +62,8 @@ struct Stats {
     poses_dof: usize,
     rejected_bars: usize,
     rejected_aims: usize,
+    /// Each seed's RMS 3-D error of the validation points, mm.
+    seed_rms: Vec<f64>,
 }
 
 fn rms(v: &[f64]) -> f64 {
@@ -75,16 +80,32 @@ fn mahalanobis(c: &Mat<f64>, e: &[f64]) -> f64 {
     e.iter().enumerate().map(|(i, v)| v * x[(i, 0)]).sum()
 }
 
+/// The poses' errors (tangent of `R ← Exp(δω) R`: δω = log(R_est R_trueᵀ), then δT), stations
+/// 1, 2, … stacked.
+fn pose_errors(cal: &Calibration, truth: &[Pose]) -> Vec<f64> {
+    cal.poses
+        .iter()
+        .zip(truth)
+        .skip(1)
+        .flat_map(|(pose, truth)| {
+            let omega =
+                (pose.first_from_station * truth.first_from_station.inverse()).scaled_axis();
+            let dt = pose.translation_mm - truth.translation_mm;
+            [omega.x, omega.y, omega.z, dt.x, dt.y, dt.z]
+        })
+        .collect()
+}
+
 fn run(three_stations: bool, seeds: std::ops::RangeInclusive<u64>) -> Stats {
-    let scene = Scene::new(&SimConfig {
+    let config = SimConfig {
         three_stations,
         ..SimConfig::default()
-    })
-    .unwrap();
+    };
+    let scene = Scene::new(&config).unwrap();
     let mut stats = Stats::default();
     for seed in seeds {
         let run = scene.run(seed);
-        let options = BundleOptions::default();
+        let options = BundleOptions::default().with_angle_sigma_rad(config.angle_sigma_rad);
         let cal = calibrate(&run.stations, &run.calibration, &options).unwrap();
         stats.rejected_bars += cal.bars.iter().filter(|b| b.rejected).count();
         stats.rejected_aims += cal.rejected_aims.len();
@@ -93,57 +114,54 @@ fn run(three_stations: bool, seeds: std::ops::RangeInclusive<u64>) -> Stats {
         stats
             .t_sigma_sq
             .push(Vector3::new(c[(3, 3)], c[(4, 4)], c[(5, 5)]));
-        for (k, (pose, truth)) in cal.poses.iter().zip(&run.truth_poses).enumerate().skip(1) {
-            // The tangent of R ← Exp(δω) R: δω = log(R_est R_trueᵀ).
-            let omega =
-                (pose.first_from_station * truth.first_from_station.inverse()).scaled_axis();
-            let dt = pose.translation_mm - truth.translation_mm;
-            let e = Vector6::new(omega.x, omega.y, omega.z, dt.x, dt.y, dt.z);
-            let c: Matrix6<f64> = cal.pose_covariances[k];
-            stats.poses_chi2 += (e.transpose() * c.try_inverse().unwrap() * e)[(0, 0)];
-            stats.poses_dof += 6;
-        }
+        let e = pose_errors(&cal, &run.truth_poses);
+        stats.poses_chi2 += mahalanobis(&cal.joint_pose_covariance, &e);
+        stats.poses_dof += e.len();
         let system = MeasuringSystem {
             stations: run
                 .stations
                 .iter()
-                .zip(cal.poses.iter().zip(&cal.pose_covariances))
+                .zip(&cal.poses)
                 .enumerate()
-                .map(|(k, (s, (pose, cov)))| SystemStation {
+                .map(|(k, (s, pose))| SystemStation {
                     name: format!("s{k}"),
                     station: *s,
                     intrinsics_covariance: None,
                     pose: *pose,
-                    pose_covariance: (k > 0).then_some(*cov),
                 })
                 .collect(),
+            pose_covariance: Some(cal.joint_pose_covariance.clone()),
             angle_sigma_rad: options.angle_sigma_rad,
         };
-        let (points, joint) = system.measure(&run.validation.aims()).unwrap();
-        let mut exact = system.clone();
-        for s in &mut exact.stations {
-            s.pose_covariance = None;
-        }
-        let (floor, _) = exact.measure(&run.validation.aims()).unwrap();
+        let aims = run.validation.aims();
+        let pairs: Vec<[usize; 2]> = run.validation.bars.iter().map(|b| b.ends).collect();
+        let measured = system.measure(&aims, &pairs).unwrap();
+        let joint = system.joint_covariance(&aims).unwrap();
+        let exact = MeasuringSystem {
+            pose_covariance: None,
+            ..system.clone()
+        };
+        let floor = exact.measure(&aims, &[]).unwrap();
         stats
             .point_floor_sq
-            .extend(floor.iter().map(|p| p.covariance_mm2.trace()));
+            .extend(floor.points.iter().map(|p| p.covariance_mm2.trace()));
         let mut errors = Vec::new();
-        for (p, truth) in points.iter().zip(&run.validation_truth_mm) {
+        let mut seed_sq = Vec::new();
+        for (p, truth) in measured.points.iter().zip(&run.validation_truth_mm) {
             let e = p.intersection.point_mm - truth;
             errors.extend(e.iter());
-            stats.point_sq.push(e.norm_squared());
+            seed_sq.push(e.norm_squared());
             stats.point_predicted_sq.push(p.covariance_mm2.trace());
         }
+        stats.seed_rms.push(rms(&seed_sq));
+        stats.point_sq.extend(seed_sq);
         stats.points_chi2 += mahalanobis(&joint, &errors);
         stats.points_dof += errors.len();
-        for bar in &run.validation.bars {
-            let [a, b] = bar.ends;
-            let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
-            stats.bar_sq.push((l - bar.length_mm).powi(2));
+        for (length, bar) in measured.lengths.iter().zip(&run.validation.bars) {
             stats
-                .bar_predicted_sq
-                .push(length_variance_mm2(&points, &joint, a, b));
+                .bar_sq
+                .push((length.length_mm - bar.length_mm).powi(2));
+            stats.bar_predicted_sq.push(length.sigma_mm.powi(2));
         }
     }
     stats
@@ -191,10 +209,14 @@ fn the_reported_covariance_is_honest_on_the_paper_setup() {
     let three = run(true, 1..=4);
     assert_honest("two stations", &two);
     assert_honest("three stations", &three);
-    // [W]'s Table II is not reachable at its stated noise: the validation aims' own 0.005° noise,
-    // with the extrinsics known exactly, already puts the RMS 3-D error several times above the
-    // paper's figure (see docs/ntheo.md).
-    assert!(rms(&two.point_floor_sq) > 2.0 * rms(&table2_errors_sq()));
+    // At 0.7″ Table II's RMS is of the simulated calibrations' order (their 5–95 % band is in
+    // the 100-seed run); at the stated 0.005° the aims alone would give several times it.
+    let paper = rms(&table2_errors_sq());
+    let predicted = rms(&two.point_predicted_sq);
+    assert!(
+        (0.3 * predicted..3.0 * predicted).contains(&paper),
+        "Table II RMS {paper:.3} mm vs predicted {predicted:.3} mm"
+    );
     // A third station beats two on the same targets (predicted, and the prediction is honest).
     assert!(rms(&three.point_predicted_sq) < 0.9 * rms(&two.point_predicted_sq));
 }
@@ -207,10 +229,17 @@ fn table2_errors_sq() -> Vec<f64> {
         .collect()
 }
 
+/// The `q` quantile of `v` (nearest rank).
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
 #[test]
-#[ignore = "50 seeds: about 5 min in a debug build; run with --ignored (figures in BENCHMARKS.md)"]
-fn fifty_seeds_against_table_2() {
-    const SEEDS: u64 = 50;
+#[ignore = "100 seeds: about 2 min in a release build; run with --ignored (figures in docs/ntheo.md)"]
+fn hundred_seeds_against_table_2() {
+    const SEEDS: u64 = 100;
     let paper = table2_errors_sq();
     let paper_bars: Vec<f64> = (0..9)
         .map(|b| {
@@ -223,8 +252,9 @@ fn fifty_seeds_against_table_2() {
     let two = run(false, 1..=SEEDS);
     let three = run(true, 1..=SEEDS);
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max).sqrt();
+    let sigma_arcsec = SimConfig::default().angle_sigma_rad.to_degrees() * 3600.0;
     println!(
-        "N-theodolite, [W] simulated setup, σ = 0.005°, {SEEDS} seeds, 18 validation points, 9 bars"
+        "N-theodolite, [W] simulated setup, σ = {sigma_arcsec:.2}″, {SEEDS} calibrations, 18 validation points, 9 bars"
     );
     println!(
         "  paper Table II (one run): RMS 3-D {:.3} mm, max {:.3} mm, RMS bar {:.3} mm",
@@ -234,10 +264,13 @@ fn fifty_seeds_against_table_2() {
     );
     for (name, s) in [("two stations", &two), ("three stations", &three)] {
         println!(
-            "  {name}: RMS 3-D {:.3} mm (predicted {:.3}; aims alone {:.3}), max {:.3} mm, RMS bar {:.3} mm (predicted {:.3}), bars rejected {}, aims rejected {}",
+            "  {name}: RMS 3-D {:.3} mm (predicted {:.3}; noise floor, true extrinsics, {:.3}), per-calibration RMS 5–95 % {:.3}–{:.3} mm (median {:.3}), max {:.3} mm, RMS bar {:.3} mm (predicted {:.3}), bars rejected {}, aims rejected {}",
             rms(&s.point_sq),
             rms(&s.point_predicted_sq),
             rms(&s.point_floor_sq),
+            quantile(&s.seed_rms, 0.05),
+            quantile(&s.seed_rms, 0.95),
+            quantile(&s.seed_rms, 0.5),
             max(&s.point_sq),
             rms(&s.bar_sq),
             rms(&s.bar_predicted_sq),
@@ -264,7 +297,13 @@ fn fifty_seeds_against_table_2() {
     );
     assert_honest("two stations", &two);
     assert_honest("three stations", &three);
-    assert!(rms(&two.point_floor_sq) > 2.0 * rms(&paper));
+    // Table II's one run is a typical calibration at this noise.
+    let band = quantile(&two.seed_rms, 0.05)..=quantile(&two.seed_rms, 0.95);
+    assert!(
+        band.contains(&rms(&paper)),
+        "Table II RMS {:.3} outside {band:?}",
+        rms(&paper)
+    );
     // The reported 1σ matches the empirical spread within 25 %.
     for (what, reported, empirical) in [
         (

@@ -17,8 +17,11 @@ use tscal_ntheo::circle::CircleCriterion;
 use tscal_ntheo::files::{self, AimsData, StationData, SystemData, truth_pose};
 use tscal_ntheo::intrinsics::calibrate_intrinsics;
 use tscal_ntheo::problem_file::problem_file;
-use tscal_ntheo::system::{MeasuringSystem, SystemStation, length_variance_mm2};
-use tscal_sim::ntheo::{AngleBlunder, GrossError, SimConfig, simulate};
+use tscal_ntheo::system::{MISS_WARNING_SIGMA, MeasuringSystem, PairMiss, SystemStation};
+use tscal_sim::ntheo::{
+    AngleBlunder, CmmConfig, GrossError, SimConfig, calibration_bars_mm, measurement_points,
+    random_bars_mm, simulate, simulate_cmm,
+};
 
 /// The N-theodolite commands.
 #[derive(Debug, clap::Subcommand)]
@@ -32,7 +35,8 @@ pub enum NtheoCommand {
         #[arg(long)]
         out: PathBuf,
         /// Fit the bead circles by minimum zone (smallest maximum distance, as [W] does)
-        /// instead of least squares (the default). The σ reported are the least-squares ones.
+        /// instead of least squares (the default). No σ are then reported, and the station file
+        /// has no covariance: the least-squares σ understate the minimum-zone fit's scatter.
         #[arg(long)]
         min_zone: bool,
         /// Print the report as JSON instead of text.
@@ -43,10 +47,12 @@ pub enum NtheoCommand {
     /// adjustment with gross-error rejection of bars) and write a system file.
     Calibrate {
         /// The aims (`tscal-ntheo-aims` JSON): every station's table readings at every target,
-        /// and the bars.
-        aims: PathBuf,
+        /// and the bars. It may also be the last path after `--stations`' files
+        /// (`--stations L.json R.json AIMS.json`).
+        aims: Option<PathBuf>,
         /// The station files, in the order of the aims file's `stations` (at least two; the
-        /// first defines the frame).
+        /// first defines the frame). Each file's `name` must be the aims' station name at its
+        /// position: swapped files or one file given twice are refused.
         #[arg(long, num_args = 2.., required = true)]
         stations: Vec<PathBuf>,
         /// Certified bar length in mm, for every bar (overrides the aims file's `length_mm`).
@@ -72,6 +78,11 @@ pub enum NtheoCommand {
         /// Fewest bars that must remain after rejection.
         #[arg(long, default_value_t = 1)]
         min_bars: usize,
+        /// The largest variance factor (χ²/dof of the residuals in units of the angle σ) that
+        /// is still a result; above it the command fails with BAD FIT (the aims do not fit the
+        /// stations, or the angle σ is far too small).
+        #[arg(long, default_value_t = tscal_ntheo::bundle::DEFAULT_MAX_VARIANCE_FACTOR)]
+        max_variance_factor: f64,
         /// Where to write the system file (`tscal-ntheo-system` JSON).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -85,7 +96,8 @@ pub enum NtheoCommand {
         json: bool,
     },
     /// Triangulate targets with a calibrated system: coordinates in the first station's frame
-    /// (mm) with miss distance and 1σ ellipsoid, and the lengths of the file's bars.
+    /// (mm) with 1σ ellipsoid and the miss distance with its predicted σ (a warning when misses
+    /// are far beyond it), the lengths of the file's bars with σ, and the file's corrections.
     Measure {
         /// The angles (`tscal-ntheo-aims` JSON; bars are lengths to report, `length_mm` their
         /// nominal value).
@@ -105,8 +117,9 @@ pub struct SimulateNtheoArgs {
     /// Directory to write the station, aims and truth files into (created if missing).
     #[arg(long)]
     pub out_dir: PathBuf,
-    /// 1σ of every table angle, degrees ([W]'s rotary-table accuracy).
-    #[arg(long, default_value_t = 0.005)]
+    /// 1σ of every table angle, degrees. The default, 0.7″, is the noise [W]'s Table II is
+    /// consistent with; the paper's stated table accuracy is 0.005.
+    #[arg(long, default_value_t = tscal_ntheo::paper::TABLE2_ANGLE_SIGMA_RAD.to_degrees())]
     pub sigma_deg: f64,
     /// 1σ of the bars' certified length, mm.
     #[arg(long, default_value_t = 0.001)]
@@ -134,6 +147,14 @@ pub struct SimulateNtheoArgs {
     /// The station (0 = left) whose aim gets the blunder.
     #[arg(long, default_value_t = 0)]
     pub blunder_station: usize,
+    /// Place the four calibration bars at random in the measuring volume (seeded by this)
+    /// instead of the fixed placements.
+    #[arg(long)]
+    pub random_bars: Option<u64>,
+    /// Also write `measure-aims.json`: this many points uniform in the measuring volume, with
+    /// noisy aims and a length between each consecutive pair (for `ntheo measure` at scale).
+    #[arg(long)]
+    pub measure_points: Option<usize>,
 }
 
 /// Runs an N-theodolite command.
@@ -155,10 +176,12 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
             reject_aim_sigma,
             reject_mm,
             min_bars,
+            max_variance_factor,
             out,
             write_problem,
             json,
         } => {
+            let (aims, stations) = aims_and_stations(aims.as_deref(), stations)?;
             let options = CalibrateArgs {
                 bar_mm: *bar_mm,
                 bar_sigma_mm: *bar_sigma_mm,
@@ -167,19 +190,36 @@ pub fn run(cmd: &NtheoCommand) -> anyhow::Result<()> {
                 reject_aim_sigma: *reject_aim_sigma,
                 reject_mm: *reject_mm,
                 min_bars: *min_bars,
+                max_variance_factor: *max_variance_factor,
             };
             let outputs = CalibrateOutputs {
                 system: out.as_deref(),
                 problem: write_problem.as_deref(),
                 json: *json,
             };
-            run_calibrate(aims, stations, &options, &outputs)
+            run_calibrate(&aims, stations, &options, &outputs)
         }
         NtheoCommand::Measure {
             angles,
             system,
             json,
         } => run_measure(angles, system, *json),
+    }
+}
+
+/// The aims file and the station files: AIMS given on its own, or as the last path after
+/// `--stations` (as the usage line reads).
+fn aims_and_stations<'a>(
+    aims: Option<&Path>,
+    stations: &'a [PathBuf],
+) -> anyhow::Result<(PathBuf, &'a [PathBuf])> {
+    match (aims, stations) {
+        (Some(aims), _) => Ok((aims.to_owned(), stations)),
+        (None, [rest @ .., last]) if rest.len() >= 2 => Ok((last.clone(), rest)),
+        (None, _) => bail!(
+            "no AIMS file: give it before --stations, or as the last path after the station \
+             files (--stations L.json R.json AIMS.json)"
+        ),
     }
 }
 
@@ -192,8 +232,7 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 }
 
 fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow::Result<()> {
-    let data =
-        files::parse_cmm(&read(cmm)?, cmm).with_context(|| format!("in {}", cmm.display()))?;
+    let data = files::parse_cmm(&read(cmm)?, cmm)?;
     let criterion = if min_zone {
         CircleCriterion::MinimumZone
     } else {
@@ -210,13 +249,14 @@ fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow:
     if json {
         let mut value = json!({ "station": station.name, "out": out.display().to_string() });
         for (name, fit) in axes {
+            let c = fit.covariance.as_ref();
             value[name] = json!({
                 "point_mm": fit.circle.centre_mm.as_slice(),
-                "point_sigma_mm": sigma(&fit.centre_covariance_mm2),
+                "point_sigma_mm": c.map(|c| sigma(&c.centre_mm2)),
                 "direction": fit.circle.normal.as_slice(),
-                "direction_sigma": sigma(&fit.normal_covariance),
+                "direction_sigma": c.map(|c| sigma(&c.normal)),
                 "radius_mm": fit.circle.radius_mm,
-                "radius_sigma_mm": fit.radius_sigma_mm,
+                "radius_sigma_mm": c.map(|c| c.radius_sigma_mm),
                 "rms_mm": fit.rms_mm,
                 "max_mm": fit.max_mm,
             });
@@ -235,27 +275,20 @@ fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow:
     for (name, fit) in axes {
         let p = fit.circle.centre_mm;
         let d = fit.circle.normal;
-        let sp = sigma(&fit.centre_covariance_mm2);
-        let sd = sigma(&fit.normal_covariance);
+        let (sp, sd) = match &fit.covariance {
+            Some(c) => {
+                let (sp, sd) = (sigma(&c.centre_mm2), sigma(&c.normal));
+                (
+                    format!(" ± ({:.4}, {:.4}, {:.4})", sp[0], sp[1], sp[2]),
+                    format!(" ± ({:.1e}, {:.1e}, {:.1e})", sd[0], sd[1], sd[2]),
+                )
+            }
+            None => (String::new(), " (no σ: minimum zone)".to_owned()),
+        };
         println!(
-            "{name:>10} axis: point ({:.4}, {:.4}, {:.4}) mm ± ({:.4}, {:.4}, {:.4}); \
-             direction ({:.6}, {:.6}, {:.6}) ± ({:.1e}, {:.1e}, {:.1e}); radius {:.4} mm; \
-             rms {:.4} mm, max {:.4} mm",
-            p.x,
-            p.y,
-            p.z,
-            sp[0],
-            sp[1],
-            sp[2],
-            d.x,
-            d.y,
-            d.z,
-            sd[0],
-            sd[1],
-            sd[2],
-            fit.circle.radius_mm,
-            fit.rms_mm,
-            fit.max_mm
+            "{name:>10} axis: point ({:.4}, {:.4}, {:.4}) mm{sp}; direction ({:.6}, {:.6}, \
+             {:.6}){sd}; radius {:.4} mm; rms {:.4} mm, max {:.4} mm",
+            p.x, p.y, p.z, d.x, d.y, d.z, fit.circle.radius_mm, fit.rms_mm, fit.max_mm
         );
     }
     let l = &report.sight.line;
@@ -283,12 +316,13 @@ struct CalibrateArgs {
     reject_aim_sigma: f64,
     reject_mm: Option<f64>,
     min_bars: usize,
+    max_variance_factor: f64,
 }
 
 fn read_stations(paths: &[PathBuf]) -> anyhow::Result<Vec<StationData>> {
     paths
         .iter()
-        .map(|p| files::parse_station(&read(p)?, p).with_context(|| format!("in {}", p.display())))
+        .map(|p| Ok(files::parse_station(&read(p)?, p)?))
         .collect()
 }
 
@@ -306,29 +340,26 @@ fn run_calibrate(
     args: &CalibrateArgs,
     outputs: &CalibrateOutputs<'_>,
 ) -> anyhow::Result<()> {
-    let mut aims = files::parse_aims(&read(aims_path)?, aims_path)
-        .with_context(|| format!("in {}", aims_path.display()))?;
+    let mut aims = files::parse_aims(&read(aims_path)?, aims_path)?;
     let stations = read_stations(station_paths)?;
-    if stations.len() != aims.stations.len() {
-        bail!(
-            "{} names {} stations ({}) but {} station files were given",
-            aims_path.display(),
-            aims.stations.len(),
-            aims.stations.join(", "),
-            stations.len()
-        );
-    }
+    let names: Vec<&str> = stations.iter().map(|s| s.name.as_str()).collect();
+    files::match_stations(&aims.stations, &names).with_context(|| {
+        format!(
+            "the station files ({}) do not match {}",
+            paths_list(station_paths),
+            aims_path.display()
+        )
+    })?;
     override_bars(&mut aims, args)?;
     let conventions: Vec<ReadingConvention> = stations.iter().map(|s| s.readings).collect();
-    let set = aims
-        .to_aim_set(&conventions)
-        .with_context(|| format!("in {}", aims_path.display()))?;
+    let set = aims.to_aim_set(&conventions)?;
     let options = BundleOptions::default()
         .with_angle_sigma_rad(aims.angle_sigma_rad)
         .with_reject_sigma(args.reject_sigma)
         .with_reject_aim_sigma(args.reject_aim_sigma)
         .with_reject_mm(args.reject_mm)
-        .with_min_bars(args.min_bars);
+        .with_min_bars(args.min_bars)
+        .with_max_variance_factor(args.max_variance_factor);
     let intrinsics: Vec<_> = stations.iter().map(|s| s.station).collect();
     let calibration = calibrate(&intrinsics, &set, &options)?;
     let system = system_of(&stations, &calibration, aims.angle_sigma_rad);
@@ -341,7 +372,23 @@ fn run_calibrate(
         let problem = problem_file(&adjustment, &solution);
         write(path, &serde_json::to_string_pretty(&problem)?)?;
     }
-    report_calibration(&aims, &set, &calibration, outputs.json)
+    report_calibration(&aims, &set, &calibration, outputs)
+}
+
+fn paths_list(paths: &[PathBuf]) -> String {
+    paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Where the system went, in words.
+fn system_destination(out: Option<&Path>) -> String {
+    match out {
+        Some(path) => format!("system written to {}", path.display()),
+        None => "system not written (no --out given): this report is the only result".to_owned(),
+    }
 }
 
 fn override_bars(aims: &mut AimsData, args: &CalibrateArgs) -> anyhow::Result<()> {
@@ -378,16 +425,14 @@ fn system_of(
             stations: stations
                 .iter()
                 .zip(&calibration.poses)
-                .zip(&calibration.pose_covariances)
-                .enumerate()
-                .map(|(k, ((s, pose), cov))| SystemStation {
+                .map(|(s, pose)| SystemStation {
                     name: s.name.clone(),
                     station: s.station,
                     intrinsics_covariance: s.covariance,
                     pose: *pose,
-                    pose_covariance: (k > 0).then_some(*cov),
                 })
                 .collect(),
+            pose_covariance: Some(calibration.joint_pose_covariance.clone()),
             angle_sigma_rad,
         },
         readings: stations.iter().map(|s| s.readings).collect(),
@@ -398,8 +443,9 @@ fn report_calibration(
     aims: &AimsData,
     set: &AimSet,
     calibration: &Calibration,
-    json: bool,
+    outputs: &CalibrateOutputs<'_>,
 ) -> anyhow::Result<()> {
+    let json = outputs.json;
     let name = |k: usize| set.targets[k].name.clone();
     let poses: Vec<serde_json::Value> = calibration
         .poses
@@ -473,6 +519,7 @@ fn report_calibration(
             "variance_factor": calibration.variance_factor,
             "rms_angle_deg": calibration.rms_angle_rad.to_degrees(),
             "iterations": calibration.iterations,
+            "system_file": outputs.system.map(|p| p.display().to_string()),
         }));
     }
     for (pose, (cov, station)) in calibration
@@ -551,110 +598,165 @@ fn report_calibration(
         calibration.rms_angle_rad.to_degrees(),
         calibration.iterations
     );
+    println!("{}", system_destination(outputs.system));
     Ok(())
 }
 
 fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<()> {
-    let aims = files::parse_aims(&read(angles)?, angles)
-        .with_context(|| format!("in {}", angles.display()))?;
-    let system = files::parse_system(&read(system_path)?, system_path)
-        .with_context(|| format!("in {}", system_path.display()))?;
+    let aims = files::parse_aims(&read(angles)?, angles)?;
+    let system = files::parse_system(&read(system_path)?, system_path)?;
     let names: Vec<&str> = system
         .system
         .stations
         .iter()
         .map(|s| s.name.as_str())
         .collect();
-    if aims
-        .stations
-        .iter()
-        .map(String::as_str)
-        .ne(names.iter().copied())
-    {
-        bail!(
-            "{} is for stations [{}] but {} has [{}]",
-            angles.display(),
-            aims.stations.join(", "),
+    files::match_stations(&aims.stations, &names).with_context(|| {
+        format!(
+            "the stations of {} do not match {}",
             system_path.display(),
-            names.join(", ")
-        );
-    }
-    let readings = files::AimsData {
-        bars: Vec::new(),
-        ..aims.clone()
-    };
-    let set = readings.to_aim_set(&system.readings)?;
-    let (points, joint) = system.system.measure(&set.aims())?;
-    // (bar, measured length mm, its 1σ mm)
-    let lengths: Vec<(&files::BarData, f64, f64)> = aims
-        .bars
+            angles.display()
+        )
+    })?;
+    let targets = aims.to_targets(&system.readings);
+    let pairs: Vec<[usize; 2]> = aims.bars.iter().map(|b| b.ends).collect();
+    let measured = system.system.measure(&targets, &pairs)?;
+    let target_name = |k: usize| aims.targets[k].0.as_str();
+    let station_name = |s: usize| aims.stations[s].as_str();
+    let corrections: Vec<String> = aims
+        .corrections
         .iter()
-        .map(|bar| {
-            let [a, b] = bar.ends;
-            let l = (points[a].intersection.point_mm - points[b].intersection.point_mm).norm();
-            let s = length_variance_mm2(&points, &joint, a, b).max(0.0).sqrt();
-            (bar, l, s)
+        .map(|c| {
+            format!(
+                "point {}, station {}, {} reading: printed {}°, used {}° ({})",
+                target_name(c.target),
+                station_name(c.station),
+                if c.vertical { "vertical" } else { "horizontal" },
+                c.printed_deg,
+                c.used_deg,
+                c.why
+            )
         })
         .collect();
+    let far: Vec<(usize, &PairMiss)> = measured
+        .points
+        .iter()
+        .enumerate()
+        .filter_map(|(k, p)| p.worst_miss().map(|m| (k, m)))
+        .filter(|(_, m)| m.ratio() > MISS_WARNING_SIGMA)
+        .collect();
+    let warning = far
+        .iter()
+        .max_by(|a, b| a.1.ratio().total_cmp(&b.1.ratio()))
+        .map(|(k, m)| {
+            format!(
+                "{} of {} points miss by more than {MISS_WARNING_SIGMA}σ of their predicted miss \
+                 (worst: point {}, {:.3} mm = {:.0}σ between {} and {}): the system's intrinsics, \
+                 poses or reading conventions do not describe these angles",
+                far.len(),
+                measured.points.len(),
+                target_name(*k),
+                m.miss_mm,
+                m.ratio(),
+                station_name(m.stations[0]),
+                station_name(m.stations[1])
+            )
+        });
     if json {
-        let pts: Vec<_> = points
+        let pts: Vec<_> = measured
+            .points
             .iter()
-            .zip(&aims.targets)
-            .map(|(p, (name, _))| {
+            .enumerate()
+            .map(|(k, p)| {
                 json!({
-                    "name": name,
+                    "name": target_name(k),
                     "x_mm": p.intersection.point_mm.as_slice(),
                     "miss_mm": p.intersection.miss_mm,
                     "sigma_mm": ([0, 1, 2].map(|i| p.covariance_mm2[(i, i)].max(0.0).sqrt())),
+                    "covariance_mm2": ([0, 1, 2].map(|i| [0, 1, 2].map(|j| p.covariance_mm2[(i, j)]))),
                     "ellipsoid_semi_axes_mm": p.ellipsoid.semi_axes_mm,
                     "ellipsoid_axes": (p.ellipsoid.axes.map(|a| [a.x, a.y, a.z])),
+                    "misses": p.misses.iter().map(|m| json!({
+                        "stations": [station_name(m.stations[0]), station_name(m.stations[1])],
+                        "miss_mm": m.miss_mm,
+                        "sigma_mm": m.sigma_mm,
+                    })).collect::<Vec<_>>(),
                 })
             })
             .collect();
-        let ls: Vec<_> = lengths
+        let ls: Vec<_> = measured
+            .lengths
             .iter()
-            .map(|(bar, l, s)| {
+            .zip(&aims.bars)
+            .map(|(l, bar)| {
                 json!({
-                    "ends": (bar.ends.map(|k| aims.targets[k].0.clone())),
-                    "length_mm": l,
-                    "sigma_mm": s,
+                    "ends": (bar.ends.map(|k| target_name(k).to_owned())),
+                    "length_mm": l.length_mm,
+                    "sigma_mm": l.sigma_mm,
                     "nominal_mm": bar.length_mm,
-                    "deviation_mm": bar.length_mm.map(|n| l - n),
+                    "deviation_mm": bar.length_mm.map(|n| l.length_mm - n),
                     "reference_mm": bar.reference_mm,
+                    "minus_reference_mm": bar.reference_mm.map(|r| l.length_mm - r),
                 })
             })
             .collect();
-        return print_json(&json!({ "points": pts, "lengths": ls }));
+        return print_json(&json!({
+            "points": pts,
+            "lengths": ls,
+            "corrections": corrections,
+            "warning": warning,
+        }));
+    }
+    for c in &corrections {
+        println!("corrected: {c}");
     }
     println!("points ({}'s frame, mm):", names[0]);
-    for (p, (name, _)) in points.iter().zip(&aims.targets) {
+    for (k, p) in measured.points.iter().enumerate() {
         let x = p.intersection.point_mm;
         let e = p.ellipsoid.semi_axes_mm;
+        let miss = p.worst_miss().map_or(String::new(), |m| {
+            format!("  (σ {:.4}, {:.0}σ)", m.sigma_mm, m.ratio())
+        });
         println!(
-            "  {name:>8} ({:>10.4}, {:>10.4}, {:>10.4})  miss {:.4}  1σ ellipsoid {:.4} × {:.4} × {:.4}",
-            x.x, x.y, x.z, p.intersection.miss_mm, e[0], e[1], e[2]
+            "  {:>8} ({:>10.4}, {:>10.4}, {:>10.4})  miss {:.4}{miss}  1σ ellipsoid {:.4} × {:.4} × {:.4}",
+            target_name(k),
+            x.x,
+            x.y,
+            x.z,
+            p.intersection.miss_mm,
+            e[0],
+            e[1],
+            e[2]
         );
     }
-    if !lengths.is_empty() {
+    if !measured.lengths.is_empty() {
         println!("lengths (mm):");
     }
-    for (bar, l, s) in &lengths {
+    for (l, bar) in measured.lengths.iter().zip(&aims.bars) {
         let mut dev = bar.length_mm.map_or(String::new(), |n| {
-            format!("  nominal {n:.3}, deviation {:+.3}", l - n)
+            format!("  nominal {n:.3}, deviation {:+.3}", l.length_mm - n)
         });
         if let Some(r) = bar.reference_mm {
-            dev.push_str(&format!("  reference {r:.3}"));
+            dev.push_str(&format!("  reference {r:.3} ({:+.3})", l.length_mm - r));
         }
         println!(
-            "  {:>8}–{:<8} {l:.3} ± {s:.3}{dev}",
-            aims.targets[bar.ends[0]].0, aims.targets[bar.ends[1]].0
+            "  {:>8}–{:<8} {:.3} ± {:.3}{dev}",
+            target_name(bar.ends[0]),
+            target_name(bar.ends[1]),
+            l.length_mm,
+            l.sigma_mm
         );
+    }
+    if let Some(w) = warning {
+        eprintln!("warning: {w}");
     }
     Ok(())
 }
 
-/// Runs `tscal simulate ntheo`: writes `left.json`, `right.json` (and `third.json`),
-/// `calibration-aims.json`, `validation-aims.json` and `truth.json` into the output directory.
+/// Runs `tscal simulate ntheo`: writes `left.json`, `right.json` (and `third.json`), their CMM
+/// data `cmm-left.json`, … (for `ntheo intrinsics`), `calibration-aims.json`,
+/// `validation-aims.json`, `truth.json` and, with `--measure-points`, `measure-aims.json`
+/// into the output directory.
 pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
     if !(args.sigma_deg >= 0.0 && args.sigma_deg.is_finite()) {
         bail!(
@@ -685,6 +787,10 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
             })
             .into_iter()
             .collect(),
+        calibration_bars_mm: match args.random_bars {
+            Some(seed) => random_bars_mm(seed),
+            None => calibration_bars_mm().to_vec(),
+        },
     };
     let run = simulate(&config)?;
     fs::create_dir_all(&args.out_dir)
@@ -706,11 +812,32 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
             &files::write_station(&data),
         )?;
     }
+    for (k, (name, station)) in names.iter().zip(&run.stations).enumerate() {
+        let cmm = simulate_cmm(
+            station,
+            name,
+            &CmmConfig {
+                seed: args.seed.wrapping_add(k as u64),
+                ..CmmConfig::default()
+            },
+        );
+        write(
+            &args.out_dir.join(format!("cmm-{name}.json")),
+            &serde_json::to_string_pretty(&cmm)?,
+        )?;
+    }
     let sigma = config.angle_sigma_rad;
     write(
         &args.out_dir.join("calibration-aims.json"),
         &files::write_aims(&names, sigma, &run.calibration),
     )?;
+    if let Some(count) = args.measure_points {
+        let set = measurement_points(&run, count, args.seed, sigma)?;
+        write(
+            &args.out_dir.join("measure-aims.json"),
+            &files::write_aims(&names, sigma, &set),
+        )?;
+    }
     write(
         &args.out_dir.join("validation-aims.json"),
         &files::write_aims(&names, sigma, &run.validation),
