@@ -445,7 +445,8 @@ pub fn calibrate(
         (adjustment, adjusted) = adjust(stations, aims, &lines, &kept, &adjusted.state, options)?;
     }
     let variance_factor = adjusted.covariance.s2;
-    if !(variance_factor <= options.max_variance_factor) {
+    // A NaN factor is a bad fit too.
+    if variance_factor.is_nan() || variance_factor > options.max_variance_factor {
         let calibration = report(
             stations,
             aims,

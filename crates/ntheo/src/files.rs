@@ -147,16 +147,19 @@ fn trace_of(name: &str, t: &[TracePoint]) -> Result<Trace, ContentError> {
         points.push(point_of(&f, p.x_mm, p.y_mm, p.z_mm)?);
         angles.push(finite(&format!("{f}.angle_deg"), p.angle_deg)?);
     }
-    if let [first, rest @ ..] = angles.as_slice() {
-        if !rest.is_empty() && rest.iter().all(|a| a == first) {
-            return Err(bad(
-                name,
-                format!(
-                    "every angle_deg is {first}: the table did not turn (or its readings were \
-                     not recorded), so the trace gives neither the axis nor its rotation sense"
-                ),
-            ));
-        }
+    // Exactly equal readings (as written), not a tolerance: a table that turned reads otherwise.
+    let spread = angles.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - angles.iter().copied().fold(f64::INFINITY, f64::min);
+    if let [first, _, ..] = angles.as_slice()
+        && spread <= 0.0
+    {
+        return Err(bad(
+            name,
+            format!(
+                "every angle_deg is {first}: the table did not turn (or its readings were \
+                 not recorded), so the trace gives neither the axis nor its rotation sense"
+            ),
+        ));
     }
     Ok((points, angles.iter().map(|a| a.to_radians()).collect()))
 }

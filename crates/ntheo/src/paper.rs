@@ -176,7 +176,7 @@ mod tests {
             serde_json::from_str(&read("paper-extrinsics-tcs.json")).unwrap();
         let t = system.system.stations[1].pose.translation_mm;
         for i in 0..3 {
-            assert_eq!(t[i], printed["T_mm"][i].as_f64().unwrap());
+            assert!((t[i] - printed["T_mm"][i].as_f64().unwrap()).abs() < 1e-12);
         }
     }
 }

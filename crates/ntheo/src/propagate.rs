@@ -6,7 +6,6 @@
 //! correlations; here the full `J Σ Jᵀ` is formed, and [W]'s `E_V`, `E_P` are the square roots of
 //! the traces of its direction and point blocks.
 
-use faer::Mat;
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector3};
 
 /// A 1σ error ellipsoid of a point.
@@ -29,11 +28,6 @@ impl Ellipsoid {
             axes: order.map(|k| eigen.eigenvectors.column(k).into_owned()),
         }
     }
-}
-
-/// `J Σ Jᵀ`.
-pub fn sandwich(jacobian: &Mat<f64>, covariance: &Mat<f64>) -> Mat<f64> {
-    jacobian * covariance * jacobian.transpose()
 }
 
 /// The sight line's direction error `E_V` and position error `E_P` of [W] Eqs. 8–9 from the 6×6

@@ -360,15 +360,17 @@ impl MeasuringSystem {
             }
         }
         let needed = 6 * self.stations.len().saturating_sub(1);
-        if let Some(c) = &self.pose_covariance {
-            if c.nrows() != needed || c.ncols() != needed {
-                return Err(MeasureError::PoseCovarianceSize {
-                    rows: c.nrows(),
-                    cols: c.ncols(),
-                    stations: self.stations.len(),
-                    needed,
-                });
-            }
+        if let Some(c) = self
+            .pose_covariance
+            .as_ref()
+            .filter(|c| c.nrows() != needed || c.ncols() != needed)
+        {
+            return Err(MeasureError::PoseCovarianceSize {
+                rows: c.nrows(),
+                cols: c.ncols(),
+                stations: self.stations.len(),
+                needed,
+            });
         }
         Ok(())
     }
