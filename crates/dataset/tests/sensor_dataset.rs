@@ -397,14 +397,14 @@ fn a_killed_atomic_write_leaves_a_complete_file() {
         tscal_dataset::Replace::Never,
     )
     .expect("writable");
+    // The writer's test name within this test binary (this file may be a module of it).
+    let writer = match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::write_versions_until_killed"),
+        None => "write_versions_until_killed".to_owned(),
+    };
     for kill in 0..kills {
         let mut child = std::process::Command::new(std::env::current_exe().expect("test binary"))
-            .args([
-                "--ignored",
-                "--exact",
-                "write_versions_until_killed",
-                "--nocapture",
-            ])
+            .args(["--ignored", "--exact", &writer, "--nocapture"])
             .env(WRITER_VAR, &path)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())

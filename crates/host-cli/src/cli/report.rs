@@ -242,8 +242,8 @@ pub struct ReportNtheoArgs {
 fn measurement(m: &super::ntheo::Measured) -> Measurement<'_> {
     Measurement {
         aims: &m.aims,
-        points: &m.points,
-        lengths: &m.lengths,
+        points: &m.measurement.points,
+        lengths: &m.measurement.lengths,
     }
 }
 

@@ -6,7 +6,7 @@
 use nalgebra::Vector3;
 use tscal_ntheo::files::{AimsData, SystemData};
 use tscal_ntheo::relative::station_centre;
-use tscal_ntheo::system::MeasuredPoint;
+use tscal_ntheo::system::{MeasuredLength, MeasuredPoint};
 
 use super::figure::{Rendered, render};
 use super::html::{Page, Table, num, sci, text};
@@ -20,8 +20,8 @@ pub struct Measurement<'a> {
     pub aims: &'a AimsData,
     /// Every target of the angles file, triangulated.
     pub points: &'a [MeasuredPoint],
-    /// Each bar of the angles file: measured length and its 1σ, mm.
-    pub lengths: &'a [(f64, f64)],
+    /// Each bar of the angles file, in its order: measured length and its 1σ.
+    pub lengths: &'a [MeasuredLength],
 }
 
 impl Measurement<'_> {
@@ -31,12 +31,12 @@ impl Measurement<'_> {
             .bars
             .iter()
             .zip(self.lengths)
-            .filter_map(|(bar, (length, sigma))| {
+            .filter_map(|(bar, length)| {
                 let nominal = bar.length_mm?;
                 Some(BarDeviation {
                     label: self.bar_label(bar.ends),
-                    deviation_mm: length - nominal,
-                    sigma_mm: *sigma,
+                    deviation_mm: length.length_mm - nominal,
+                    sigma_mm: length.sigma_mm,
                     paper_mm: bar.reference_mm.map(|r| r - nominal),
                 })
             })
@@ -76,13 +76,13 @@ impl Measurement<'_> {
             ],
         );
         let optional = |v: Option<f64>| v.map_or_else(|| text("—"), |v| num(v, 3));
-        for (bar, (length, sigma)) in self.aims.bars.iter().zip(self.lengths) {
+        for (bar, length) in self.aims.bars.iter().zip(self.lengths) {
             table.row(vec![
                 text(self.bar_label(bar.ends)),
-                num(*length, 3),
-                num(*sigma, 3),
+                num(length.length_mm, 3),
+                num(length.sigma_mm, 3),
                 optional(bar.length_mm),
-                optional(bar.length_mm.map(|n| length - n)),
+                optional(bar.length_mm.map(|n| length.length_mm - n)),
                 optional(bar.reference_mm),
                 optional(bar.reference_mm.zip(bar.length_mm).map(|(r, n)| r - n)),
             ]);
@@ -252,10 +252,11 @@ impl NtheoReport<'_> {
                 "σ ω z [rad]",
             ],
         );
-        for s in &self.system.system.stations {
+        let system = &self.system.system;
+        for (k, s) in system.stations.iter().enumerate() {
             let t = s.pose.translation_mm;
             let mut cells = vec![text(s.name.clone()), num(t.x, 4), num(t.y, 4), num(t.z, 4)];
-            match s.pose_covariance {
+            match system.pose_covariance_block(k, k) {
                 Some(c) => {
                     let sd = |i: usize| c[(i, i)].max(0.0).sqrt();
                     cells.extend([3, 4, 5].map(|i| num(sd(i), 4)));
