@@ -357,7 +357,7 @@ fn report_ntheo_on_table_iv() {
         "ntheo",
         &ntheo("table4-angles.json"),
         "--system",
-        &ntheo("system.json"),
+        &ntheo("system-authors.json"),
         "--plots",
         &dir.display().to_string(),
         "--html",

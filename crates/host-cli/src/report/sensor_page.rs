@@ -2,6 +2,7 @@
 //! correlations, the spot and inclinometer residuals per position (rejected and skipped ones
 //! marked with the reason), the verification per pose, the dataset's identity and the tool's.
 
+use tscal_calibration::accuracy::Limits;
 use tscal_calibration::calibrate::Calibration;
 use tscal_calibration::report::{CalibrationReport, VerificationReport, VerificationVariant};
 use tscal_calibration::run::PositionId;
@@ -494,6 +495,37 @@ impl SensorReport<'_> {
             summary.row(cells);
         }
         page.table(&summary);
+        if let Some(j) = &verification.judgement {
+            let source = match j.limits {
+                Limits::Predicted { level } => format!(
+                    "predicted from the calibration's covariance and the stated noise (false-alarm level {level} per angle)"
+                ),
+                Limits::User { .. } => "given by the user (--max-dev-deg)".to_owned(),
+            };
+            let mut judged = Table::new(
+                "verification-judgement",
+                &format!("The calibrated verification beside its limits, degrees: {source}"),
+                &[
+                    "angle",
+                    "mean |dev|",
+                    "mean |dev| limit",
+                    "max |dev|",
+                    "max |dev| limit",
+                    "judgement",
+                ],
+            );
+            for (name, a) in [("yaw", j.yaw), ("pitch", j.pitch), ("roll", j.roll)] {
+                judged.row(vec![
+                    text(name),
+                    num(a.mean_abs_deg, 5),
+                    num(a.mean_abs_limit_deg, 5),
+                    num(a.max_abs_deg, 5),
+                    num(a.max_abs_limit_deg, 5),
+                    text(if a.pass { "PASS" } else { "FAIL" }),
+                ]);
+            }
+            page.table(&judged);
+        }
         for v in &verification.variants {
             page.paragraph(&format!("{}: {}", v.label, v.description));
         }
