@@ -171,6 +171,9 @@ fn table_4_lengths_through_the_readme_command() {
     let system = fixture("system-authors.json");
     let out = tscal_ok(&["ntheo", "measure", &angles, "--system", &system, "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Every --json record names its format and version.
+    assert_eq!(v["format"], "tscal-ntheo-measurement");
+    assert_eq!(v["version"], 1);
     let lengths = v["lengths"].as_array().unwrap();
     assert_eq!(lengths.len(), 7);
     for l in lengths {

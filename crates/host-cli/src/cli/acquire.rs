@@ -478,19 +478,22 @@ pub fn run(args: &AcquireArgs, log_level: LogLevel) -> anyhow::Result<()> {
         n => format!(", {n} warning(s) logged (on its /log channel)"),
     };
     if args.json {
-        super::print_json(&Summary {
-            recording: out.display().to_string(),
-            outcome: match outcome {
-                Outcome::Completed { .. } => "completed",
-                Outcome::Interrupted { .. } => "interrupted",
+        super::print_json(
+            "tscal-acquire-summary",
+            &Summary {
+                recording: out.display().to_string(),
+                outcome: match outcome {
+                    Outcome::Completed { .. } => "completed",
+                    Outcome::Interrupted { .. } => "interrupted",
+                },
+                recorded_in_this_run: recorded,
+                planned_positions: plan.positions().len(),
+                elapsed_s: started.elapsed().as_secs_f64(),
+                faces: instruments.faces,
+                table_axes: instruments.table_axes.as_ref(),
+                warnings: log.warnings(),
             },
-            recorded_in_this_run: recorded,
-            planned_positions: plan.positions().len(),
-            elapsed_s: started.elapsed().as_secs_f64(),
-            faces: instruments.faces,
-            table_axes: instruments.table_axes.as_ref(),
-            warnings: log.warnings(),
-        })?;
+        )?;
     } else if let Outcome::Completed { .. } = outcome {
         println!(
             "{}: complete, {recorded} position(s) recorded in this run in {:.0} s{warnings}",

@@ -73,7 +73,7 @@ pub fn run(args: &CalibrateSensorArgs) -> anyhow::Result<()> {
         .with_context(|| format!("{}: calibration failed", args.dataset.display()))?;
     let report = CalibrationReport::new(&calibration, &loaded.run.design, &loaded.skipped);
     if args.json {
-        super::print_json(&report)?;
+        super::print_json("tscal-calibration-report", &report)?;
     } else {
         super::print_text(&report)?;
     }

@@ -56,7 +56,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         crc32: format!("{crc:#010x}"),
     };
     if args.json {
-        super::print_json(&exported)
+        super::print_json("tscal-calibration-export", &exported)
     } else {
         println!(
             "wrote {} ({} bytes, sensor {}, CRC-32 {})",

@@ -85,7 +85,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         None => Vec::new(),
     };
     if args.json {
-        super::print_json(&demo.report)
+        super::print_json("tscal-demo-report", &demo.report)
     } else {
         print!("{}", demo.report);
         for path in written {

@@ -228,9 +228,24 @@ pub(crate) fn note_skipped(path: &Path, skipped: Option<&str>, json: bool) {
     }
 }
 
-/// Prints `value` as pretty JSON on stdout ([`print_text`]).
-pub(crate) fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
-    let mut text = serde_json::to_string_pretty(value).context("writing JSON")?;
+/// The version of the `--json` records that do not carry one of their own.
+pub(crate) const JSON_VERSION: u32 = 1;
+
+/// Prints `value` as pretty JSON on stdout ([`print_text`]). An object is a record named
+/// `format` at version [`JSON_VERSION`], unless it carries its own `format` and `version`
+/// (the calibration and verification reports do), so that a program reading it knows what it
+/// reads.
+pub(crate) fn print_json<T: serde::Serialize>(format: &str, value: &T) -> anyhow::Result<()> {
+    let mut value = serde_json::to_value(value).context("writing JSON")?;
+    if let Some(record) = value.as_object_mut() {
+        record
+            .entry("format")
+            .or_insert_with(|| format.to_owned().into());
+        record
+            .entry("version")
+            .or_insert_with(|| JSON_VERSION.into());
+    }
+    let mut text = serde_json::to_string_pretty(&value).context("writing JSON")?;
     text.push('\n');
     print_text(&text)
 }

@@ -300,7 +300,7 @@ fn run_intrinsics(cmm: &Path, out: &Path, min_zone: bool, json: bool) -> anyhow:
             "direction_sigma": ([3, 4, 5].map(|i| c[(i, i)].max(0.0).sqrt())),
             "rms_mm": report.sight.rms_mm,
         });
-        return print_json(&value);
+        return print_json("tscal-ntheo-intrinsics-report", &value);
     }
     println!("station {} -> {}", station.name, out.display());
     for (name, fit) in axes {
@@ -542,16 +542,19 @@ fn report_calibration(
         })
         .collect();
     if json {
-        return print_json(&json!({
-            "poses": poses,
-            "targets": targets,
-            "bars": bars,
-            "rejected_aims": rejected_aims,
-            "variance_factor": calibration.variance_factor,
-            "rms_angle_deg": calibration.rms_angle_rad.to_degrees(),
-            "iterations": calibration.iterations,
-            "system_file": outputs.system.map(|p| p.display().to_string()),
-        }));
+        return print_json(
+            "tscal-ntheo-calibration-report",
+            &json!({
+                "poses": poses,
+                "targets": targets,
+                "bars": bars,
+                "rejected_aims": rejected_aims,
+                "variance_factor": calibration.variance_factor,
+                "rms_angle_deg": calibration.rms_angle_rad.to_degrees(),
+                "iterations": calibration.iterations,
+                "system_file": outputs.system.map(|p| p.display().to_string()),
+            }),
+        );
     }
     for (pose, (cov, station)) in calibration
         .poses
@@ -762,12 +765,15 @@ fn run_measure(angles: &Path, system_path: &Path, json: bool) -> anyhow::Result<
                 })
             })
             .collect();
-        return print_json(&json!({
-            "points": pts,
-            "lengths": ls,
-            "corrections": corrections,
-            "warning": warning,
-        }));
+        return print_json(
+            "tscal-ntheo-measurement",
+            &json!({
+                "points": pts,
+                "lengths": ls,
+                "corrections": corrections,
+                "warning": warning,
+            }),
+        );
     }
     for c in &corrections {
         println!("corrected: {c}");
@@ -948,13 +954,16 @@ pub fn run_simulate(args: &SimulateNtheoArgs) -> anyhow::Result<()> {
         &serde_json::to_string_pretty(&truth)?,
     )?;
     if args.json {
-        return super::print_json(&serde_json::json!({
-            "out_dir": args.out_dir.display().to_string(),
-            "files": files,
-            "stations": run.stations.len(),
-            "calibration_targets": run.calibration.targets.len(),
-            "validation_targets": run.validation.targets.len(),
-        }));
+        return super::print_json(
+            "tscal-ntheo-simulation",
+            &serde_json::json!({
+                "out_dir": args.out_dir.display().to_string(),
+                "files": files,
+                "stations": run.stations.len(),
+                "calibration_targets": run.calibration.targets.len(),
+                "validation_targets": run.validation.targets.len(),
+            }),
+        );
     }
     println!(
         "wrote {} stations, {} calibration and {} validation targets to {}",

@@ -164,14 +164,17 @@ pub fn run(args: &ReportSensorArgs) -> anyhow::Result<()> {
     )?;
     let written: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     if args.json {
-        return super::print_json(&Reports {
-            calibration: report.cloned(),
-            spot_rms_px,
-            verification,
-            plots: written,
-            dataset: file,
-            provenance,
-        });
+        return super::print_json(
+            "tscal-sensor-report",
+            &Reports {
+                calibration: report.cloned(),
+                spot_rms_px,
+                verification,
+                plots: written,
+                dataset: file,
+                provenance,
+            },
+        );
     }
     match (report, &args.calibration) {
         (Some(report), _) => print!("{report}"),
@@ -285,12 +288,15 @@ pub fn run_ntheo(args: &ReportNtheoArgs) -> anyhow::Result<()> {
     )?;
     let written: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     if args.json {
-        return super::print_json(&serde_json::json!({
-            "bars": report.bar_deviations(),
-            "written": written,
-            "files": files,
-            "provenance": provenance,
-        }));
+        return super::print_json(
+            "tscal-ntheo-report",
+            &serde_json::json!({
+                "bars": report.bar_deviations(),
+                "written": written,
+                "files": files,
+                "provenance": provenance,
+            }),
+        );
     }
     for bar in report.bar_deviations() {
         println!(

@@ -71,7 +71,7 @@ pub fn run(args: &VerifySensorArgs) -> anyhow::Result<()> {
     skipped.sort_by_key(|s| s.id);
     report.skipped = skipped;
     if args.json {
-        super::print_json(&report)?;
+        super::print_json("tscal-verification-report", &report)?;
     } else {
         super::print_text(&report)?;
     }
