@@ -7,23 +7,7 @@ use std::process::{Command, Output};
 
 use tscal_core::calibration::{BLOB_LEN, SensorCalibration};
 
-fn tscal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tscal"))
-        .args(args)
-        .output()
-        .expect("the tscal binary runs")
-}
-
-/// Runs `tscal` and asserts it succeeded (printing its stderr if not).
-fn tscal_ok(args: &[&str]) -> Output {
-    let out = tscal(args);
-    assert!(
-        out.status.success(),
-        "tscal {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use crate::binary::{tscal, tscal_ok};
 
 /// Runs `tscal … --json` and parses what it prints.
 fn tscal_json(args: &[&str]) -> serde_json::Value {

@@ -3,27 +3,11 @@
 //! [W] Table IV on the shipped fixtures, the sample CMM file, and the guards on what users give.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use tscal_dataset::ntheo::TruthFile;
 use tscal_ntheo::files::parse_system;
 
-fn tscal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tscal"))
-        .args(args)
-        .output()
-        .expect("the tscal binary runs")
-}
-
-fn tscal_ok(args: &[&str]) -> Output {
-    let out = tscal(args);
-    assert!(
-        out.status.success(),
-        "tscal {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use crate::binary::{tscal, tscal_ok};
 
 fn fixture(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
